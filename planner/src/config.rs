@@ -1,0 +1,224 @@
+//! Planner settings: every default in one place, with validation.
+//!
+//! Units: SI (metres, seconds). A world file may override any of these under `[planner]`
+//! (and its sub-tables `[planner.uncertainty]`, `[planner.solver]`, `[planner.two_stage]`);
+//! command-line flags override the world file.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::ConfigError;
+
+/// How the risk tolerance Δc is split into per-constraint risks δ.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum RiskSemantics {
+    /// The paper's Remark 1: δ = Δc / N_obstacles at *every* step. The per-episode risk
+    /// can then reach N·Δc.
+    #[default]
+    PerStep,
+    /// Boole's bound over obstacles × steps: δ = Δc / (N_obstacles · N). The whole
+    /// episode's collision probability is then at most Δc (under the planner's model).
+    Episode,
+}
+
+impl std::fmt::Display for RiskSemantics {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            RiskSemantics::PerStep => "per-step",
+            RiskSemantics::Episode => "episode",
+        })
+    }
+}
+
+/// Position uncertainty while moving blind: the standard deviation per axis grows linearly
+/// with the time since the last scan, σ(t) = `sigma_scan` + `sigma_rate`·t (the paper's
+/// Σ = Σ_ω t² plus a post-scan floor). Isotropic.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct UncertaintyModel {
+    /// σ right after a scan (scan noise), m. Default 0.02.
+    pub sigma_scan: f64,
+    /// Growth of σ per second of blind motion, m/s. Default 0.05 (5 % of distance at 1 m/s).
+    pub sigma_rate: f64,
+}
+
+impl Default for UncertaintyModel {
+    fn default() -> Self {
+        Self { sigma_scan: 0.02, sigma_rate: 0.05 }
+    }
+}
+
+impl UncertaintyModel {
+    /// σ after `t` seconds of blind motion.
+    pub fn sigma(&self, t: f64) -> f64 {
+        self.sigma_scan + self.sigma_rate * t
+    }
+}
+
+/// MILP solver (HiGHS) settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SolverSettings {
+    /// Wall-clock limit per solve, s. Default 60. On expiry the best incumbent (if any) is
+    /// returned with status `TimeLimit`.
+    pub time_limit: f64,
+    /// Relative MIP gap at which the solve stops. Default 1e-4.
+    pub mip_gap: f64,
+    /// Solver threads. Default 1 (as fast as 2 on this problem, and deterministic).
+    pub threads: u32,
+}
+
+impl Default for SolverSettings {
+    fn default() -> Self {
+        Self { time_limit: 60.0, mip_gap: 1e-4, threads: 1 }
+    }
+}
+
+/// Two-stage baseline (A* then scan scheduling) settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TwoStageSettings {
+    /// Grid cell size for A*, m. Default 0.1.
+    pub grid_resolution: f64,
+}
+
+impl Default for TwoStageSettings {
+    fn default() -> Self {
+        Self { grid_resolution: 0.1 }
+    }
+}
+
+/// All planning parameters. Defaults reproduce the paper's setting (Δc = 0.1, Move 0.5 s,
+/// Scan 100 s) on its 10 m maps.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlannerConfig {
+    /// Δc, collision-risk tolerance in (0, 1). Default 0.1.
+    pub risk: f64,
+    /// How Δc is split over obstacles and steps. Default `per-step` (the paper).
+    pub risk_semantics: RiskSemantics,
+    /// Number of MILP steps N. Default: automatic, `horizon_factor` × (shortest inflated
+    /// grid path / step length) + `horizon_slack` steps, so detours and scans fit.
+    pub horizon: Option<usize>,
+    /// Multiplier on the shortest-path step count for the automatic horizon. Default 1.5.
+    pub horizon_factor: f64,
+    /// Extra steps (room for scans) in the automatic horizon. Default 6.
+    pub horizon_slack: usize,
+    /// Duration (and cost) of one Move step, s. Default 0.5.
+    pub step_time: f64,
+    /// Duration (and cost) of one Scan, s. Default 100.
+    pub scan_time: f64,
+    /// Speed limit (Euclidean norm), m/s. Default 1.0.
+    pub max_speed: f64,
+    /// Sides of the inscribed polygon that bounds the velocity's Euclidean norm. Default 16.
+    pub speed_polygon_sides: usize,
+    /// Goal set: mean within this L1 distance of the goal, m. Default 0.25.
+    pub goal_tolerance: f64,
+    /// Goal set: σ at most this, m (forces a final scan). Default 0.1.
+    pub goal_sigma: f64,
+    /// Obstacles are grown by this before planning (body half-width + tracking allowance),
+    /// m. Default 0 (the paper's point mass).
+    pub inflation: f64,
+    /// Uncertainty growth model.
+    pub uncertainty: UncertaintyModel,
+    /// MILP solver settings.
+    pub solver: SolverSettings,
+    /// Two-stage baseline settings.
+    pub two_stage: TwoStageSettings,
+}
+
+impl Default for PlannerConfig {
+    fn default() -> Self {
+        Self {
+            risk: 0.1,
+            risk_semantics: RiskSemantics::PerStep,
+            horizon: None,
+            horizon_factor: 1.5,
+            horizon_slack: 6,
+            step_time: 0.5,
+            scan_time: 100.0,
+            max_speed: 1.0,
+            speed_polygon_sides: 16,
+            goal_tolerance: 0.25,
+            goal_sigma: 0.1,
+            inflation: 0.0,
+            uncertainty: UncertaintyModel::default(),
+            solver: SolverSettings::default(),
+            two_stage: TwoStageSettings::default(),
+        }
+    }
+}
+
+impl PlannerConfig {
+    /// Checks every field's range; the error names the field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let range = |field: &'static str, value: f64, ok: bool, expected: &'static str| {
+            if ok && value.is_finite() {
+                Ok(())
+            } else {
+                Err(ConfigError::OutOfRange { field, value, expected })
+            }
+        };
+        let r = self.risk;
+        range("risk", r, r > 0.0 && r < 1.0, "in (0, 1)")?;
+        range("horizon_factor", self.horizon_factor, self.horizon_factor >= 1.0, ">= 1")?;
+        range("step_time", self.step_time, self.step_time > 0.0, "> 0 s")?;
+        range("scan_time", self.scan_time, self.scan_time >= 0.0, ">= 0 s")?;
+        range("max_speed", self.max_speed, self.max_speed > 0.0, "> 0 m/s")?;
+        let sides = self.speed_polygon_sides as f64;
+        range("speed_polygon_sides", sides, self.speed_polygon_sides >= 4, ">= 4")?;
+        range("goal_tolerance", self.goal_tolerance, self.goal_tolerance > 0.0, "> 0 m")?;
+        range("goal_sigma", self.goal_sigma, self.goal_sigma > 0.0, "> 0 m")?;
+        range("inflation", self.inflation, self.inflation >= 0.0, ">= 0 m")?;
+        let u = self.uncertainty;
+        range("uncertainty.sigma_scan", u.sigma_scan, u.sigma_scan >= 0.0, ">= 0 m")?;
+        range("uncertainty.sigma_rate", u.sigma_rate, u.sigma_rate >= 0.0, ">= 0 m/s")?;
+        if u.sigma_scan > self.goal_sigma {
+            return Err(ConfigError::Inconsistent(format!(
+                "uncertainty.sigma_scan ({}) exceeds goal_sigma ({}): no scan can ever satisfy the goal set",
+                u.sigma_scan, self.goal_sigma
+            )));
+        }
+        let s = self.solver;
+        range("solver.time_limit", s.time_limit, s.time_limit > 0.0, "> 0 s")?;
+        range("solver.mip_gap", s.mip_gap, (0.0..1.0).contains(&s.mip_gap), "in [0, 1)")?;
+        range("solver.threads", s.threads as f64, s.threads >= 1, ">= 1")?;
+        let g = self.two_stage.grid_resolution;
+        range("two_stage.grid_resolution", g, g > 0.0, "> 0 m")?;
+        if let Some(h) = self.horizon {
+            range("horizon", h as f64, h >= 1, ">= 1 step")?;
+        }
+        Ok(())
+    }
+
+    /// Distance covered by one Move step at full speed, m.
+    pub fn step_length(&self) -> f64 {
+        self.max_speed * self.step_time
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid() {
+        PlannerConfig::default().validate().unwrap();
+    }
+
+    #[test]
+    fn risk_must_be_in_open_unit_interval() {
+        for bad in [0.0, 1.0, -0.1, 1.5, f64::NAN] {
+            let c = PlannerConfig { risk: bad, ..Default::default() };
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.contains("risk") && e.contains("(0, 1)"), "{e}");
+        }
+    }
+
+    #[test]
+    fn inconsistent_goal_sigma_is_rejected() {
+        let mut c = PlannerConfig::default();
+        c.uncertainty.sigma_scan = 0.5;
+        assert!(matches!(c.validate(), Err(ConfigError::Inconsistent(_))));
+    }
+}

@@ -1,0 +1,32 @@
+//! # bliss-planner
+//!
+//! World model, uncertainty model and long-range planners for BLISS-TAMP (Blind-motion
+//! with Intermittently Scheduled Scans): the chance-constrained MILP of the paper (with
+//! the corrections listed in DESIGN.md), the two-stage baseline, and an independent plan
+//! verifier. No physics here: plants live in `bliss-sim`.
+//!
+//! Units and frames: SI throughout (metres, seconds); the ground plane is x east, y north,
+//! z up.
+
+pub mod config;
+pub mod error;
+pub mod generator;
+pub mod geometry;
+pub mod grid_path;
+pub mod milp;
+pub mod plan;
+pub mod planner;
+pub mod risk;
+pub mod two_stage;
+pub mod verify;
+pub mod world;
+
+pub use config::{PlannerConfig, RiskSemantics, SolverSettings, UncertaintyModel};
+pub use error::{ConfigError, PlannerError, WorldError, WorldErrorKind};
+pub use geometry::{ConvexPolygon, Vec2};
+pub use milp::MilpPlanner;
+pub use plan::{Belief, Plan, PlanReport, PlanStatus, SolveStats, Step};
+pub use planner::{planning_horizon, Planner};
+pub use two_stage::TwoStagePlanner;
+pub use verify::{verify_plan, Verification, Violation};
+pub use world::{Bounds, Obstacle, World, WorldSpec};

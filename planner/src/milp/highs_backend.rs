@@ -1,0 +1,192 @@
+//! HiGHS backend: loads a [`LinearModel`], solves it with the configured limits, classifies
+//! the outcome, and writes models to MPS/LP files.
+
+use std::ffi::CString;
+use std::num::NonZeroU32;
+use std::path::Path;
+use std::time::Instant;
+
+use highs::{HighsModelStatus, HighsSolutionStatus, RowProblem, Sense};
+
+use crate::config::SolverSettings;
+use crate::error::PlannerError;
+use crate::plan::PlanStatus;
+
+use super::model::LinearModel;
+
+/// What a solve returned.
+#[derive(Debug, Clone)]
+pub struct SolveOutcome {
+    pub status: PlanStatus,
+    /// Column values when a solution exists.
+    pub values: Option<Vec<f64>>,
+    pub objective: f64,
+    pub gap: f64,
+    pub wall_time: f64,
+}
+
+/// Extra knobs a caller may set on top of [`SolverSettings`].
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SolveOptions {
+    /// Absolute gap at which to stop. Sound when every solution's objective lies on a
+    /// lattice coarser than it (the planner uses just under one Move step's cost).
+    pub absolute_gap: Option<f64>,
+}
+
+fn to_highs(model: &LinearModel) -> (RowProblem, Vec<highs::Col>) {
+    let mut p = RowProblem::default();
+    let cols: Vec<highs::Col> = model
+        .columns
+        .iter()
+        .map(|c| p.add_column_with_integrality(c.cost, c.lower..=c.upper, c.integer))
+        .collect();
+    for r in &model.rows {
+        let terms = r.terms.iter().map(|(v, coef)| (cols[v.0], *coef));
+        match (r.lower.is_finite(), r.upper.is_finite()) {
+            (true, true) => p.add_row(r.lower..=r.upper, terms),
+            (true, false) => p.add_row(r.lower.., terms),
+            (false, true) => p.add_row(..=r.upper, terms),
+            (false, false) => p.add_row(f64::NEG_INFINITY.., terms),
+        }
+    }
+    (p, cols)
+}
+
+fn set_names(highs_model: &mut highs::Model, model: &LinearModel) -> Result<(), PlannerError> {
+    let ptr = highs_model.as_mut_ptr();
+    for (i, c) in model.columns.iter().enumerate() {
+        let name = CString::new(c.name.as_str()).map_err(|e| PlannerError::Solver(e.to_string()))?;
+        // SAFETY: `ptr` is a live Highs instance owned by `highs_model`; i < num_cols.
+        unsafe { highs_sys::Highs_passColName(ptr, i as highs_sys::HighsInt, name.as_ptr()) };
+    }
+    for (i, r) in model.rows.iter().enumerate() {
+        let name = CString::new(r.name.as_str()).map_err(|e| PlannerError::Solver(e.to_string()))?;
+        // SAFETY: as above; i < num_rows.
+        unsafe { highs_sys::Highs_passRowName(ptr, i as highs_sys::HighsInt, name.as_ptr()) };
+    }
+    Ok(())
+}
+
+/// Solves `model` (minimisation). Solver time-outs and infeasibility are outcomes.
+pub fn solve(model: &LinearModel, settings: &SolverSettings, options: SolveOptions) -> Result<SolveOutcome, PlannerError> {
+    let t0 = Instant::now();
+    let (problem, _) = to_highs(model);
+    let mut m = problem.try_optimise(Sense::Minimise).map_err(|e| PlannerError::Solver(format!("{e:?}")))?;
+    m.make_quiet();
+    m.set_threads(NonZeroU32::new(settings.threads.max(1)).expect("threads >= 1"));
+    m.set_option("time_limit", settings.time_limit);
+    m.set_option("mip_rel_gap", settings.mip_gap);
+    if let Some(abs) = options.absolute_gap {
+        m.set_option("mip_abs_gap", abs);
+    }
+    // Deterministic regardless of the machine's core count.
+    m.set_option("random_seed", 0_i32);
+    let solved = m.try_solve().map_err(|e| PlannerError::Solver(format!("{e:?}")))?;
+    let wall_time = t0.elapsed().as_secs_f64();
+    let has_solution = solved.primal_solution_status() == HighsSolutionStatus::Feasible;
+    let gap = if has_solution { solved.mip_gap() } else { f64::NAN };
+    let status = match solved.status() {
+        HighsModelStatus::Optimal if gap <= 1e-9 => PlanStatus::Optimal,
+        HighsModelStatus::Optimal => PlanStatus::WithinGap { gap },
+        HighsModelStatus::Infeasible => PlanStatus::Infeasible,
+        HighsModelStatus::ReachedTimeLimit
+        | HighsModelStatus::ReachedIterationLimit
+        | HighsModelStatus::ReachedSolutionLimit
+        | HighsModelStatus::ReachedInterrupt
+        | HighsModelStatus::ReachedMemoryLimit
+            if has_solution =>
+        {
+            PlanStatus::TimeLimit { gap }
+        }
+        _ => PlanStatus::NoSolution,
+    };
+    let (values, objective) = if status.has_plan() {
+        (Some(solved.get_solution().columns().to_vec()), solved.objective_value())
+    } else {
+        (None, f64::NAN)
+    };
+    Ok(SolveOutcome { status, values, objective, gap, wall_time })
+}
+
+/// Writes `model` to `path`; the format follows the extension (`.mps` or `.lp`).
+pub fn export(model: &LinearModel, path: &Path) -> Result<(), PlannerError> {
+    let err = |message: String| PlannerError::Export { path: path.display().to_string(), message };
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+    if !matches!(ext, "mps" | "lp") {
+        return Err(err(format!("unknown model format '.{ext}': use .mps or .lp")));
+    }
+    let (problem, _) = to_highs(model);
+    let mut m = problem.try_optimise(Sense::Minimise).map_err(|e| err(format!("{e:?}")))?;
+    m.make_quiet();
+    set_names(&mut m, model)?;
+    let c_path = CString::new(path.to_string_lossy().as_bytes()).map_err(|e| err(e.to_string()))?;
+    // SAFETY: live Highs instance; NUL-terminated path.
+    let rc = unsafe { highs_sys::Highs_writeModel(m.as_mut_ptr(), c_path.as_ptr()) };
+    if rc != 0 || !path.exists() {
+        return Err(err(format!("HiGHS writeModel returned status {rc}")));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::milp::model::LinearModel;
+
+    fn knapsack() -> LinearModel {
+        // min −(5a + 4b + 3c) s.t. 2a + 3b + c ≤ 5, 4a + b + 2c ≤ 11, 3a + 4b + 2c ≤ 8, binary.
+        // Optimum a = 1, b = 0, c = 1 → −8 (hand-checked over the 8 assignments).
+        let mut m = LinearModel::default();
+        let a = m.binary("a");
+        let b = m.binary("b");
+        let c = m.binary("c");
+        for (v, cost) in [(a, -5.0), (b, -4.0), (c, -3.0)] {
+            m.set_cost(v, cost);
+        }
+        m.le("r1", vec![(a, 2.0), (b, 3.0), (c, 1.0)], 5.0);
+        m.le("r2", vec![(a, 4.0), (b, 1.0), (c, 2.0)], 11.0);
+        m.le("r3", vec![(a, 3.0), (b, 4.0), (c, 2.0)], 8.0);
+        m
+    }
+
+    #[test]
+    fn solves_a_hand_checked_knapsack() {
+        let out = solve(&knapsack(), &SolverSettings::default(), SolveOptions::default()).unwrap();
+        assert_eq!(out.status, PlanStatus::Optimal);
+        assert!((out.objective + 8.0).abs() < 1e-9);
+        let v = out.values.unwrap();
+        assert_eq!([v[0].round(), v[1].round(), v[2].round()], [1.0, 0.0, 1.0]);
+    }
+
+    #[test]
+    fn infeasible_is_an_outcome() {
+        let mut m = knapsack();
+        m.ge("impossible", vec![(Var(0), 1.0), (Var(1), 1.0), (Var(2), 1.0)], 4.0);
+        let out = solve(&m, &SolverSettings::default(), SolveOptions::default()).unwrap();
+        assert_eq!(out.status, PlanStatus::Infeasible);
+        assert!(out.values.is_none());
+    }
+
+    use crate::milp::model::Var;
+
+    #[test]
+    fn export_writes_lp_and_mps_that_highs_reads_back() {
+        let dir = std::env::temp_dir().join(format!("bliss-export-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for ext in ["lp", "mps"] {
+            let path = dir.join(format!("k.{ext}"));
+            export(&knapsack(), &path).unwrap();
+            let text = std::fs::read_to_string(&path).unwrap();
+            assert!(text.contains("r1"), "{ext}: row names written");
+            let mut h = highs::Model::new(RowProblem::default());
+            h.make_quiet();
+            let c_path = CString::new(path.to_string_lossy().as_bytes()).unwrap();
+            let rc = unsafe { highs_sys::Highs_readModel(h.as_mut_ptr(), c_path.as_ptr()) };
+            assert_eq!(rc, 0);
+            let solved = h.solve();
+            assert!((solved.objective_value() + 8.0).abs() < 1e-9, "{ext}");
+        }
+        assert!(export(&knapsack(), &dir.join("k.txt")).is_err());
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}

@@ -1,0 +1,153 @@
+//! Command-line interface of `sim`.
+
+use std::path::PathBuf;
+
+use bliss_planner::RiskSemantics;
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "sim",
+    version,
+    about = "BLISS-TAMP: plan where to move and when to scan, and run the plan in closed loop",
+    long_about = "Runs closed-loop episodes of a BLISS-TAMP planner on a plant.\n\n\
+        With one world and --runs 1 it prints the episode's outcome; with several runs or worlds it prints \
+        the paper's Table II columns (SR, ET, CT) per world and planner.\n\
+        Units are SI (m, s); frames are Z-up (x east, y north).",
+    args_conflicts_with_subcommands = true
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+    #[command(flatten)]
+    pub run: RunArgs,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Generate world files.
+    World {
+        #[command(subcommand)]
+        kind: WorldCommand,
+    },
+    /// Benchmark MILP solve time against the number of obstacles and the horizon.
+    Bench(BenchArgs),
+}
+
+#[derive(Debug, Subcommand)]
+pub enum WorldCommand {
+    /// A random world of convex quadrilaterals (the paper's Random maps).
+    Random {
+        /// Generator seed: the same seed gives the same world.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Number of quadrilaterals.
+        #[arg(long, default_value_t = 6)]
+        obstacles: usize,
+        /// Write the TOML here instead of standard output.
+        #[arg(long, short)]
+        output: Option<PathBuf>,
+    },
+}
+
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Obstacle counts for the first sweep (automatic horizon).
+    #[arg(long, value_delimiter = ',', default_values_t = [1, 2, 3, 4, 5, 6, 7, 8])]
+    pub obstacles: Vec<usize>,
+    /// Horizons N for the second sweep.
+    #[arg(long, value_delimiter = ',', default_values_t = [20, 30, 40, 50, 60])]
+    pub horizons: Vec<usize>,
+    /// Obstacle count used in the horizon sweep.
+    #[arg(long, default_value_t = 4)]
+    pub horizon_obstacles: usize,
+    /// Solves per configuration (the median is reported).
+    #[arg(long, default_value_t = 3)]
+    pub repeats: usize,
+    /// Seed of the random worlds.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Also write the rows as JSON to this file.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PlannerKind {
+    /// The paper's chance-constrained MILP (HiGHS).
+    Milp,
+    /// A* path then greedy scan scheduling (the paper's first baseline).
+    TwoStage,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PlantKind {
+    /// The paper's point mass with linearly growing drift.
+    PointMass,
+}
+
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// World files (TOML). Several worlds give one table row each.
+    #[arg(value_name = "WORLD")]
+    pub worlds: Vec<PathBuf>,
+    /// Planner(s); comma-separated for a side-by-side table.
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [PlannerKind::Milp])]
+    pub planner: Vec<PlannerKind>,
+    /// Plant that executes the plans.
+    #[arg(long, value_enum, default_value_t = PlantKind::PointMass)]
+    pub plant: PlantKind,
+    /// Episodes per world and planner.
+    #[arg(long, default_value_t = 1)]
+    pub runs: usize,
+    /// Batch seed; run i uses a seed derived from it (printed per run in CSV/JSON).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Risk tolerance Δc in (0, 1) (overrides the world file).
+    #[arg(long)]
+    pub risk: Option<f64>,
+    /// How Δc is split: per-step (paper: Δc/N_obstacles at every step) or episode (Boole over obstacles × steps).
+    #[arg(long, value_parser = parse_semantics)]
+    pub risk_semantics: Option<RiskSemantics>,
+    /// MILP horizon N in steps (default: automatic from the shortest path).
+    #[arg(long)]
+    pub horizon: Option<usize>,
+    /// Obstacle inflation, m (overrides the world file).
+    #[arg(long)]
+    pub inflation: Option<f64>,
+    /// Solver time limit per planning call, s.
+    #[arg(long)]
+    pub time_limit: Option<f64>,
+    /// Relative MIP gap at which the solver stops.
+    #[arg(long)]
+    pub mip_gap: Option<f64>,
+    /// Solver threads per planning call.
+    #[arg(long)]
+    pub threads: Option<u32>,
+    /// Point-mass drift relative to the planner's model (1 = the model is exact).
+    #[arg(long, default_value_t = 1.0)]
+    pub noise_scale: f64,
+    /// Write the summaries and every run as JSON to this file ('-' for standard output).
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Write one CSV line per run to this file ('-' for standard output).
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
+    /// Write the MILP of the first planning call (from the start) to this file (.mps or .lp) and exit.
+    #[arg(long)]
+    pub export_model: Option<PathBuf>,
+    /// Worker threads for the episodes (default: all cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+fn parse_semantics(s: &str) -> Result<RiskSemantics, String> {
+    match s {
+        "per-step" => Ok(RiskSemantics::PerStep),
+        "episode" => Ok(RiskSemantics::Episode),
+        _ => Err(format!("'{s}' is not one of: per-step, episode")),
+    }
+}

@@ -1,0 +1,190 @@
+//! `sim`: closed-loop BLISS-TAMP episodes, batches, world generation and benchmarks.
+
+mod args;
+
+use std::io::Write;
+use std::path::Path;
+
+use anyhow::{bail, Context, Result};
+use bliss_planner::generator::{random_world, RandomWorldParams};
+use bliss_planner::{Belief, MilpPlanner, Planner, TwoStagePlanner, World};
+use bliss_sim::batch::progress_bar;
+use bliss_sim::bench::{bench_table, run_bench};
+use bliss_sim::report::{runs_csv, summaries_csv, table, RUNS_CSV_HEADER};
+use bliss_sim::{run_batch, EpisodeSettings, Plant, PointMassParams, PointMassPlant, RunOutcome, Summary};
+use clap::Parser;
+
+use args::{BenchArgs, Cli, Command, PlannerKind, PlantKind, RunArgs, WorldCommand};
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Some(Command::World { kind }) => world_command(kind),
+        Some(Command::Bench(b)) => bench_command(b),
+        None => run_command(cli.run),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn planner_of(kind: PlannerKind) -> Box<dyn Planner> {
+    match kind {
+        PlannerKind::Milp => Box::new(MilpPlanner),
+        PlannerKind::TwoStage => Box::new(TwoStagePlanner),
+    }
+}
+
+/// Loads a world and applies the command-line overrides.
+fn load_world(path: &Path, a: &RunArgs) -> Result<World> {
+    let world = World::load(path)?;
+    let mut cfg = world.planner.clone();
+    if let Some(r) = a.risk {
+        cfg.risk = r;
+    }
+    if let Some(s) = a.risk_semantics {
+        cfg.risk_semantics = s;
+    }
+    if a.horizon.is_some() {
+        cfg.horizon = a.horizon;
+    }
+    if let Some(i) = a.inflation {
+        cfg.inflation = i;
+    }
+    if let Some(t) = a.time_limit {
+        cfg.solver.time_limit = t;
+    }
+    if let Some(g) = a.mip_gap {
+        cfg.solver.mip_gap = g;
+    }
+    if let Some(t) = a.threads {
+        cfg.solver.threads = t;
+    }
+    Ok(world.with_planner(cfg).with_context(|| format!("{}: command-line overrides", path.display()))?)
+}
+
+fn write_output(path: &Path, text: &str) -> Result<()> {
+    if path == Path::new("-") {
+        std::io::stdout().write_all(text.as_bytes())?;
+        Ok(())
+    } else {
+        std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
+    }
+}
+
+fn run_command(a: RunArgs) -> Result<()> {
+    if a.worlds.is_empty() {
+        bail!("no world file given (try `sim worlds/standard.toml`, or `sim --help`)");
+    }
+    if a.runs == 0 {
+        bail!("--runs must be at least 1");
+    }
+    if !(a.noise_scale.is_finite() && a.noise_scale >= 0.0) {
+        bail!("--noise-scale must be a finite number >= 0, got {}", a.noise_scale);
+    }
+    let worlds: Vec<World> = a.worlds.iter().map(|p| load_world(p, &a)).collect::<Result<_>>()?;
+    if let Some(path) = &a.export_model {
+        let w = &worlds[0];
+        MilpPlanner.export_model(w, &Belief::scanned_at(w.start), path)?;
+        println!("wrote the MILP for {} from its start to {}", w.name, path.display());
+        return Ok(());
+    }
+    if let Some(j) = a.jobs {
+        rayon::ThreadPoolBuilder::new().num_threads(j.max(1)).build_global().context("thread pool")?;
+    }
+    let settings = EpisodeSettings::default();
+    let params = PointMassParams { noise_scale: a.noise_scale, ..Default::default() };
+    let make_plant = move || -> Box<dyn Plant> {
+        match a.plant {
+            PlantKind::PointMass => Box::new(PointMassPlant::new(params)),
+        }
+    };
+    let plant_name = make_plant().name();
+    let single = worlds.len() == 1 && a.planner.len() == 1 && a.runs == 1;
+
+    let mut summaries = Vec::new();
+    let mut all_runs: Vec<(String, String, Vec<RunOutcome>)> = Vec::new();
+    for world in &worlds {
+        for &kind in &a.planner {
+            let planner = planner_of(kind);
+            let label = format!("{} / {}", world.name, planner.name());
+            let bar = (!a.quiet && !single).then(|| progress_bar(a.runs as u64, &label));
+            let runs = run_batch(world, planner.as_ref(), &make_plant, a.runs, a.seed, &settings, bar.as_ref());
+            if let Some(b) = bar {
+                b.finish_and_clear();
+            }
+            for r in runs.iter().filter(|r| !r.success) {
+                eprintln!("{label}: run seed {} ended {:?}", r.seed, r.end);
+            }
+            summaries.push(Summary::new(&world.name, planner.name(), plant_name, world.planner.risk, &runs));
+            all_runs.push((world.name.clone(), planner.name().to_string(), runs));
+        }
+    }
+
+    if single {
+        print_episode(&worlds[0], &all_runs[0].2[0]);
+    } else {
+        print!("{}", table(&summaries));
+    }
+    if let Some(path) = &a.csv {
+        let mut text = String::from(RUNS_CSV_HEADER);
+        for (w, p, runs) in &all_runs {
+            text.push_str(&runs_csv(w, p, plant_name, runs));
+        }
+        write_output(path, &text)?;
+    }
+    if let Some(path) = &a.json {
+        let runs: Vec<_> = all_runs
+            .iter()
+            .map(|(w, p, r)| serde_json::json!({"world": w, "planner": p, "plant": plant_name, "runs": r}))
+            .collect();
+        let doc = serde_json::json!({"summaries": summaries, "batches": runs, "summaries_csv": summaries_csv(&summaries)});
+        write_output(path, &serde_json::to_string_pretty(&doc)?)?;
+    }
+    Ok(())
+}
+
+fn print_episode(world: &World, r: &RunOutcome) {
+    println!("world          {}", world.name);
+    println!("outcome        {:?}", r.end);
+    println!("success        {}", r.success);
+    println!("collisions     {}", r.collisions.len());
+    for c in &r.collisions {
+        println!("  t = {:.1} s  {} hit '{}' at ({:.2}, {:.2})", c.time, c.link, c.obstacle, c.point.x, c.point.y);
+    }
+    println!("ET             {:.2} s ({} moves, {} scans)", r.execution_time, r.moves, r.scans);
+    println!("CT             {:.3} s over {} planning calls", r.compute_time, r.plans);
+    println!("max drift      {:.3} m", r.max_drift);
+    println!("goal error     {:.3} m (true position)", r.final_goal_error);
+    println!("seed           {}", r.seed);
+}
+
+fn world_command(kind: WorldCommand) -> Result<()> {
+    match kind {
+        WorldCommand::Random { seed, obstacles, output } => {
+            let params = RandomWorldParams { obstacles, ..Default::default() };
+            let spec = random_world(seed, &params)?;
+            let world = World::from_spec(spec, "generated")?;
+            let text = format!("# generated by `sim world random --seed {seed} --obstacles {obstacles}`\n{}", world.to_toml());
+            match output {
+                Some(p) => std::fs::write(&p, text).with_context(|| format!("cannot write {}", p.display()))?,
+                None => print!("{text}"),
+            }
+            Ok(())
+        }
+    }
+}
+
+fn bench_command(b: BenchArgs) -> Result<()> {
+    eprintln!("MILP solve time (HiGHS, 1 thread), median of {} solves per row", b.repeats);
+    let rows = run_bench(&b.obstacles, &b.horizons, b.horizon_obstacles, b.repeats, b.seed, |r| {
+        eprintln!("  obstacles {} N {}: {:.3} s ({})", r.obstacles, r.horizon, r.median_time, r.status)
+    })
+    .map_err(anyhow::Error::msg)?;
+    print!("{}", bench_table(&rows));
+    if let Some(p) = b.json {
+        std::fs::write(&p, serde_json::to_string_pretty(&rows)?)?;
+    }
+    Ok(())
+}

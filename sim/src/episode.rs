@@ -1,0 +1,190 @@
+//! One closed-loop episode: plan → verify → execute until a scan → re-plan from the new
+//! belief (receding horizon), on any [`Plant`].
+
+use bliss_planner::{verify_plan, Belief, Planner, Step, Vec2, World};
+use serde::Serialize;
+
+use crate::plant::{Collision, Plant};
+
+/// Episode limits.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct EpisodeSettings {
+    /// Planning calls before the episode is abandoned. Default 20.
+    pub max_plans: usize,
+    /// End the episode at the first collision. Default true.
+    pub stop_on_collision: bool,
+    /// Keep the per-step trace in the outcome. Default false.
+    pub record_trace: bool,
+}
+
+impl Default for EpisodeSettings {
+    fn default() -> Self {
+        Self { max_plans: 20, stop_on_collision: true, record_trace: false }
+    }
+}
+
+/// How an episode ended.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "end", rename_all = "kebab-case")]
+pub enum EpisodeEnd {
+    /// The estimate reached the goal set and the plan is done.
+    Reached,
+    /// Stopped at a collision (with `stop_on_collision`).
+    Collided,
+    /// A planning call returned no plan.
+    PlannerFailed { status: String },
+    /// The verifier rejected a plan; it was not executed.
+    PlanRejected { violations: Vec<String> },
+    /// Too many planning calls.
+    PlanLimit,
+    /// The planner or the plant failed.
+    Error { message: String },
+}
+
+/// One sample of the trace (after each step).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TracePoint {
+    /// Episode time, s.
+    pub time: f64,
+    pub truth: Vec2,
+    pub estimate: Vec2,
+    /// Planner's σ at this point, m.
+    pub sigma: f64,
+    pub scan: bool,
+}
+
+/// Everything measured in one episode.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunOutcome {
+    pub seed: u64,
+    pub end: EpisodeEnd,
+    /// Reached the goal with no collision.
+    pub success: bool,
+    pub collisions: Vec<Collision>,
+    /// Execution time: moves × step time + scans × scan time, s.
+    pub execution_time: f64,
+    /// Total planning wall time (including verification), s.
+    pub compute_time: f64,
+    pub moves: usize,
+    pub scans: usize,
+    pub plans: usize,
+    /// Largest ‖truth − estimate‖ seen, m.
+    pub max_drift: f64,
+    /// ‖truth − goal‖ at the end, m.
+    pub final_goal_error: f64,
+    /// Smallest verifier margin over the executed plans, m.
+    pub min_plan_margin: f64,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub trace: Vec<TracePoint>,
+}
+
+/// Runs one episode of `planner` on `plant` in `world` with noise seed `seed`.
+pub fn run_episode(
+    world: &World,
+    planner: &dyn Planner,
+    plant: &mut dyn Plant,
+    seed: u64,
+    settings: &EpisodeSettings,
+) -> RunOutcome {
+    let cfg = &world.planner;
+    plant.reset(world, seed);
+    let mut out = RunOutcome {
+        seed,
+        end: EpisodeEnd::PlanLimit,
+        success: false,
+        collisions: Vec::new(),
+        execution_time: 0.0,
+        compute_time: 0.0,
+        moves: 0,
+        scans: 0,
+        plans: 0,
+        max_drift: 0.0,
+        final_goal_error: f64::NAN,
+        min_plan_margin: f64::INFINITY,
+        trace: Vec::new(),
+    };
+    let mut belief = Belief::scanned_at(plant.estimate());
+    let mut time = 0.0;
+    let record = |out: &mut RunOutcome, plant: &dyn Plant, time: f64, sigma: f64, scan: bool| {
+        out.max_drift = out.max_drift.max((plant.truth() - plant.estimate()).norm());
+        if settings.record_trace {
+            out.trace.push(TracePoint { time, truth: plant.truth(), estimate: plant.estimate(), sigma, scan });
+        }
+    };
+    record(&mut out, plant, time, cfg.uncertainty.sigma(0.0), true);
+
+    'episode: while out.plans < settings.max_plans {
+        out.plans += 1;
+        let t0 = std::time::Instant::now();
+        let report = match planner.plan(world, &belief) {
+            Ok(r) => r,
+            Err(e) => {
+                out.end = EpisodeEnd::Error { message: e.to_string() };
+                break;
+            }
+        };
+        let Some(plan) = report.plan.filter(|_| report.status.has_plan()) else {
+            out.compute_time += t0.elapsed().as_secs_f64();
+            out.end = EpisodeEnd::PlannerFailed { status: report.status.label().to_string() };
+            break;
+        };
+        let check = verify_plan(world, &plan);
+        out.compute_time += t0.elapsed().as_secs_f64();
+        if !check.is_valid() {
+            out.end = EpisodeEnd::PlanRejected { violations: check.violations.iter().map(|v| v.to_string()).collect() };
+            break;
+        }
+        out.min_plan_margin = out.min_plan_margin.min(check.min_margin);
+        if plan.steps.is_empty() {
+            out.end = EpisodeEnd::Reached;
+            break;
+        }
+        let mut t_blind = belief.time_since_scan;
+        for step in &plan.steps {
+            match *step {
+                Step::Move { to, .. } => {
+                    let r = match plant.execute_move(to, cfg.step_time) {
+                        Ok(r) => r,
+                        Err(e) => {
+                            out.end = EpisodeEnd::Error { message: e.to_string() };
+                            break 'episode;
+                        }
+                    };
+                    time += cfg.step_time;
+                    t_blind += cfg.step_time;
+                    out.moves += 1;
+                    out.execution_time += cfg.step_time;
+                    record(&mut out, plant, time, cfg.uncertainty.sigma(t_blind), false);
+                    let hit = !r.collisions.is_empty();
+                    out.collisions.extend(r.collisions);
+                    if hit && settings.stop_on_collision {
+                        out.end = EpisodeEnd::Collided;
+                        break 'episode;
+                    }
+                }
+                Step::Scan => {
+                    let measured = match plant.execute_scan(cfg.scan_time) {
+                        Ok(m) => m,
+                        Err(e) => {
+                            out.end = EpisodeEnd::Error { message: e.to_string() };
+                            break 'episode;
+                        }
+                    };
+                    time += cfg.scan_time;
+                    out.scans += 1;
+                    out.execution_time += cfg.scan_time;
+                    belief = Belief::scanned_at(measured);
+                    record(&mut out, plant, time, cfg.uncertainty.sigma(0.0), true);
+                    // Receding horizon: re-plan from the new belief.
+                    continue 'episode;
+                }
+            }
+        }
+        // The plan ran to its end without a further scan: the estimate is in the goal set.
+        out.end = EpisodeEnd::Reached;
+        break;
+    }
+    out.final_goal_error = (plant.truth() - world.goal).norm();
+    out.success = out.end == EpisodeEnd::Reached && out.collisions.is_empty();
+    out
+}

@@ -1,0 +1,19 @@
+//! # bliss-sim
+//!
+//! Plants that execute BLISS-TAMP plans (the point-mass plant of the paper; the full-body
+//! rapier3d snake), the closed-loop episode, Monte Carlo batches and their reports.
+//! Units SI, frame Z-up (x east, y north).
+
+pub mod batch;
+pub mod bench;
+pub mod episode;
+pub mod plant;
+pub mod point_mass;
+pub mod report;
+pub mod summary;
+
+pub use batch::{run_batch, run_seed};
+pub use episode::{run_episode, EpisodeEnd, EpisodeSettings, RunOutcome};
+pub use plant::{Collision, Plant, PlantError};
+pub use point_mass::{PointMassParams, PointMassPlant};
+pub use summary::{MeanSd, Summary};

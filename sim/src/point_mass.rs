@@ -1,0 +1,167 @@
+//! Point-mass plant: the paper's evaluation model.
+//!
+//! The true position moves with the commanded displacement plus a drift velocity b that is
+//! drawn after every scan, b ~ N(0, (scale·σ_rate)² I), and optional white noise. So the
+//! error after t seconds blind has σ = scale·σ_rate·t: exactly the planner's model when
+//! `noise_scale` = 1. The estimate is dead-reckoned from the commands; a scan sets it to
+//! the truth plus N(0, σ_scan² I). A collision is the true segment of a step entering an
+//! obstacle (not inflated: the point has no size).
+
+use bliss_planner::{ConvexPolygon, UncertaintyModel, Vec2, World};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use serde::{Deserialize, Serialize};
+
+use crate::plant::{Collision, MoveResult, Plant, PlantError};
+
+/// Noise settings of the point-mass plant.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PointMassParams {
+    /// Multiplies the planner's σ_rate for the true drift (1 = the planner's model is
+    /// exact; > 1 = the planner is optimistic). Default 1.
+    pub noise_scale: f64,
+    /// Extra white noise on every step, m/√s per axis. Default 0.
+    pub white_noise: f64,
+}
+
+impl Default for PointMassParams {
+    fn default() -> Self {
+        Self { noise_scale: 1.0, white_noise: 0.0 }
+    }
+}
+
+/// The point-mass plant.
+pub struct PointMassPlant {
+    params: PointMassParams,
+    model: UncertaintyModel,
+    obstacles: Vec<(String, ConvexPolygon)>,
+    rng: ChaCha8Rng,
+    truth: Vec2,
+    estimate: Vec2,
+    drift: Vec2,
+    time: f64,
+}
+
+impl PointMassPlant {
+    pub fn new(params: PointMassParams) -> Self {
+        Self {
+            params,
+            model: UncertaintyModel::default(),
+            obstacles: Vec::new(),
+            rng: ChaCha8Rng::seed_from_u64(0),
+            truth: Vec2::ZERO,
+            estimate: Vec2::ZERO,
+            drift: Vec2::ZERO,
+            time: 0.0,
+        }
+    }
+
+    fn gaussian2(&mut self, sigma: f64) -> Vec2 {
+        if sigma <= 0.0 {
+            return Vec2::ZERO;
+        }
+        let n = Normal::new(0.0, sigma).expect("σ > 0");
+        Vec2::new(n.sample(&mut self.rng), n.sample(&mut self.rng))
+    }
+
+    fn draw_drift(&mut self) {
+        self.drift = self.gaussian2(self.params.noise_scale * self.model.sigma_rate);
+    }
+}
+
+impl Plant for PointMassPlant {
+    fn name(&self) -> &'static str {
+        "point-mass"
+    }
+
+    fn reset(&mut self, world: &World, seed: u64) {
+        self.model = world.planner.uncertainty;
+        self.obstacles = world.obstacles.iter().map(|o| (o.name.clone(), o.polygon.clone())).collect();
+        self.rng = ChaCha8Rng::seed_from_u64(seed);
+        self.truth = world.start;
+        self.estimate = world.start;
+        self.time = 0.0;
+        self.draw_drift();
+    }
+
+    fn execute_move(&mut self, to: Vec2, duration: f64) -> Result<MoveResult, PlantError> {
+        let commanded = to - self.estimate;
+        let white = self.gaussian2(self.params.white_noise * duration.sqrt());
+        let from = self.truth;
+        self.truth = from + commanded + self.drift.scale(duration) + white;
+        self.estimate = to;
+        self.time += duration;
+        let collisions = self
+            .obstacles
+            .iter()
+            .filter(|(_, poly)| poly.segment_enters(from, self.truth, 0.0))
+            .map(|(name, _)| Collision { time: self.time, link: "body".into(), obstacle: name.clone(), point: self.truth })
+            .collect();
+        Ok(MoveResult { collisions })
+    }
+
+    fn execute_scan(&mut self, duration: f64) -> Result<Vec2, PlantError> {
+        self.time += duration;
+        let noise = self.gaussian2(self.model.sigma_scan);
+        self.estimate = self.truth + noise;
+        self.draw_drift();
+        Ok(self.estimate)
+    }
+
+    fn estimate(&self) -> Vec2 {
+        self.estimate
+    }
+
+    fn truth(&self) -> Vec2 {
+        self.truth
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn world() -> World {
+        World::from_toml_str(
+            "name='t'\nstart=[0.0,0.0]\ngoal=[10.0,10.0]\nbounds={min=[-1.0,-1.0],max=[11.0,11.0]}\n",
+            "t",
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn drift_grows_linearly_with_the_planners_rate() {
+        // Empirical σ of the error after 10 s blind over many seeds ≈ σ_rate·10.
+        let w = world();
+        let n = 4000;
+        let mut sq = 0.0;
+        for seed in 0..n {
+            let mut p = PointMassPlant::new(PointMassParams::default());
+            p.reset(&w, seed);
+            for i in 1..=20 {
+                p.execute_move(Vec2::new(0.25 * i as f64, 0.0), 0.5).unwrap();
+            }
+            let e = p.truth() - p.estimate();
+            sq += e.x * e.x;
+        }
+        let sigma = (sq / n as f64).sqrt();
+        let expected = w.planner.uncertainty.sigma_rate * 10.0;
+        assert!((sigma - expected).abs() < 0.05 * expected, "σ {sigma} vs {expected}");
+    }
+
+    #[test]
+    fn scan_resets_estimate_to_truth_within_scan_noise() {
+        let w = world();
+        let mut p = PointMassPlant::new(PointMassParams { noise_scale: 5.0, white_noise: 0.0 });
+        p.reset(&w, 3);
+        for i in 1..=20 {
+            p.execute_move(Vec2::new(0.25 * i as f64, 0.0), 0.5).unwrap();
+        }
+        assert!((p.truth() - p.estimate()).norm() > 0.2);
+        let measured = p.execute_scan(100.0).unwrap();
+        assert_eq!(measured, p.estimate());
+        assert!((p.truth() - p.estimate()).norm() < 5.0 * w.planner.uncertainty.sigma_scan * 2.0);
+    }
+}

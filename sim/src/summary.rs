@@ -1,0 +1,99 @@
+//! Statistics over a batch: the paper's Table II columns (SR, ET, CT) and more.
+
+use serde::Serialize;
+
+use crate::episode::{EpisodeEnd, RunOutcome};
+
+/// Mean and sample standard deviation.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MeanSd {
+    pub mean: f64,
+    pub sd: f64,
+    pub n: usize,
+}
+
+impl MeanSd {
+    pub fn of(values: impl IntoIterator<Item = f64>) -> Self {
+        let v: Vec<f64> = values.into_iter().collect();
+        let n = v.len();
+        if n == 0 {
+            return Self { mean: f64::NAN, sd: f64::NAN, n };
+        }
+        let mean = v.iter().sum::<f64>() / n as f64;
+        let sd = if n > 1 { (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt() } else { 0.0 };
+        Self { mean, sd, n }
+    }
+}
+
+impl std::fmt::Display for MeanSd {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.n == 0 {
+            write!(f, "-")
+        } else {
+            let p = f.precision().unwrap_or(2);
+            write!(f, "{:.p$} ± {:.p$}", self.mean, self.sd)
+        }
+    }
+}
+
+/// One row of the results table: a planner on a world with a plant.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    pub world: String,
+    pub planner: String,
+    pub plant: String,
+    pub risk: f64,
+    pub runs: usize,
+    /// Success rate: reached the goal without collision, %.
+    pub success_rate: f64,
+    /// Runs with at least one collision.
+    pub collided_runs: usize,
+    /// Runs whose planner returned no plan, or whose plan was rejected, or that errored.
+    pub failed_runs: usize,
+    /// Execution time over successful runs, s.
+    pub execution_time: MeanSd,
+    /// Planning time per episode over successful runs, s.
+    pub compute_time: MeanSd,
+    /// Scans per successful run.
+    pub scans: MeanSd,
+    /// Largest odometry drift per run (all runs), m.
+    pub max_drift: MeanSd,
+}
+
+impl Summary {
+    pub fn new(world: &str, planner: &str, plant: &str, risk: f64, runs: &[RunOutcome]) -> Self {
+        let ok: Vec<&RunOutcome> = runs.iter().filter(|r| r.success).collect();
+        let failed = runs
+            .iter()
+            .filter(|r| !matches!(r.end, EpisodeEnd::Reached | EpisodeEnd::Collided))
+            .count();
+        Self {
+            world: world.into(),
+            planner: planner.into(),
+            plant: plant.into(),
+            risk,
+            runs: runs.len(),
+            success_rate: if runs.is_empty() { f64::NAN } else { 100.0 * ok.len() as f64 / runs.len() as f64 },
+            collided_runs: runs.iter().filter(|r| !r.collisions.is_empty()).count(),
+            failed_runs: failed,
+            execution_time: MeanSd::of(ok.iter().map(|r| r.execution_time)),
+            compute_time: MeanSd::of(ok.iter().map(|r| r.compute_time)),
+            scans: MeanSd::of(ok.iter().map(|r| r.scans as f64)),
+            max_drift: MeanSd::of(runs.iter().filter(|r| r.max_drift.is_finite()).map(|r| r.max_drift)),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mean_and_sample_sd() {
+        let m = MeanSd::of([1.0, 2.0, 3.0, 4.0]);
+        assert_eq!(m.mean, 2.5);
+        assert!((m.sd - (5.0f64 / 3.0).sqrt()).abs() < 1e-12);
+        assert_eq!(format!("{:.1}", m), "2.5 ± 1.3");
+        assert_eq!(MeanSd::of([]).to_string(), "-");
+    }
+}

@@ -1,0 +1,1 @@
+//! bliss umbrella crate

@@ -1,7 +1,7 @@
 //! One closed-loop episode: plan → verify → execute until a scan → re-plan from the new
 //! belief (receding horizon), on any [`Plant`].
 
-use bliss_planner::{verify_plan, Belief, Planner, Step, Vec2, World};
+use bliss_planner::{verify_plan, Belief, Planner, SolveStats, Step, Vec2, World};
 use serde::Serialize;
 
 use crate::plant::{Collision, Plant};
@@ -74,8 +74,21 @@ pub struct RunOutcome {
     pub final_goal_error: f64,
     /// Smallest verifier margin over the executed plans, m.
     pub min_plan_margin: f64,
+    /// One entry per planning call.
+    pub plan_log: Vec<PlanLogEntry>,
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub trace: Vec<TracePoint>,
+}
+
+/// What one planning call returned.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PlanLogEntry {
+    pub status: String,
+    pub stats: SolveStats,
+    /// Objective of the returned plan (NaN without one), s.
+    pub objective: f64,
+    pub moves: usize,
+    pub scans: usize,
 }
 
 /// Runs one episode of `planner` on `plant` in `world` with noise seed `seed`.
@@ -101,6 +114,7 @@ pub fn run_episode(
         max_drift: 0.0,
         final_goal_error: f64::NAN,
         min_plan_margin: f64::INFINITY,
+        plan_log: Vec::new(),
         trace: Vec::new(),
     };
     let mut belief = Belief::scanned_at(plant.estimate());
@@ -123,6 +137,13 @@ pub fn run_episode(
                 break;
             }
         };
+        out.plan_log.push(PlanLogEntry {
+            status: report.status.label().to_string(),
+            stats: report.stats,
+            objective: report.plan.as_ref().map_or(f64::NAN, |p| p.objective),
+            moves: report.plan.as_ref().map_or(0, |p| p.moves()),
+            scans: report.plan.as_ref().map_or(0, |p| p.scans()),
+        });
         let Some(plan) = report.plan.filter(|_| report.status.has_plan()) else {
             out.compute_time += t0.elapsed().as_secs_f64();
             out.end = EpisodeEnd::PlannerFailed { status: report.status.label().to_string() };

@@ -24,7 +24,7 @@
 
 use crate::config::PlannerConfig;
 use crate::geometry::{ConvexPolygon, Vec2};
-use crate::plan::Belief;
+use crate::plan::{Belief, Plan, Step};
 use crate::risk::RiskAllocation;
 use crate::world::World;
 
@@ -41,6 +41,20 @@ pub struct Layout {
     pub uy: Vec<Var>,
     pub scan: Vec<Var>,
     pub outside_goal: Vec<Var>,
+    pub abs_x: Vec<Var>,
+    pub abs_y: Vec<Var>,
+    pub moves_left: Vec<Var>,
+    /// Edge binaries of each (step, obstacle) that kept its chance constraint.
+    pub edge_choices: Vec<EdgeChoice>,
+}
+
+/// The edge binaries of obstacle `obstacle` on segment `step`–`step+1`.
+#[derive(Debug, Clone)]
+pub struct EdgeChoice {
+    pub step: usize,
+    pub obstacle: usize,
+    /// (edge index, binary)
+    pub edges: Vec<(usize, Var)>,
 }
 
 /// A built MILP with its layout and the risk allocation it used.
@@ -94,11 +108,6 @@ pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
     let v = cfg.max_speed;
     let sides = cfg.speed_polygon_sides;
     let v_in = v * (std::f64::consts::PI / sides as f64).cos();
-    let (lo, hi) = (world.bounds.lo(), world.bounds.hi());
-    let (lo, hi) = (
-        Vec2::new(lo.x.min(start.x), lo.y.min(start.y)),
-        Vec2::new(hi.x.max(start.x), hi.y.max(start.y)),
-    );
 
     let mut m = LinearModel::default();
     let mut layout = Layout {
@@ -110,6 +119,10 @@ pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
         uy: Vec::new(),
         scan: Vec::new(),
         outside_goal: Vec::new(),
+        abs_x: Vec::new(),
+        abs_y: Vec::new(),
+        moves_left: Vec::new(),
+        edge_choices: Vec::new(),
     };
     let mut abs_x = Vec::new();
     let mut abs_y = Vec::new();
@@ -119,7 +132,7 @@ pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
         unreachable |= blo.x > bhi.x || blo.y > bhi.y;
         layout.x.push(m.continuous(format!("x_{k}"), blo.x, bhi.x));
         layout.y.push(m.continuous(format!("y_{k}"), blo.y, bhi.y));
-        layout.tau.push(m.continuous(format!("tau_{k}"), 0.0, tau_max));
+        layout.tau.push(m.continuous(format!("tau_{k}"), 0.0, tau0 + k as f64 * dt));
         let g = m.binary(format!("g_{k}"));
         if k < n {
             m.set_cost(g, dt);
@@ -132,6 +145,11 @@ pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
     m.fix(layout.y[0], start.y);
     m.fix(layout.tau[0], tau0);
     m.fix(layout.outside_goal[n], 0.0);
+    // No step before this one can be in the goal set: too far to have arrived.
+    let first_arrival = (((start - world.goal).norm() - cfg.goal_tolerance) / cfg.step_length()).ceil().max(0.0) as usize;
+    for k in 0..first_arrival.min(n) {
+        m.fix(layout.outside_goal[k], 1.0);
+    }
     for k in 0..n {
         layout.ux.push(m.continuous(format!("ux_{k}"), -v, v));
         layout.uy.push(m.continuous(format!("uy_{k}"), -v, v));
@@ -141,11 +159,12 @@ pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
     }
 
     let goal = world.goal;
-    let max_l1 = (hi.x - lo.x) + (hi.y - lo.y);
-    let m_goal = (max_l1 - cfg.goal_tolerance).max(0.0);
-    let m_sigma = (rate * tau_max - (cfg.goal_sigma - sigma0)).max(0.0);
     for k in 0..=n {
         let (x, y, g) = (layout.x[k], layout.y[k], layout.outside_goal[k]);
+        let (blo, bhi) = reachable_box(world, start, k, n, cfg);
+        let max_l1 = (goal.x - blo.x).abs().max((bhi.x - goal.x).abs()) + (goal.y - blo.y).abs().max((bhi.y - goal.y).abs());
+        let m_goal = (max_l1 - cfg.goal_tolerance).max(0.0);
+        let m_sigma = (rate * (tau0 + k as f64 * dt) - (cfg.goal_sigma - sigma0)).max(0.0);
         m.ge(format!("absx_pos_{k}"), vec![(abs_x[k], 1.0), (x, -1.0)], -goal.x);
         m.ge(format!("absx_neg_{k}"), vec![(abs_x[k], 1.0), (x, 1.0)], goal.x);
         m.ge(format!("absy_pos_{k}"), vec![(abs_y[k], 1.0), (y, -1.0)], -goal.y);
@@ -169,16 +188,45 @@ pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
             m.le(format!("speed_scan_{k}_{j}"), vec![(ux, c), (uy, sn), (s, v_in)], v_in);
             m.le(format!("speed_goal_{k}_{j}"), vec![(ux, c), (uy, sn), (g, -v_in)], 0.0);
         }
+        // A scan must be able to reset any τₖ ≤ τ₀ + k·Δt.
+        let m_clock = tau0 + (k + 1) as f64 * dt;
         m.ge(
             format!("clock_{k}"),
-            vec![(layout.tau[k + 1], 1.0), (layout.tau[k], -1.0), (g, -dt), (s, tau_max + dt)],
+            vec![(layout.tau[k + 1], 1.0), (layout.tau[k], -1.0), (g, -dt), (s, m_clock)],
             0.0,
         );
         m.le(format!("scan_outside_goal_{k}"), vec![(s, 1.0), (g, -1.0)], 0.0);
+        // Once in the goal set, stay (valid: the robot is stopped there, and staying is free).
+        m.le(format!("goal_monotone_{k}"), vec![(layout.outside_goal[k + 1], 1.0), (g, -1.0)], 0.0);
+    }
+
+    // Distance-to-go cuts. Rₖ = number of Move steps from k on; every direction c gives
+    // c·(goal − pₖ) ≤ ε_g + L·Rₖ, because each Move covers at most L and p_N ends within
+    // ε_g of the goal. They make the LP bound count the steps still needed.
+    let l = cfg.step_length();
+    let remaining: Vec<Var> = (0..=n).map(|k| m.continuous(format!("moves_left_{k}"), 0.0, (n - k) as f64)).collect();
+    m.fix(remaining[n], 0.0);
+    layout.moves_left = remaining.clone();
+    const CUT_DIRECTIONS: usize = 8;
+    for k in 0..n {
+        m.equal(
+            format!("moves_left_rec_{k}"),
+            vec![(remaining[k], 1.0), (remaining[k + 1], -1.0), (layout.outside_goal[k], -1.0), (layout.scan[k], 1.0)],
+            0.0,
+        );
+        for j in 0..CUT_DIRECTIONS {
+            let a = std::f64::consts::TAU * j as f64 / CUT_DIRECTIONS as f64;
+            let c = Vec2::new(a.cos(), a.sin());
+            // L·Rₖ + c·pₖ ≥ c·goal − ε_g
+            m.ge(
+                format!("dist_to_go_{k}_{j}"),
+                vec![(remaining[k], l), (layout.x[k], c.x), (layout.y[k], c.y)],
+                c.dot(goal) - cfg.goal_tolerance,
+            );
+        }
     }
 
     // Chance constraints.
-    let l = cfg.step_length();
     for (o, poly) in polygons.iter().enumerate() {
         for k in 0..n {
             let sigma_max = sigma0 + rate * (tau0 + (k + 1) as f64 * dt).min(tau_max);
@@ -209,10 +257,27 @@ pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
             if big_m.iter().any(|mm| mm[0] <= 0.0 && mm[1] <= 0.0) {
                 continue;
             }
+            // An edge that no reachable point can clear by κσ₀ at one of the ends can never
+            // be the chosen edge.
+            let usable: Vec<bool> = poly
+                .edges()
+                .iter()
+                .map(|e| {
+                    [0, 1].iter().all(|&end| {
+                        let (blo, bhi) = boxes[end];
+                        max_inside_depth(-e.normal, -e.offset, blo, bhi) >= kappa * sigma0
+                    })
+                })
+                .collect();
             let mut zs = Vec::with_capacity(poly.edges().len());
+            let mut choice = EdgeChoice { step: k, obstacle: o, edges: Vec::new() };
             for (i, e) in poly.edges().iter().enumerate() {
+                if !usable[i] {
+                    continue;
+                }
                 let z = m.binary(format!("z_{k}_{o}_{i}"));
                 zs.push((z, 1.0));
+                choice.edges.push((i, z));
                 for (end, &j) in ends.iter().enumerate() {
                     let mm = big_m[i][end].max(0.0);
                     // nᵢ·pⱼ − κ r τⱼ − M z ≥ bᵢ + κσ₀ − M
@@ -228,9 +293,86 @@ pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
                     );
                 }
             }
+            // With no usable edge this row is 0 ≥ 1: infeasible, as it should be.
             m.ge(format!("edge_choice_{k}_{o}"), zs, 1.0);
+            layout.edge_choices.push(choice);
         }
     }
+    layout.abs_x = abs_x;
+    layout.abs_y = abs_y;
 
     Formulation { model: m, unreachable, layout, risk }
+}
+
+impl Formulation {
+    /// A full column assignment for `plan` (a MIP start), or `None` if the plan does not
+    /// fit this model (longer than N, or a segment clear of an obstacle only by different
+    /// edges at its two ends, which the MILP's rule does not allow).
+    pub fn assignment(&self, world: &World, plan: &Plan) -> Option<Vec<f64>> {
+        let cfg = &world.planner;
+        let l = &self.layout;
+        let n = l.horizon;
+        if plan.steps.len() > n {
+            return None;
+        }
+        let mut v = vec![0.0; self.model.columns.len()];
+        let mut p = plan.start.position;
+        let mut t = plan.start.time_since_scan;
+        let mut points = vec![(p, t)];
+        for k in 0..n {
+            let step = plan.steps.get(k);
+            let (g, s) = match step {
+                Some(Step::Scan) => (1.0, 1.0),
+                Some(Step::Move { .. }) => (1.0, 0.0),
+                None => (0.0, 0.0),
+            };
+            v[l.outside_goal[k].0] = g;
+            v[l.scan[k].0] = s;
+            let mut next = p;
+            match step {
+                Some(Step::Scan) => t = 0.0,
+                Some(Step::Move { to, .. }) => {
+                    next = *to;
+                    t += cfg.step_time;
+                }
+                None => {}
+            }
+            v[l.ux[k].0] = (next.x - p.x) / cfg.step_time;
+            v[l.uy[k].0] = (next.y - p.y) / cfg.step_time;
+            p = next;
+            points.push((p, t));
+        }
+        let mut moves_left = 0.0;
+        for k in (0..=n).rev() {
+            let (pk, tk) = points[k];
+            v[l.x[k].0] = pk.x;
+            v[l.y[k].0] = pk.y;
+            v[l.tau[k].0] = tk;
+            v[l.abs_x[k].0] = (pk.x - world.goal.x).abs();
+            v[l.abs_y[k].0] = (pk.y - world.goal.y).abs();
+            if k < n && matches!(plan.steps.get(k), Some(Step::Move { .. })) {
+                moves_left += 1.0;
+            }
+            v[l.moves_left[k].0] = moves_left;
+        }
+        let polygons = world.inflated_polygons();
+        let model = cfg.uncertainty;
+        for c in &l.edge_choices {
+            let poly = &polygons[c.obstacle];
+            let ((a, ta), (b, tb)) = (points[c.step], points[c.step + 1]);
+            let best = c.edges.iter().max_by(|(i, _), (j, _)| {
+                let margin = |e: usize| {
+                    let h = poly.edges()[e];
+                    (h.outside_distance(a) - self.risk.kappa * model.sigma(ta))
+                        .min(h.outside_distance(b) - self.risk.kappa * model.sigma(tb))
+                };
+                margin(*i).total_cmp(&margin(*j))
+            })?;
+            v[best.1 .0] = 1.0;
+        }
+        if std::env::var_os("BLISS_DEBUG_START").is_some() {
+            eprintln!("MIP start worst violation: {:?}", self.model.worst_violation(&v));
+        }
+        Some(v)
+    }
 }

@@ -26,12 +26,16 @@ pub struct SolveOutcome {
 }
 
 /// Extra knobs a caller may set on top of [`SolverSettings`].
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Default)]
 pub struct SolveOptions {
     /// Absolute gap at which to stop. Sound when every solution's objective lies on a
     /// lattice coarser than it (the planner uses just under one Move step's cost).
     pub absolute_gap: Option<f64>,
+    /// A feasible assignment of every column to start from (a MIP start).
+    pub start: Option<Vec<f64>>,
 }
+
+
 
 fn to_highs(model: &LinearModel) -> (RowProblem, Vec<highs::Col>) {
     let mut p = RowProblem::default();
@@ -72,7 +76,13 @@ pub fn solve(model: &LinearModel, settings: &SolverSettings, options: SolveOptio
     let t0 = Instant::now();
     let (problem, _) = to_highs(model);
     let mut m = problem.try_optimise(Sense::Minimise).map_err(|e| PlannerError::Solver(format!("{e:?}")))?;
-    m.make_quiet();
+    // BLISS_SOLVER_LOG=1 shows HiGHS's own log on stdout (for diagnosing slow solves).
+    if std::env::var_os("BLISS_SOLVER_LOG").is_none() {
+        m.make_quiet();
+    } else {
+        m.set_option("output_flag", true);
+        m.set_option("log_to_console", true);
+    }
     m.set_threads(NonZeroU32::new(settings.threads.max(1)).expect("threads >= 1"));
     m.set_option("time_limit", settings.time_limit);
     m.set_option("mip_rel_gap", settings.mip_gap);
@@ -81,6 +91,9 @@ pub fn solve(model: &LinearModel, settings: &SolverSettings, options: SolveOptio
     }
     // Deterministic regardless of the machine's core count.
     m.set_option("random_seed", 0_i32);
+    if let Some(start) = &options.start {
+        m.try_set_solution(Some(start), None, None, None).map_err(|e| PlannerError::Solver(format!("MIP start: {e:?}")))?;
+    }
     let solved = m.try_solve().map_err(|e| PlannerError::Solver(format!("{e:?}")))?;
     let wall_time = t0.elapsed().as_secs_f64();
     let has_solution = solved.primal_solution_status() == HighsSolutionStatus::Feasible;

@@ -31,6 +31,21 @@ impl MilpPlanner {
     }
 }
 
+impl MilpPlanner {
+    /// A feasible starting solution from the risk-aware single-scan heuristic, when it
+    /// finds one that fits the model.
+    fn incumbent(&self, world: &World, belief: &Belief, f: &Formulation) -> Option<Vec<f64>> {
+        let cfg = &world.planner;
+        // Just inside the MILP's speed polygon.
+        let step = cfg.step_length() * (std::f64::consts::PI / cfg.speed_polygon_sides as f64).cos() * (1.0 - 1e-6);
+        // Larger clearances make corner-wrapping steps satisfy the MILP's one-edge rule.
+        [0.0, 0.25, 0.5, 1.0].iter().find_map(|&b| {
+            let plan = crate::heuristic::single_scan_plan(world, belief, step, f.layout.horizon, b * step)?;
+            f.assignment(world, &plan)
+        })
+    }
+}
+
 /// Reads the plan out of a solution: steps until the goal indicator drops to 0.
 fn extract_plan(world: &World, belief: &Belief, f: &Formulation, values: &[f64], objective: f64) -> Plan {
     let cfg = &world.planner;
@@ -78,7 +93,8 @@ impl Planner for MilpPlanner {
         // a whole number of steps; then a gap just under one step proves optimality.
         let ratio = cfg.scan_time / cfg.step_time;
         let absolute_gap = ((ratio - ratio.round()).abs() < 1e-9).then_some(0.999 * cfg.step_time);
-        let out = solve(&f.model, &cfg.solver, SolveOptions { absolute_gap })?;
+        let start = self.incumbent(world, belief, &f);
+        let out = solve(&f.model, &cfg.solver, SolveOptions { absolute_gap, start })?;
         stats.gap = out.gap;
         // HiGHS reports the relative gap; on the lattice an absolute gap below one step is a
         // proof of optimality.

@@ -155,6 +155,20 @@ fn print_episode(world: &World, r: &RunOutcome) {
     }
     println!("ET             {:.2} s ({} moves, {} scans)", r.execution_time, r.moves, r.scans);
     println!("CT             {:.3} s over {} planning calls", r.compute_time, r.plans);
+    for (i, p) in r.plan_log.iter().enumerate() {
+        println!(
+            "  plan {}: {} in {:.3} s, N = {}, {} binaries, {} rows, objective {:.2} s ({} moves, {} scans)",
+            i + 1,
+            p.status,
+            p.stats.wall_time,
+            p.stats.horizon,
+            p.stats.binaries,
+            p.stats.rows,
+            p.objective,
+            p.moves,
+            p.scans
+        );
+    }
     println!("max drift      {:.3} m", r.max_drift);
     println!("goal error     {:.3} m (true position)", r.final_goal_error);
     println!("seed           {}", r.seed);

@@ -35,15 +35,16 @@ impl PartialOrd for Open {
 
 /// A plan that moves blind from `belief` to the goal and scans once there, keeping every
 /// chance constraint; `None` if the heuristic finds none. `step_length` is the distance of
-/// one Move (at most the speed limit × step time), `horizon` the plan's N, `buffer` the
-/// extra clearance kept beyond κσ (at least ¾ of a grid cell is always kept).
-pub fn single_scan_plan(world: &World, belief: &Belief, step_length: f64, horizon: usize, buffer: f64) -> Option<Plan> {
+/// one Move (at most the speed limit × step time), `horizon` the plan's N (it sets the
+/// risk allocation and the longest plan allowed).
+pub fn single_scan_plan(world: &World, belief: &Belief, step_length: f64, horizon: usize) -> Option<Plan> {
     let cfg = &world.planner;
     let model = cfg.uncertainty;
     let obstacles = world.inflated_polygons();
     let kappa = RiskAllocation::new(cfg, obstacles.len(), horizon).kappa;
     let res = cfg.two_stage.grid_resolution;
-    let buffer = buffer.max(0.75 * res);
+    // Cell centres stand for the whole cell: keep ¾ of a cell more than κσ.
+    let buffer = 0.75 * res;
     let speed = step_length / cfg.step_time;
     let t0 = belief.time_since_scan;
     let sigma_at = |dist: f64| model.sigma(t0 + dist / speed);
@@ -95,8 +96,6 @@ pub fn single_scan_plan(world: &World, belief: &Belief, step_length: f64, horizo
         }
     }
     if !best[g].is_finite() {
-        let (bc, bd) = (0..nx*ny).filter(|&c| best[c].is_finite()).map(|c| (c, (center(c)-world.goal).norm())).min_by(|a,b| a.1.total_cmp(&b.1)).unwrap();
-        eprintln!("heuristic: no path; closest {:?} at {bd} dist {} clearance {}", center(bc), best[bc], clearance[bc]);
         return None;
     }
     let mut cells = vec![g];
@@ -140,13 +139,11 @@ pub fn single_scan_plan(world: &World, belief: &Belief, step_length: f64, horizo
         steps.push(Step::Scan);
     }
     if steps.len() > horizon {
-        eprintln!("heuristic: too long {}", steps.len());
         return None;
     }
     let mut plan = Plan { start: *belief, steps, horizon, objective: 0.0 };
     plan.objective = plan.execution_time(cfg);
-    let v = verify_plan(world, &plan); if !v.is_valid() { eprintln!("heuristic rejected: {:?}", &v.violations[..1]); }
-    v.is_valid().then_some(plan)
+    verify_plan(world, &plan).is_valid().then_some(plan)
 }
 
 #[cfg(test)]
@@ -166,7 +163,7 @@ vertices = [[3.5, 3.5], [6.5, 3.5], [6.5, 6.5], [3.5, 6.5]]
             "t",
         )
         .unwrap();
-        let plan = single_scan_plan(&w, &Belief::scanned_at(w.start), 0.49, 60, 0.0).unwrap();
+        let plan = single_scan_plan(&w, &Belief::scanned_at(w.start), 0.49, 60).unwrap();
         assert_eq!(plan.scans(), 1);
         assert!(matches!(plan.steps.last(), Some(Step::Scan)));
         assert!(verify_plan(&w, &plan).is_valid());

@@ -204,3 +204,51 @@ mod tests {
         assert!(!single_edge);
     }
 }
+
+#[cfg(test)]
+mod plan_tests {
+    use super::*;
+    use crate::plan::Belief;
+
+    fn block_world() -> World {
+        World::from_toml_str(
+            "name='t'\nstart=[0.0,0.0]\ngoal=[10.0,10.0]\nbounds={min=[-1.0,-1.0],max=[11.0,11.0]}\n\
+             [[obstacles]]\nname='block'\nvertices=[[3.5,3.5],[6.5,3.5],[6.5,6.5],[3.5,6.5]]\n",
+            "t",
+        )
+        .unwrap()
+    }
+
+    fn straight_plan(w: &World, n: usize) -> Plan {
+        let model = w.planner.uncertainty;
+        let mut steps: Vec<Step> = (1..=n)
+            .map(|k| Step::Move { to: w.goal.scale(k as f64 / n as f64), sigma: model.sigma(k as f64 * 0.5) })
+            .collect();
+        steps.push(Step::Scan);
+        Plan { start: Belief::scanned_at(w.start), steps, horizon: 60, objective: 0.0 }
+    }
+
+    #[test]
+    fn rejects_a_plan_through_the_block() {
+        let w = block_world();
+        let v = verify_plan(&w, &straight_plan(&w, 29));
+        assert!(!v.is_valid());
+        assert!(v.violations.iter().any(|x| matches!(x, Violation::ChanceConstraint { obstacle, .. } if obstacle == "block")));
+        assert!(v.min_margin < 0.0);
+    }
+
+    #[test]
+    fn rejects_too_fast_wrong_sigma_and_unfinished_plans() {
+        let w = block_world();
+        let v = verify_plan(&w, &straight_plan(&w, 10));
+        assert!(v.violations.iter().any(|x| matches!(x, Violation::TooFast { .. })));
+        let mut p = straight_plan(&w, 29);
+        p.steps.pop();
+        if let Some(Step::Move { sigma, .. }) = p.steps.first_mut() {
+            *sigma = 0.0;
+        }
+        let v = verify_plan(&w, &p);
+        assert!(v.violations.iter().any(|x| matches!(x, Violation::SigmaMismatch { step: 0, .. })));
+        assert!(v.violations.iter().any(|x| matches!(x, Violation::NotInGoal { .. })));
+    }
+}

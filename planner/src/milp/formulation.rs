@@ -93,6 +93,14 @@ fn max_inside_depth(normal: Vec2, offset: f64, lo: Vec2, hi: Vec2) -> f64 {
     offset - normal.dot(Vec2::new(px, py))
 }
 
+/// Fewest scans any plan from `belief` needs: one if even the straight dash to the goal
+/// ends with σ above the goal bound.
+pub fn min_scans(world: &World, belief: &Belief) -> usize {
+    let cfg = &world.planner;
+    let moves = (((world.goal - belief.position).norm() - cfg.goal_tolerance) / cfg.step_length()).ceil().max(0.0);
+    usize::from(cfg.uncertainty.sigma(belief.time_since_scan + moves * cfg.step_time) > cfg.goal_sigma + 1e-12)
+}
+
 /// Builds the MILP for planning from `belief` in `world` with horizon `n`.
 pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
     let cfg = &world.planner;
@@ -198,6 +206,13 @@ pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
         m.le(format!("scan_outside_goal_{k}"), vec![(s, 1.0), (g, -1.0)], 0.0);
         // Once in the goal set, stay (valid: the robot is stopped there, and staying is free).
         m.le(format!("goal_monotone_{k}"), vec![(layout.outside_goal[k + 1], 1.0), (g, -1.0)], 0.0);
+    }
+
+    // Scan-count cut: the LP relaxation would otherwise pay for the forced final scan
+    // only fractionally.
+    let scans_needed = min_scans(world, belief);
+    if scans_needed > 0 {
+        m.ge("min_scans", layout.scan.iter().map(|&s| (s, 1.0)).collect(), scans_needed as f64);
     }
 
     // Distance-to-go cuts. Rₖ = number of Move steps from k on; every direction c gives

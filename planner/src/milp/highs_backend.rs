@@ -148,7 +148,7 @@ mod tests {
 
     fn knapsack() -> LinearModel {
         // min −(5a + 4b + 3c) s.t. 2a + 3b + c ≤ 5, 4a + b + 2c ≤ 11, 3a + 4b + 2c ≤ 8, binary.
-        // Optimum a = 1, b = 0, c = 1 → −8 (hand-checked over the 8 assignments).
+        // Optimum a = b = 1, c = 0 → −9 (a+b+c breaks r1; a+c gives −8, b+c −7).
         let mut m = LinearModel::default();
         let a = m.binary("a");
         let b = m.binary("b");
@@ -166,9 +166,9 @@ mod tests {
     fn solves_a_hand_checked_knapsack() {
         let out = solve(&knapsack(), &SolverSettings::default(), SolveOptions::default()).unwrap();
         assert_eq!(out.status, PlanStatus::Optimal);
-        assert!((out.objective + 8.0).abs() < 1e-9);
+        assert!((out.objective + 9.0).abs() < 1e-9);
         let v = out.values.unwrap();
-        assert_eq!([v[0].round(), v[1].round(), v[2].round()], [1.0, 0.0, 1.0]);
+        assert_eq!([v[0].round(), v[1].round(), v[2].round()], [1.0, 1.0, 0.0]);
     }
 
     #[test]
@@ -197,7 +197,7 @@ mod tests {
             let rc = unsafe { highs_sys::Highs_readModel(h.as_mut_ptr(), c_path.as_ptr()) };
             assert_eq!(rc, 0);
             let solved = h.solve();
-            assert!((solved.objective_value() + 8.0).abs() < 1e-9, "{ext}");
+            assert!((solved.objective_value() + 9.0).abs() < 1e-9, "{ext}");
         }
         assert!(export(&knapsack(), &dir.join("k.txt")).is_err());
         std::fs::remove_dir_all(&dir).ok();

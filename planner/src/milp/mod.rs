@@ -12,7 +12,7 @@ use crate::plan::{Belief, Plan, PlanReport, PlanStatus, SolveStats, Step};
 use crate::planner::{planning_horizon, Planner};
 use crate::world::World;
 
-use formulation::{build, Formulation};
+use formulation::{build, min_scans, Formulation};
 use highs_backend::{solve, SolveOptions};
 
 /// The paper's planner: a chance-constrained MILP over Move/Scan steps.
@@ -20,9 +20,30 @@ use highs_backend::{solve, SolveOptions};
 pub struct MilpPlanner;
 
 impl MilpPlanner {
-    /// Builds the MILP this planner would solve from `belief` (for export or inspection).
+    /// Builds the MILP this planner would solve from `belief` (for export or inspection),
+    /// with the heuristic plan that seeds it, if any.
+    ///
+    /// The horizon is the automatic (or configured) one, shortened to the longest plan
+    /// that could still beat the heuristic's (which loses nothing: see `steps_to_beat`).
+    pub fn formulate_with_start(&self, world: &World, belief: &Belief) -> (Formulation, Option<Plan>) {
+        let cfg = &world.planner;
+        let n_full = planning_horizon(world, belief);
+        let seed = crate::heuristic::single_scan_plan(world, belief, inscribed_step(cfg), n_full);
+        let n = match &seed {
+            Some(p) => n_full.min(steps_to_beat(cfg, p.objective, min_scans(world, belief))).max(p.steps.len()),
+            None => n_full,
+        };
+        let f = build(world, belief, n);
+        let seed = seed.map(|mut p| {
+            p.horizon = n;
+            p
+        });
+        (f, seed)
+    }
+
+    /// The MILP this planner would solve from `belief`.
     pub fn formulate(&self, world: &World, belief: &Belief) -> Formulation {
-        build(world, belief, planning_horizon(world, belief))
+        self.formulate_with_start(world, belief).0
     }
 
     /// Writes the MILP for `belief` to `path` (`.mps` or `.lp`).
@@ -31,19 +52,17 @@ impl MilpPlanner {
     }
 }
 
-impl MilpPlanner {
-    /// A feasible starting solution from the risk-aware single-scan heuristic, when it
-    /// finds one that fits the model.
-    fn incumbent(&self, world: &World, belief: &Belief, f: &Formulation) -> Option<Vec<f64>> {
-        let cfg = &world.planner;
-        // Just inside the MILP's speed polygon.
-        let step = cfg.step_length() * (std::f64::consts::PI / cfg.speed_polygon_sides as f64).cos() * (1.0 - 1e-6);
-        // Larger clearances make corner-wrapping steps satisfy the MILP's one-edge rule.
-        [0.0, 0.25, 0.5, 1.0].iter().find_map(|&b| {
-            let plan = crate::heuristic::single_scan_plan(world, belief, step, f.layout.horizon, b * step)?;
-            f.assignment(world, &plan)
-        })
-    }
+/// Just inside the MILP's speed polygon: the step length a heuristic plan may use.
+fn inscribed_step(cfg: &crate::config::PlannerConfig) -> f64 {
+    cfg.step_length() * (std::f64::consts::PI / cfg.speed_polygon_sides as f64).cos() * (1.0 - 1e-6)
+}
+
+/// Longest plan that can still beat `objective`: with s ≥ `scans` scans it has at most
+/// (objective − s·T_scan)/Δt moves, and more scans only leave fewer steps. So a horizon of
+/// this many steps loses no plan better than the incumbent.
+fn steps_to_beat(cfg: &crate::config::PlannerConfig, objective: f64, scans: usize) -> usize {
+    let moves = ((objective - scans as f64 * cfg.scan_time) / cfg.step_time + 1e-9).floor().max(0.0) as usize;
+    moves + scans
 }
 
 /// Reads the plan out of a solution: steps until the goal indicator drops to 0.
@@ -76,7 +95,7 @@ impl Planner for MilpPlanner {
     fn plan(&self, world: &World, belief: &Belief) -> Result<PlanReport, PlannerError> {
         let t0 = Instant::now();
         let cfg = &world.planner;
-        let f = self.formulate(world, belief);
+        let (f, seed) = self.formulate_with_start(world, belief);
         let mut stats = SolveStats {
             wall_time: 0.0,
             horizon: f.layout.horizon,
@@ -93,7 +112,7 @@ impl Planner for MilpPlanner {
         // a whole number of steps; then a gap just under one step proves optimality.
         let ratio = cfg.scan_time / cfg.step_time;
         let absolute_gap = ((ratio - ratio.round()).abs() < 1e-9).then_some(0.999 * cfg.step_time);
-        let start = self.incumbent(world, belief, &f);
+        let start = seed.as_ref().and_then(|p| f.assignment(world, p));
         let out = solve(&f.model, &cfg.solver, SolveOptions { absolute_gap, start })?;
         stats.gap = out.gap;
         // HiGHS reports the relative gap; on the lattice an absolute gap below one step is a
@@ -107,5 +126,142 @@ impl Planner for MilpPlanner {
         let plan = out.values.as_ref().map(|v| extract_plan(world, belief, &f, v, out.objective));
         stats.wall_time = t0.elapsed().as_secs_f64();
         Ok(PlanReport { status, plan, stats })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Vec2;
+    use crate::verify::verify_plan;
+
+    fn world(goal: [f64; 2], obstacles: &str, planner: &str) -> World {
+        let text = format!(
+            "name = \"t\"\nstart = [0.0, 0.0]\ngoal = [{}, {}]\nbounds = {{ min = [-1.0, -3.0], max = [9.0, 3.0] }}\n{obstacles}\n[planner]\n{planner}\n",
+            goal[0], goal[1]
+        );
+        World::from_toml_str(&text, "test").unwrap()
+    }
+
+    fn plan(w: &World) -> PlanReport {
+        MilpPlanner.plan(w, &Belief::scanned_at(w.start)).unwrap()
+    }
+
+    /// Moves needed along +x: the speed polygon has a face normal to x, so one step covers
+    /// L·cos(π/M).
+    fn straight_moves(w: &World, distance: f64) -> f64 {
+        let c = &w.planner;
+        ((distance - c.goal_tolerance) / (c.step_length() * (std::f64::consts::PI / c.speed_polygon_sides as f64).cos()))
+            .ceil()
+    }
+
+    #[test]
+    fn empty_world_straight_line_closed_form() {
+        let w = world([4.0, 0.0], "", "");
+        let r = plan(&w);
+        assert_eq!(r.status, PlanStatus::Optimal);
+        let p = r.plan.unwrap();
+        // ceil(3.75 / 0.4904) = 8 moves, then σ(4 s) = 0.22 > 0.1 forces one scan.
+        let moves = straight_moves(&w, 4.0);
+        assert_eq!(moves, 8.0);
+        assert_eq!(p.moves(), 8);
+        assert_eq!(p.scans(), 1);
+        assert!((p.objective - (moves * 0.5 + 100.0)).abs() < 1e-6, "{}", p.objective);
+        assert!((p.execution_time(&w.planner) - p.objective).abs() < 1e-9);
+        assert!(verify_plan(&w, &p).is_valid());
+    }
+
+    #[test]
+    fn short_hop_needs_no_scan() {
+        let w = world([1.0, 0.0], "", "");
+        let p = plan(&w).plan.unwrap();
+        // 2 moves; σ(1 s) = 0.07 ≤ 0.1, so no scan.
+        assert_eq!((p.moves(), p.scans()), (2, 0));
+        assert!((p.objective - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn one_obstacle_detour_between_closed_form_bounds() {
+        // A 1 m × 2 m block across the line; with σ held constant (rate 0) the mean must
+        // clear its corners by κσ₀. The shortest path passes (3.5 − m, 1 + m)–(4.5 + m, 1 + m)
+        // (or the mirror), m = κσ₀ + … ; its steps are bounded by the exact polyline length
+        // over the longest and the shortest step.
+        let obstacle = "[[obstacles]]\nvertices = [[3.5, -1.0], [4.5, -1.0], [4.5, 1.0], [3.5, 1.0]]\n";
+        let w = world([8.0, 0.0], obstacle, "goal_sigma = 0.5\n[planner.uncertainty]\nsigma_rate = 0.0\nsigma_scan = 0.1\n");
+        let r = plan(&w);
+        assert_eq!(r.status, PlanStatus::Optimal);
+        let p = r.plan.unwrap();
+        assert_eq!(p.scans(), 0);
+        let m = crate::risk::normal_quantile(0.9) * 0.1;
+        let (a, b) = (Vec2::new(3.5, 1.0 + m), Vec2::new(4.5, 1.0 + m));
+        let exact = a.norm() + (b - a).norm() + (Vec2::new(8.0, 0.0) - b).norm() - w.planner.goal_tolerance;
+        let (long_step, short_step) = (0.5, 0.5 * (std::f64::consts::PI / 16.0).cos());
+        let moves = p.moves() as f64;
+        assert!(moves >= (exact / long_step).floor() && moves <= (exact / short_step).ceil() + 1.0, "{moves} moves, path {exact}");
+        assert!(moves > straight_moves(&w, 8.0), "the block must cost a detour");
+        assert!(verify_plan(&w, &p).is_valid());
+    }
+
+    #[test]
+    fn narrow_gap_forces_a_scan_before_it() {
+        // A wall from bound to bound with a 0.6 m gap at y = 0, 6 m from the start: at
+        // σ(6 s) = 0.32 the gap is far too narrow (needs 2·1.64·σ), right after a scan it
+        // is wide enough. So the optimum scans before the gap and at the goal.
+        let obstacles = "[[obstacles]]\nvertices = [[6.0, 0.3], [6.5, 0.3], [6.5, 3.0], [6.0, 3.0]]\n\
+                         [[obstacles]]\nvertices = [[6.0, -3.0], [6.5, -3.0], [6.5, -0.3], [6.0, -0.3]]\n";
+        let w = world([8.0, 0.0], obstacles, "");
+        let r = plan(&w);
+        assert!(r.status.has_plan(), "{:?}", r.status);
+        let p = r.plan.unwrap();
+        assert_eq!(p.scans(), 2);
+        let first_scan = p.steps.iter().position(|s| matches!(s, Step::Scan)).unwrap();
+        let before = p.waypoints()[first_scan];
+        assert!(before.x < 6.0, "scan before entering the gap, at x = {}", before.x);
+        assert!(verify_plan(&w, &p).is_valid());
+    }
+
+    #[test]
+    fn sealed_goal_is_infeasible() {
+        let wall = "[[obstacles]]\nvertices = [[5.0, -3.0], [5.5, -3.0], [5.5, 3.0], [5.0, 3.0]]\n";
+        let w = world([8.0, 0.0], wall, "horizon = 30");
+        let r = plan(&w);
+        assert_eq!(r.status, PlanStatus::Infeasible);
+        assert!(r.plan.is_none());
+    }
+
+    #[test]
+    fn horizon_too_short_is_infeasible() {
+        let w = world([8.0, 0.0], "", "horizon = 5");
+        assert_eq!(plan(&w).status, PlanStatus::Infeasible);
+    }
+
+    #[test]
+    fn exported_model_solves_to_the_same_objective() {
+        let w = world([4.0, 0.0], "[[obstacles]]\nvertices = [[2.0, -0.5], [2.5, -0.5], [2.5, 0.5], [2.0, 0.5]]\n", "");
+        let b = Belief::scanned_at(w.start);
+        let ours = plan(&w).plan.unwrap().objective;
+        let path = std::env::temp_dir().join(format!("bliss-milp-{}.mps", std::process::id()));
+        MilpPlanner.export_model(&w, &b, &path).unwrap();
+        let mut h = highs::Model::new(highs::RowProblem::default());
+        h.make_quiet();
+        let c = std::ffi::CString::new(path.to_string_lossy().as_bytes()).unwrap();
+        assert_eq!(unsafe { highs_sys::Highs_readModel(h.as_mut_ptr(), c.as_ptr()) }, 0);
+        let solved = h.solve();
+        assert!((solved.objective_value() - ours).abs() < 1e-6, "{} vs {ours}", solved.objective_value());
+        std::fs::remove_file(path).ok();
+    }
+
+    #[test]
+    fn episode_semantics_is_more_conservative() {
+        let obstacle = "[[obstacles]]\nvertices = [[2.0, -1.0], [3.0, -1.0], [3.0, 1.0], [2.0, 1.0]]\n";
+        let per_step = world([6.0, 0.0], obstacle, "");
+        let episode = world([6.0, 0.0], obstacle, "risk_semantics = \"episode\"");
+        let a = plan(&per_step).plan.unwrap();
+        let b = plan(&episode).plan.unwrap();
+        let ma = verify_plan(&per_step, &a);
+        let mb = verify_plan(&episode, &b);
+        assert!(mb.kappa > ma.kappa + 0.5);
+        assert!(b.objective >= a.objective);
+        assert!(mb.is_valid() && ma.is_valid());
     }
 }

@@ -44,7 +44,10 @@ pub struct UncertaintyModel {
 
 impl Default for UncertaintyModel {
     fn default() -> Self {
-        Self { sigma_scan: 0.02, sigma_rate: 0.05 }
+        Self {
+            sigma_scan: 0.02,
+            sigma_rate: 0.05,
+        }
     }
 }
 
@@ -70,7 +73,11 @@ pub struct SolverSettings {
 
 impl Default for SolverSettings {
     fn default() -> Self {
-        Self { time_limit: 60.0, mip_gap: 1e-4, threads: 1 }
+        Self {
+            time_limit: 60.0,
+            mip_gap: 1e-4,
+            threads: 1,
+        }
     }
 }
 
@@ -84,7 +91,9 @@ pub struct TwoStageSettings {
 
 impl Default for TwoStageSettings {
     fn default() -> Self {
-        Self { grid_resolution: 0.1 }
+        Self {
+            grid_resolution: 0.1,
+        }
     }
 }
 
@@ -156,23 +165,57 @@ impl PlannerConfig {
             if ok && value.is_finite() {
                 Ok(())
             } else {
-                Err(ConfigError::OutOfRange { field, value, expected })
+                Err(ConfigError::OutOfRange {
+                    field,
+                    value,
+                    expected,
+                })
             }
         };
         let r = self.risk;
         range("risk", r, r > 0.0 && r < 1.0, "in (0, 1)")?;
-        range("horizon_factor", self.horizon_factor, self.horizon_factor >= 1.0, ">= 1")?;
+        range(
+            "horizon_factor",
+            self.horizon_factor,
+            self.horizon_factor >= 1.0,
+            ">= 1",
+        )?;
         range("step_time", self.step_time, self.step_time > 0.0, "> 0 s")?;
         range("scan_time", self.scan_time, self.scan_time >= 0.0, ">= 0 s")?;
         range("max_speed", self.max_speed, self.max_speed > 0.0, "> 0 m/s")?;
         let sides = self.speed_polygon_sides as f64;
-        range("speed_polygon_sides", sides, self.speed_polygon_sides >= 4, ">= 4")?;
-        range("goal_tolerance", self.goal_tolerance, self.goal_tolerance > 0.0, "> 0 m")?;
-        range("goal_sigma", self.goal_sigma, self.goal_sigma > 0.0, "> 0 m")?;
+        range(
+            "speed_polygon_sides",
+            sides,
+            self.speed_polygon_sides >= 4,
+            ">= 4",
+        )?;
+        range(
+            "goal_tolerance",
+            self.goal_tolerance,
+            self.goal_tolerance > 0.0,
+            "> 0 m",
+        )?;
+        range(
+            "goal_sigma",
+            self.goal_sigma,
+            self.goal_sigma > 0.0,
+            "> 0 m",
+        )?;
         range("inflation", self.inflation, self.inflation >= 0.0, ">= 0 m")?;
         let u = self.uncertainty;
-        range("uncertainty.sigma_scan", u.sigma_scan, u.sigma_scan >= 0.0, ">= 0 m")?;
-        range("uncertainty.sigma_rate", u.sigma_rate, u.sigma_rate >= 0.0, ">= 0 m/s")?;
+        range(
+            "uncertainty.sigma_scan",
+            u.sigma_scan,
+            u.sigma_scan >= 0.0,
+            ">= 0 m",
+        )?;
+        range(
+            "uncertainty.sigma_rate",
+            u.sigma_rate,
+            u.sigma_rate >= 0.0,
+            ">= 0 m/s",
+        )?;
         if u.sigma_scan > self.goal_sigma {
             return Err(ConfigError::Inconsistent(format!(
                 "uncertainty.sigma_scan ({}) exceeds goal_sigma ({}): no scan can ever satisfy the goal set",
@@ -180,8 +223,18 @@ impl PlannerConfig {
             )));
         }
         let s = self.solver;
-        range("solver.time_limit", s.time_limit, s.time_limit > 0.0, "> 0 s")?;
-        range("solver.mip_gap", s.mip_gap, (0.0..1.0).contains(&s.mip_gap), "in [0, 1)")?;
+        range(
+            "solver.time_limit",
+            s.time_limit,
+            s.time_limit > 0.0,
+            "> 0 s",
+        )?;
+        range(
+            "solver.mip_gap",
+            s.mip_gap,
+            (0.0..1.0).contains(&s.mip_gap),
+            "in [0, 1)",
+        )?;
         range("solver.threads", s.threads as f64, s.threads >= 1, ">= 1")?;
         let g = self.two_stage.grid_resolution;
         range("two_stage.grid_resolution", g, g > 0.0, "> 0 m")?;
@@ -209,7 +262,10 @@ mod tests {
     #[test]
     fn risk_must_be_in_open_unit_interval() {
         for bad in [0.0, 1.0, -0.1, 1.5, f64::NAN] {
-            let c = PlannerConfig { risk: bad, ..Default::default() };
+            let c = PlannerConfig {
+                risk: bad,
+                ..Default::default()
+            };
             let e = c.validate().unwrap_err().to_string();
             assert!(e.contains("risk") && e.contains("(0, 1)"), "{e}");
         }

@@ -7,7 +7,11 @@ use crate::geometry::PolygonError;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ConfigError {
     #[error("planner setting `{field}` = {value} must be {expected}")]
-    OutOfRange { field: &'static str, value: f64, expected: &'static str },
+    OutOfRange {
+        field: &'static str,
+        value: f64,
+        expected: &'static str,
+    },
     #[error("planner settings are inconsistent: {0}")]
     Inconsistent(String),
 }
@@ -24,13 +28,28 @@ pub enum WorldErrorKind {
     #[error("bounds are empty: min {min:?} is not below max {max:?}")]
     EmptyBounds { min: [f64; 2], max: [f64; 2] },
     #[error("obstacle {obstacle}: {reason}")]
-    Obstacle { obstacle: String, reason: PolygonError },
+    Obstacle {
+        obstacle: String,
+        reason: PolygonError,
+    },
     #[error("obstacle {obstacle}: height {height} must be > 0 m")]
     ObstacleHeight { obstacle: String, height: f64 },
     #[error("{which} {point:?} is outside the bounds {min:?}..{max:?}")]
-    OutsideBounds { which: &'static str, point: [f64; 2], min: [f64; 2], max: [f64; 2] },
-    #[error("{which} {point:?} is inside obstacle {obstacle} (grown by the inflation {inflation} m)")]
-    InsideObstacle { which: &'static str, point: [f64; 2], obstacle: String, inflation: f64 },
+    OutsideBounds {
+        which: &'static str,
+        point: [f64; 2],
+        min: [f64; 2],
+        max: [f64; 2],
+    },
+    #[error(
+        "{which} {point:?} is inside obstacle {obstacle} (grown by the inflation {inflation} m)"
+    )]
+    InsideObstacle {
+        which: &'static str,
+        point: [f64; 2],
+        obstacle: String,
+        inflation: f64,
+    },
     #[error("{0}")]
     Config(#[from] ConfigError),
 }

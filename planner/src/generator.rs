@@ -29,7 +29,10 @@ impl Default for RandomWorldParams {
             obstacles: 6,
             start: [0.0, 0.0],
             goal: [10.0, 10.0],
-            bounds: Bounds { min: [-1.0, -1.0], max: [11.0, 11.0] },
+            bounds: Bounds {
+                min: [-1.0, -1.0],
+                max: [11.0, 11.0],
+            },
             half_size: (0.6, 1.3),
             min_gap: 0.8,
             keep_clear: 1.2,
@@ -49,8 +52,14 @@ pub struct GeneratorError {
 fn random_quad(rng: &mut ChaCha8Rng, p: &RandomWorldParams) -> Option<ConvexPolygon> {
     let (lo, hi) = (p.bounds.lo(), p.bounds.hi());
     let margin = p.half_size.1;
-    let c = Vec2::new(rng.gen_range(lo.x + margin..hi.x - margin), rng.gen_range(lo.y + margin..hi.y - margin));
-    let (hx, hy) = (rng.gen_range(p.half_size.0..p.half_size.1), rng.gen_range(p.half_size.0..p.half_size.1));
+    let c = Vec2::new(
+        rng.gen_range(lo.x + margin..hi.x - margin),
+        rng.gen_range(lo.y + margin..hi.y - margin),
+    );
+    let (hx, hy) = (
+        rng.gen_range(p.half_size.0..p.half_size.1),
+        rng.gen_range(p.half_size.0..p.half_size.1),
+    );
     let rot: f64 = rng.gen_range(0.0..std::f64::consts::PI);
     let (cr, sr) = (rot.cos(), rot.sin());
     let corners = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].map(|(sx, sy)| {
@@ -59,7 +68,9 @@ fn random_quad(rng: &mut ChaCha8Rng, p: &RandomWorldParams) -> Option<ConvexPoly
         let (x, y) = (sx * hx * jitter_x, sy * hy * jitter_y);
         c + Vec2::new(cr * x - sr * y, sr * x + cr * y)
     });
-    ConvexPolygon::new(&corners).ok().filter(|q| q.vertices().len() == 4)
+    ConvexPolygon::new(&corners)
+        .ok()
+        .filter(|q| q.vertices().len() == 4)
 }
 
 /// A world of `params.obstacles` random convex quadrilaterals, non-overlapping (at least
@@ -72,9 +83,15 @@ pub fn random_world(seed: u64, params: &RandomWorldParams) -> Result<WorldSpec, 
     while placed.len() < params.obstacles {
         tries += 1;
         if tries > max_tries {
-            return Err(GeneratorError { wanted: params.obstacles, placed: placed.len(), tries: max_tries });
+            return Err(GeneratorError {
+                wanted: params.obstacles,
+                placed: placed.len(),
+                tries: max_tries,
+            });
         }
-        let Some(q) = random_quad(&mut rng, params) else { continue };
+        let Some(q) = random_quad(&mut rng, params) else {
+            continue;
+        };
         let clear_of_ends = [params.start, params.goal]
             .iter()
             .all(|&e| q.distance_to_point(e.into()) >= params.keep_clear);
@@ -82,13 +99,19 @@ pub fn random_world(seed: u64, params: &RandomWorldParams) -> Result<WorldSpec, 
             let grown = o.offset(params.min_gap);
             q.vertices().iter().all(|&v| !grown.contains(v, 0.0))
                 && grown.vertices().iter().all(|&v| !q.contains(v, 0.0))
-                && (0..4).all(|i| !grown.segment_enters(q.vertices()[i], q.vertices()[(i + 1) % 4], 0.0))
+                && (0..4)
+                    .all(|i| !grown.segment_enters(q.vertices()[i], q.vertices()[(i + 1) % 4], 0.0))
         });
         if clear_of_ends && apart {
             placed.push(q);
         }
     }
-    let round = |v: Vec2| [(v.x * 1000.0).round() / 1000.0, (v.y * 1000.0).round() / 1000.0];
+    let round = |v: Vec2| {
+        [
+            (v.x * 1000.0).round() / 1000.0,
+            (v.y * 1000.0).round() / 1000.0,
+        ]
+    };
     Ok(WorldSpec {
         name: format!("random-seed{seed}"),
         description: Some(format!(
@@ -128,7 +151,10 @@ mod tests {
 
     #[test]
     fn impossible_request_is_an_error() {
-        let p = RandomWorldParams { obstacles: 200, ..Default::default() };
+        let p = RandomWorldParams {
+            obstacles: 200,
+            ..Default::default()
+        };
         assert!(random_world(1, &p).is_err());
     }
 }

@@ -172,7 +172,10 @@ impl ConvexPolygon {
                 let b = vertices[(i + 1) % n];
                 let d = b - a;
                 let normal = Vec2::new(d.y, -d.x).scale(1.0 / d.norm());
-                HalfPlane { normal, offset: normal.dot(a) }
+                HalfPlane {
+                    normal,
+                    offset: normal.dot(a),
+                }
             })
             .collect();
         Self { vertices, edges }
@@ -190,7 +193,10 @@ impl ConvexPolygon {
     /// Largest outside distance over the edges: positive outside, ≤ 0 inside (then its
     /// magnitude is the depth to the nearest edge).
     pub fn max_outside_distance(&self, p: Vec2) -> f64 {
-        self.edges.iter().map(|e| e.outside_distance(p)).fold(f64::NEG_INFINITY, f64::max)
+        self.edges
+            .iter()
+            .map(|e| e.outside_distance(p))
+            .fold(f64::NEG_INFINITY, f64::max)
     }
 
     /// Strictly inside (by more than `tol`).
@@ -273,7 +279,9 @@ impl ConvexPolygon {
 
     pub fn area(&self) -> f64 {
         let n = self.vertices.len();
-        0.5 * (0..n).map(|i| self.vertices[i].cross(self.vertices[(i + 1) % n])).sum::<f64>()
+        0.5 * (0..n)
+            .map(|i| self.vertices[i].cross(self.vertices[(i + 1) % n]))
+            .sum::<f64>()
     }
 }
 
@@ -281,7 +289,11 @@ impl ConvexPolygon {
 pub fn point_segment_distance(p: Vec2, a: Vec2, b: Vec2) -> f64 {
     let d = b - a;
     let len2 = d.dot(d);
-    let s = if len2 == 0.0 { 0.0 } else { ((p - a).dot(d) / len2).clamp(0.0, 1.0) };
+    let s = if len2 == 0.0 {
+        0.0
+    } else {
+        ((p - a).dot(d) / len2).clamp(0.0, 1.0)
+    };
     (p - a.lerp(b, s)).norm()
 }
 
@@ -317,14 +329,24 @@ mod tests {
 
     #[test]
     fn rejects_bad_polygons() {
-        let p = |v: &[[f64; 2]]| ConvexPolygon::new(&v.iter().map(|&a| a.into()).collect::<Vec<_>>());
-        assert_eq!(p(&[[0.0, 0.0], [1.0, 0.0]]), Err(PolygonError::TooFewVertices(2)));
-        assert_eq!(p(&[[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]]), Err(PolygonError::ZeroArea));
+        let p =
+            |v: &[[f64; 2]]| ConvexPolygon::new(&v.iter().map(|&a| a.into()).collect::<Vec<_>>());
+        assert_eq!(
+            p(&[[0.0, 0.0], [1.0, 0.0]]),
+            Err(PolygonError::TooFewVertices(2))
+        );
+        assert_eq!(
+            p(&[[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]]),
+            Err(PolygonError::ZeroArea)
+        );
         assert!(matches!(
             p(&[[0.0, 0.0], [2.0, 0.0], [1.0, 0.5], [2.0, 2.0], [0.0, 2.0]]),
             Err(PolygonError::NonConvex(_))
         ));
-        assert_eq!(p(&[[0.0, f64::NAN], [1.0, 0.0], [0.0, 1.0]]), Err(PolygonError::NonFinite(0)));
+        assert_eq!(
+            p(&[[0.0, f64::NAN], [1.0, 0.0], [0.0, 1.0]]),
+            Err(PolygonError::NonFinite(0))
+        );
         // Pentagram order: every turn is a left turn but the boundary crosses itself.
         let star: Vec<[f64; 2]> = (0..5)
             .map(|i| {

@@ -53,7 +53,10 @@ impl Eq for Open {}
 impl Ord for Open {
     fn cmp(&self, other: &Self) -> Ordering {
         // Min-heap on f; ties broken by cell index for determinism.
-        other.f.total_cmp(&self.f).then_with(|| other.cell.cmp(&self.cell))
+        other
+            .f
+            .total_cmp(&self.f)
+            .then_with(|| other.cell.cmp(&self.cell))
     }
 }
 impl PartialOrd for Open {
@@ -74,13 +77,20 @@ pub fn shortest_path(
     resolution: f64,
 ) -> Option<GridPath> {
     if segment_free(obstacles, start, goal) {
-        return Some(GridPath { points: vec![start, goal] });
+        return Some(GridPath {
+            points: vec![start, goal],
+        });
     }
     let lo = bounds.lo();
     let hi = bounds.hi();
     let nx = (((hi.x - lo.x) / resolution).ceil() as usize).max(1);
     let ny = (((hi.y - lo.y) / resolution).ceil() as usize).max(1);
-    let center = |c: usize| Vec2::new(lo.x + ((c % nx) as f64 + 0.5) * resolution, lo.y + ((c / nx) as f64 + 0.5) * resolution);
+    let center = |c: usize| {
+        Vec2::new(
+            lo.x + ((c % nx) as f64 + 0.5) * resolution,
+            lo.y + ((c / nx) as f64 + 0.5) * resolution,
+        )
+    };
     let cell_of = |p: Vec2| {
         let i = (((p.x - lo.x) / resolution).floor().max(0.0) as usize).min(nx - 1);
         let j = (((p.y - lo.y) / resolution).floor().max(0.0) as usize).min(ny - 1);
@@ -88,20 +98,38 @@ pub fn shortest_path(
     };
     let (s, g) = (cell_of(start), cell_of(goal));
     let blocked: Vec<bool> = (0..nx * ny)
-        .map(|c| c != s && c != g && obstacles.iter().any(|o| o.max_outside_distance(center(c)) < 0.0))
+        .map(|c| {
+            c != s
+                && c != g
+                && obstacles
+                    .iter()
+                    .any(|o| o.max_outside_distance(center(c)) < 0.0)
+        })
         .collect();
 
     let mut best = vec![f64::INFINITY; nx * ny];
     let mut parent = vec![usize::MAX; nx * ny];
     let mut heap = BinaryHeap::new();
     best[s] = 0.0;
-    heap.push(Open { f: (center(s) - goal).norm(), cell: s });
+    heap.push(Open {
+        f: (center(s) - goal).norm(),
+        cell: s,
+    });
     while let Some(Open { cell, .. }) = heap.pop() {
         if cell == g {
             break;
         }
         let (ci, cj) = ((cell % nx) as i64, (cell / nx) as i64);
-        for (di, dj) in [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)] {
+        for (di, dj) in [
+            (-1, -1),
+            (0, -1),
+            (1, -1),
+            (-1, 0),
+            (1, 0),
+            (-1, 1),
+            (0, 1),
+            (1, 1),
+        ] {
             let (ni, nj) = (ci + di, cj + dj);
             if ni < 0 || nj < 0 || ni >= nx as i64 || nj >= ny as i64 {
                 continue;
@@ -117,12 +145,19 @@ pub fn shortest_path(
                     continue;
                 }
             }
-            let step = if di != 0 && dj != 0 { std::f64::consts::SQRT_2 } else { 1.0 } * resolution;
+            let step = if di != 0 && dj != 0 {
+                std::f64::consts::SQRT_2
+            } else {
+                1.0
+            } * resolution;
             let cost = best[cell] + step;
             if cost < best[next] {
                 best[next] = cost;
                 parent[next] = cell;
-                heap.push(Open { f: cost + (center(next) - goal).norm(), cell: next });
+                heap.push(Open {
+                    f: cost + (center(next) - goal).norm(),
+                    cell: next,
+                });
             }
         }
     }
@@ -135,9 +170,13 @@ pub fn shortest_path(
     }
     cells.reverse();
     let mut raw: Vec<Vec2> = vec![start];
-    raw.extend(cells[1..cells.len().saturating_sub(1)].iter().map(|&c| center(c)));
+    if cells.len() > 2 {
+        raw.extend(cells[1..cells.len() - 1].iter().map(|&c| center(c)));
+    }
     raw.push(goal);
-    Some(GridPath { points: shortcut(obstacles, &raw) })
+    Some(GridPath {
+        points: shortcut(obstacles, &raw),
+    })
 }
 
 /// Greedy line-of-sight shortcutting: from each kept point jump to the farthest later
@@ -161,12 +200,22 @@ mod tests {
     use super::*;
 
     fn bounds() -> Bounds {
-        Bounds { min: [-1.0, -1.0], max: [11.0, 11.0] }
+        Bounds {
+            min: [-1.0, -1.0],
+            max: [11.0, 11.0],
+        }
     }
 
     #[test]
     fn open_world_is_a_straight_line() {
-        let p = shortest_path(&[], &bounds(), Vec2::new(0.0, 0.0), Vec2::new(10.0, 10.0), 0.1).unwrap();
+        let p = shortest_path(
+            &[],
+            &bounds(),
+            Vec2::new(0.0, 0.0),
+            Vec2::new(10.0, 10.0),
+            0.1,
+        )
+        .unwrap();
         assert!((p.length() - 200f64.sqrt()).abs() < 1e-12);
     }
 
@@ -179,10 +228,21 @@ mod tests {
             Vec2::new(3.5, 6.5),
         ])
         .unwrap();
-        let p = shortest_path(&[block.clone()], &bounds(), Vec2::new(0.0, 0.0), Vec2::new(10.0, 10.0), 0.1).unwrap();
+        let p = shortest_path(
+            &[block.clone()],
+            &bounds(),
+            Vec2::new(0.0, 0.0),
+            Vec2::new(10.0, 10.0),
+            0.1,
+        )
+        .unwrap();
         // True shortest: via the corner (3.5, 6.5): |(3.5, 6.5)| + |(6.5, 3.5)|.
         let exact = 2.0 * (3.5f64.hypot(6.5));
-        assert!(p.length() >= exact - 1e-9 && p.length() < exact + 0.15, "{} vs {exact}", p.length());
+        assert!(
+            p.length() >= exact - 1e-9 && p.length() < exact + 0.15,
+            "{} vs {exact}",
+            p.length()
+        );
         for w in p.points.windows(2) {
             assert!(!block.segment_enters(w[0], w[1], 1e-9));
         }
@@ -197,12 +257,25 @@ mod tests {
             Vec2::new(-1.0, 5.0),
         ])
         .unwrap();
-        assert!(shortest_path(&[wall], &bounds(), Vec2::new(0.0, 0.0), Vec2::new(10.0, 10.0), 0.1).is_none());
+        assert!(shortest_path(
+            &[wall],
+            &bounds(),
+            Vec2::new(0.0, 0.0),
+            Vec2::new(10.0, 10.0),
+            0.1
+        )
+        .is_none());
     }
 
     #[test]
     fn resample_spacing() {
-        let p = GridPath { points: vec![Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(1.0, 1.2)] };
+        let p = GridPath {
+            points: vec![
+                Vec2::new(0.0, 0.0),
+                Vec2::new(1.0, 0.0),
+                Vec2::new(1.0, 1.2),
+            ],
+        };
         let r = p.resample(0.5);
         assert_eq!(r.len(), 6); // 0, .5, 1, (1,.5), (1,1), (1,1.2)
         for w in r.windows(2) {

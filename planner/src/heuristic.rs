@@ -24,7 +24,10 @@ struct Open {
 impl Eq for Open {}
 impl Ord for Open {
     fn cmp(&self, other: &Self) -> Ordering {
-        other.f.total_cmp(&self.f).then_with(|| other.cell.cmp(&self.cell))
+        other
+            .f
+            .total_cmp(&self.f)
+            .then_with(|| other.cell.cmp(&self.cell))
     }
 }
 impl PartialOrd for Open {
@@ -37,7 +40,12 @@ impl PartialOrd for Open {
 /// chance constraint; `None` if the heuristic finds none. `step_length` is the distance of
 /// one Move (at most the speed limit × step time), `horizon` the plan's N (it sets the
 /// risk allocation and the longest plan allowed).
-pub fn single_scan_plan(world: &World, belief: &Belief, step_length: f64, horizon: usize) -> Option<Plan> {
+pub fn single_scan_plan(
+    world: &World,
+    belief: &Belief,
+    step_length: f64,
+    horizon: usize,
+) -> Option<Plan> {
     let cfg = &world.planner;
     let model = cfg.uncertainty;
     let obstacles = world.inflated_polygons();
@@ -51,11 +59,19 @@ pub fn single_scan_plan(world: &World, belief: &Belief, step_length: f64, horizo
     let (lo, hi) = (world.bounds.lo(), world.bounds.hi());
     let nx = (((hi.x - lo.x) / res).ceil() as usize).max(1);
     let ny = (((hi.y - lo.y) / res).ceil() as usize).max(1);
-    let center = |c: usize| Vec2::new(lo.x + ((c % nx) as f64 + 0.5) * res, lo.y + ((c / nx) as f64 + 0.5) * res);
+    let center = |c: usize| {
+        Vec2::new(
+            lo.x + ((c % nx) as f64 + 0.5) * res,
+            lo.y + ((c / nx) as f64 + 0.5) * res,
+        )
+    };
     let clearance: Vec<f64> = (0..nx * ny)
         .map(|c| {
             let p = center(c);
-            obstacles.iter().map(|o| o.max_outside_distance(p)).fold(f64::INFINITY, f64::min)
+            obstacles
+                .iter()
+                .map(|o| o.max_outside_distance(p))
+                .fold(f64::INFINITY, f64::min)
         })
         .collect();
     let cell_of = |p: Vec2| {
@@ -68,7 +84,10 @@ pub fn single_scan_plan(world: &World, belief: &Belief, step_length: f64, horizo
     let mut parent = vec![usize::MAX; nx * ny];
     let mut heap = BinaryHeap::new();
     best[s] = (center(s) - belief.position).norm();
-    heap.push(Open { f: best[s] + (center(s) - world.goal).norm(), cell: s });
+    heap.push(Open {
+        f: best[s] + (center(s) - world.goal).norm(),
+        cell: s,
+    });
     let mut closed = vec![false; nx * ny];
     while let Some(Open { cell, .. }) = heap.pop() {
         if closed[cell] {
@@ -79,20 +98,36 @@ pub fn single_scan_plan(world: &World, belief: &Belief, step_length: f64, horizo
             break;
         }
         let (ci, cj) = ((cell % nx) as i64, (cell / nx) as i64);
-        for (di, dj) in [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)] {
+        for (di, dj) in [
+            (-1, -1),
+            (0, -1),
+            (1, -1),
+            (-1, 0),
+            (1, 0),
+            (-1, 1),
+            (0, 1),
+            (1, 1),
+        ] {
             let (ni, nj) = (ci + di, cj + dj);
             if ni < 0 || nj < 0 || ni >= nx as i64 || nj >= ny as i64 {
                 continue;
             }
             let next = nj as usize * nx + ni as usize;
-            let step = if di != 0 && dj != 0 { std::f64::consts::SQRT_2 } else { 1.0 } * res;
+            let step = if di != 0 && dj != 0 {
+                std::f64::consts::SQRT_2
+            } else {
+                1.0
+            } * res;
             let cost = best[cell] + step;
             if cost >= best[next] || clearance[next] < kappa * sigma_at(cost) + buffer {
                 continue;
             }
             best[next] = cost;
             parent[next] = cell;
-            heap.push(Open { f: cost + (center(next) - world.goal).norm(), cell: next });
+            heap.push(Open {
+                f: cost + (center(next) - world.goal).norm(),
+                cell: next,
+            });
         }
     }
     if !best[g].is_finite() {
@@ -104,7 +139,9 @@ pub fn single_scan_plan(world: &World, belief: &Belief, step_length: f64, horizo
     }
     cells.reverse();
     let mut raw = vec![belief.position];
-    raw.extend(cells[1..cells.len().saturating_sub(1)].iter().map(|&c| center(c)));
+    if cells.len() > 2 {
+        raw.extend(cells[1..cells.len() - 1].iter().map(|&c| center(c)));
+    }
     raw.push(world.goal);
 
     // Shortcut under time-varying σ: a jump is allowed if it keeps every chance
@@ -117,7 +154,14 @@ pub fn single_scan_plan(world: &World, belief: &Belief, step_length: f64, horizo
         loop {
             let len = (raw[j] - raw[i]).norm();
             let ok = obstacles.iter().all(|o| {
-                segment_margin(o, raw[i], raw[j], sigma_at(dist), sigma_at(dist + len), kappa) >= buffer
+                segment_margin(
+                    o,
+                    raw[i],
+                    raw[j],
+                    sigma_at(dist),
+                    sigma_at(dist + len),
+                    kappa,
+                ) >= buffer
             });
             if ok || j == i + 1 {
                 break;
@@ -133,7 +177,10 @@ pub fn single_scan_plan(world: &World, belief: &Belief, step_length: f64, horizo
     let mut t = t0;
     for w in &waypoints[1..] {
         t += cfg.step_time;
-        steps.push(Step::Move { to: *w, sigma: model.sigma(t) });
+        steps.push(Step::Move {
+            to: *w,
+            sigma: model.sigma(t),
+        });
     }
     if model.sigma(t) > cfg.goal_sigma {
         steps.push(Step::Scan);
@@ -141,7 +188,12 @@ pub fn single_scan_plan(world: &World, belief: &Belief, step_length: f64, horizo
     if steps.len() > horizon {
         return None;
     }
-    let mut plan = Plan { start: *belief, steps, horizon, objective: 0.0 };
+    let mut plan = Plan {
+        start: *belief,
+        steps,
+        horizon,
+        objective: 0.0,
+    };
     plan.objective = plan.execution_time(cfg);
     verify_plan(world, &plan).is_valid().then_some(plan)
 }

@@ -24,9 +24,15 @@ pub fn planning_horizon(world: &World, belief: &Belief) -> usize {
         return n;
     }
     let obstacles = world.inflated_polygons();
-    let length = shortest_path(&obstacles, &world.bounds, belief.position, world.goal, cfg.two_stage.grid_resolution)
-        .map(|p| p.length())
-        .unwrap_or_else(|| (world.goal - belief.position).norm());
+    let length = shortest_path(
+        &obstacles,
+        &world.bounds,
+        belief.position,
+        world.goal,
+        cfg.two_stage.grid_resolution,
+    )
+    .map(|p| p.length())
+    .unwrap_or_else(|| (world.goal - belief.position).norm());
     let reach = (length - cfg.goal_tolerance).max(0.0);
     (cfg.horizon_factor * reach / cfg.step_length()).ceil() as usize + cfg.horizon_slack
 }

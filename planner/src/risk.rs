@@ -27,7 +27,10 @@ impl RiskAllocation {
             RiskSemantics::Episode => obstacles.max(1) * horizon.max(1),
         };
         let delta = cfg.risk / shares as f64;
-        Self { delta, kappa: normal_quantile(1.0 - delta) }
+        Self {
+            delta,
+            kappa: normal_quantile(1.0 - delta),
+        }
     }
 }
 
@@ -44,7 +47,10 @@ mod tests {
 
     #[test]
     fn episode_semantics_splits_over_steps() {
-        let mut cfg = PlannerConfig { risk: 0.1, ..Default::default() };
+        let mut cfg = PlannerConfig {
+            risk: 0.1,
+            ..Default::default()
+        };
         assert!((RiskAllocation::new(&cfg, 2, 40).delta - 0.05).abs() < 1e-15);
         cfg.risk_semantics = RiskSemantics::Episode;
         assert!((RiskAllocation::new(&cfg, 2, 40).delta - 0.1 / 80.0).abs() < 1e-15);

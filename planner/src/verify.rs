@@ -26,13 +26,36 @@ pub const VERIFY_TOL: f64 = 1e-6;
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(tag = "violation", rename_all = "kebab-case")]
 pub enum Violation {
-    NonFinite { step: usize },
-    OutOfBounds { step: usize, point: Vec2 },
-    TooFast { step: usize, length: f64, limit: f64 },
-    SigmaMismatch { step: usize, planned: f64, recomputed: f64 },
-    ChanceConstraint { step: usize, obstacle: String, margin: f64 },
-    LongerThanHorizon { steps: usize, horizon: usize },
-    NotInGoal { l1_distance: f64, sigma: f64 },
+    NonFinite {
+        step: usize,
+    },
+    OutOfBounds {
+        step: usize,
+        point: Vec2,
+    },
+    TooFast {
+        step: usize,
+        length: f64,
+        limit: f64,
+    },
+    SigmaMismatch {
+        step: usize,
+        planned: f64,
+        recomputed: f64,
+    },
+    ChanceConstraint {
+        step: usize,
+        obstacle: String,
+        margin: f64,
+    },
+    LongerThanHorizon {
+        steps: usize,
+        horizon: usize,
+    },
+    NotInGoal {
+        l1_distance: f64,
+        sigma: f64,
+    },
 }
 
 impl std::fmt::Display for Violation {
@@ -40,15 +63,34 @@ impl std::fmt::Display for Violation {
         match self {
             Violation::NonFinite { step } => write!(f, "step {step}: non-finite waypoint"),
             Violation::OutOfBounds { step, point } => {
-                write!(f, "step {step}: waypoint ({:.3}, {:.3}) outside the bounds", point.x, point.y)
+                write!(
+                    f,
+                    "step {step}: waypoint ({:.3}, {:.3}) outside the bounds",
+                    point.x, point.y
+                )
             }
-            Violation::TooFast { step, length, limit } => {
+            Violation::TooFast {
+                step,
+                length,
+                limit,
+            } => {
                 write!(f, "step {step}: moves {length:.4} m, limit {limit:.4} m")
             }
-            Violation::SigmaMismatch { step, planned, recomputed } => {
-                write!(f, "step {step}: planned σ {planned:.4} m, recomputed {recomputed:.4} m")
+            Violation::SigmaMismatch {
+                step,
+                planned,
+                recomputed,
+            } => {
+                write!(
+                    f,
+                    "step {step}: planned σ {planned:.4} m, recomputed {recomputed:.4} m"
+                )
             }
-            Violation::ChanceConstraint { step, obstacle, margin } => write!(
+            Violation::ChanceConstraint {
+                step,
+                obstacle,
+                margin,
+            } => write!(
                 f,
                 "step {step}: chance constraint on obstacle '{obstacle}' violated by {:.4} m",
                 -margin
@@ -83,7 +125,14 @@ impl Verification {
 
 /// Minimum over the segment of the best edge's margin nᵢ·μ − bᵢ − κσ, m.
 /// `a`, `b`: segment ends; `sigma_a`, `sigma_b`: σ at the ends (linear in between).
-pub fn segment_margin(poly: &ConvexPolygon, a: Vec2, b: Vec2, sigma_a: f64, sigma_b: f64, kappa: f64) -> f64 {
+pub fn segment_margin(
+    poly: &ConvexPolygon,
+    a: Vec2,
+    b: Vec2,
+    sigma_a: f64,
+    sigma_b: f64,
+    kappa: f64,
+) -> f64 {
     // f_i(λ) = c_i + d_i λ
     let lines: Vec<(f64, f64)> = poly
         .edges()
@@ -94,7 +143,12 @@ pub fn segment_margin(poly: &ConvexPolygon, a: Vec2, b: Vec2, sigma_a: f64, sigm
             (c, end - c)
         })
         .collect();
-    let upper = |lambda: f64| lines.iter().map(|(c, d)| c + d * lambda).fold(f64::NEG_INFINITY, f64::max);
+    let upper = |lambda: f64| {
+        lines
+            .iter()
+            .map(|(c, d)| c + d * lambda)
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
     let mut best = upper(0.0).min(upper(1.0));
     for (i, &(ci, di)) in lines.iter().enumerate() {
         for &(cj, dj) in &lines[i + 1..] {
@@ -121,7 +175,10 @@ pub fn verify_plan(world: &World, plan: &Plan) -> Verification {
     let mut min_margin = f64::INFINITY;
 
     if plan.steps.len() > plan.horizon {
-        violations.push(Violation::LongerThanHorizon { steps: plan.steps.len(), horizon: plan.horizon });
+        violations.push(Violation::LongerThanHorizon {
+            steps: plan.steps.len(),
+            horizon: plan.horizon,
+        });
     }
     let mut p = plan.start.position;
     let mut t = plan.start.time_since_scan;
@@ -138,15 +195,24 @@ pub fn verify_plan(world: &World, plan: &Plan) -> Verification {
                 }
                 let length = (to - p).norm();
                 if length > limit * (1.0 + 1e-6) + 1e-9 {
-                    violations.push(Violation::TooFast { step: k, length, limit });
+                    violations.push(Violation::TooFast {
+                        step: k,
+                        length,
+                        limit,
+                    });
                 }
                 let t_next = t + cfg.step_time;
                 let recomputed = model.sigma(t_next);
                 if (recomputed - sigma).abs() > VERIFY_TOL {
-                    violations.push(Violation::SigmaMismatch { step: k, planned: sigma, recomputed });
+                    violations.push(Violation::SigmaMismatch {
+                        step: k,
+                        planned: sigma,
+                        recomputed,
+                    });
                 }
                 for (poly, obstacle) in polygons.iter().zip(&world.obstacles) {
-                    let margin = segment_margin(poly, p, to, model.sigma(t), recomputed, alloc.kappa);
+                    let margin =
+                        segment_margin(poly, p, to, model.sigma(t), recomputed, alloc.kappa);
                     min_margin = min_margin.min(margin);
                     if margin < -VERIFY_TOL {
                         violations.push(Violation::ChanceConstraint {
@@ -166,7 +232,11 @@ pub fn verify_plan(world: &World, plan: &Plan) -> Verification {
     if l1_distance > cfg.goal_tolerance + VERIFY_TOL || sigma > cfg.goal_sigma + VERIFY_TOL {
         violations.push(Violation::NotInGoal { l1_distance, sigma });
     }
-    Verification { violations, min_margin, kappa: alloc.kappa }
+    Verification {
+        violations,
+        min_margin,
+        kappa: alloc.kappa,
+    }
 }
 
 #[cfg(test)]
@@ -174,21 +244,42 @@ mod tests {
     use super::*;
 
     fn unit_square() -> ConvexPolygon {
-        ConvexPolygon::new(&[Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(1.0, 1.0), Vec2::new(0.0, 1.0)])
-            .unwrap()
+        ConvexPolygon::new(&[
+            Vec2::new(0.0, 0.0),
+            Vec2::new(1.0, 0.0),
+            Vec2::new(1.0, 1.0),
+            Vec2::new(0.0, 1.0),
+        ])
+        .unwrap()
     }
 
     #[test]
     fn margin_of_a_segment_past_a_corner() {
         // The segment from (-1, 2) to (2, -1) lies on x + y = 1, through the square.
         let sq = unit_square();
-        assert!(segment_margin(&sq, Vec2::new(-1.0, 2.0), Vec2::new(2.0, -1.0), 0.0, 0.0, 1.0) < 0.0);
+        assert!(
+            segment_margin(
+                &sq,
+                Vec2::new(-1.0, 2.0),
+                Vec2::new(2.0, -1.0),
+                0.0,
+                0.0,
+                1.0
+            ) < 0.0
+        );
         // x + y = 3 passes the corner (1, 1) at distance 1/√2 but each edge line only 0.5 away
         // at the midpoint (1.5, 1.5).
         let m = segment_margin(&sq, Vec2::new(0.0, 3.0), Vec2::new(3.0, 0.0), 0.0, 0.0, 1.0);
         assert!((m - 0.5).abs() < 1e-12, "{m}");
         // σ growing along the segment shrinks the margin linearly.
-        let m = segment_margin(&sq, Vec2::new(-1.0, 3.0), Vec2::new(2.0, 3.0), 0.0, 0.5, 2.0);
+        let m = segment_margin(
+            &sq,
+            Vec2::new(-1.0, 3.0),
+            Vec2::new(2.0, 3.0),
+            0.0,
+            0.5,
+            2.0,
+        );
         assert!((m - 1.0).abs() < 1e-12, "{m}");
     }
 
@@ -200,7 +291,10 @@ mod tests {
         let (a, b) = (Vec2::new(-0.6, 0.5), Vec2::new(0.5, 1.6));
         let m = segment_margin(&sq, a, b, 0.0, 0.0, 1.0);
         assert!((m - 0.05).abs() < 1e-12, "{m}");
-        let single_edge = sq.edges().iter().any(|e| e.outside_distance(a) > 0.0 && e.outside_distance(b) > 0.0);
+        let single_edge = sq
+            .edges()
+            .iter()
+            .any(|e| e.outside_distance(a) > 0.0 && e.outside_distance(b) > 0.0);
         assert!(!single_edge);
     }
 }
@@ -222,10 +316,18 @@ mod plan_tests {
     fn straight_plan(w: &World, n: usize) -> Plan {
         let model = w.planner.uncertainty;
         let mut steps: Vec<Step> = (1..=n)
-            .map(|k| Step::Move { to: w.goal.scale(k as f64 / n as f64), sigma: model.sigma(k as f64 * 0.5) })
+            .map(|k| Step::Move {
+                to: w.goal.scale(k as f64 / n as f64),
+                sigma: model.sigma(k as f64 * 0.5),
+            })
             .collect();
         steps.push(Step::Scan);
-        Plan { start: Belief::scanned_at(w.start), steps, horizon: 60, objective: 0.0 }
+        Plan {
+            start: Belief::scanned_at(w.start),
+            steps,
+            horizon: 60,
+            objective: 0.0,
+        }
     }
 
     #[test]
@@ -233,7 +335,9 @@ mod plan_tests {
         let w = block_world();
         let v = verify_plan(&w, &straight_plan(&w, 29));
         assert!(!v.is_valid());
-        assert!(v.violations.iter().any(|x| matches!(x, Violation::ChanceConstraint { obstacle, .. } if obstacle == "block")));
+        assert!(v.violations.iter().any(
+            |x| matches!(x, Violation::ChanceConstraint { obstacle, .. } if obstacle == "block")
+        ));
         assert!(v.min_margin < 0.0);
     }
 
@@ -241,14 +345,23 @@ mod plan_tests {
     fn rejects_too_fast_wrong_sigma_and_unfinished_plans() {
         let w = block_world();
         let v = verify_plan(&w, &straight_plan(&w, 10));
-        assert!(v.violations.iter().any(|x| matches!(x, Violation::TooFast { .. })));
+        assert!(v
+            .violations
+            .iter()
+            .any(|x| matches!(x, Violation::TooFast { .. })));
         let mut p = straight_plan(&w, 29);
         p.steps.pop();
         if let Some(Step::Move { sigma, .. }) = p.steps.first_mut() {
             *sigma = 0.0;
         }
         let v = verify_plan(&w, &p);
-        assert!(v.violations.iter().any(|x| matches!(x, Violation::SigmaMismatch { step: 0, .. })));
-        assert!(v.violations.iter().any(|x| matches!(x, Violation::NotInGoal { .. })));
+        assert!(v
+            .violations
+            .iter()
+            .any(|x| matches!(x, Violation::SigmaMismatch { step: 0, .. })));
+        assert!(v
+            .violations
+            .iter()
+            .any(|x| matches!(x, Violation::NotInGoal { .. })));
     }
 }

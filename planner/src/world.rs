@@ -62,8 +62,12 @@ pub struct WorldSpec {
     pub bounds: Bounds,
     #[serde(default)]
     pub obstacles: Vec<ObstacleSpec>,
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "is_default")]
     pub planner: PlannerConfig,
+}
+
+fn is_default(c: &PlannerConfig) -> bool {
+    *c == PlannerConfig::default()
 }
 
 /// A validated obstacle.
@@ -110,7 +114,10 @@ impl World {
 
     /// Validates a spec.
     pub fn from_spec(spec: WorldSpec, source_name: &str) -> Result<World, WorldError> {
-        let err = |kind| WorldError { source_name: source_name.to_string(), kind };
+        let err = |kind| WorldError {
+            source_name: source_name.to_string(),
+            kind,
+        };
         let finite = |field: String, v: &[f64]| {
             if v.iter().all(|x| x.is_finite()) {
                 Ok(())
@@ -124,7 +131,10 @@ impl World {
         finite("bounds.max".into(), &spec.bounds.max)?;
         let b = spec.bounds;
         if !(b.min[0] < b.max[0] && b.min[1] < b.max[1]) {
-            return Err(err(WorldErrorKind::EmptyBounds { min: b.min, max: b.max }));
+            return Err(err(WorldErrorKind::EmptyBounds {
+                min: b.min,
+                max: b.max,
+            }));
         }
         spec.planner.validate().map_err(|e| err(e.into()))?;
 
@@ -133,20 +143,36 @@ impl World {
             let name = o.name.clone().unwrap_or_else(|| format!("#{i}"));
             let label = format!("'{name}' (index {i})");
             let vertices: Vec<Vec2> = o.vertices.iter().map(|&v| v.into()).collect();
-            let polygon = ConvexPolygon::new(&vertices)
-                .map_err(|reason| err(WorldErrorKind::Obstacle { obstacle: label.clone(), reason }))?;
+            let polygon = ConvexPolygon::new(&vertices).map_err(|reason| {
+                err(WorldErrorKind::Obstacle {
+                    obstacle: label.clone(),
+                    reason,
+                })
+            })?;
             let height = o.height.unwrap_or(DEFAULT_OBSTACLE_HEIGHT);
             if !(height.is_finite() && height > 0.0) {
-                return Err(err(WorldErrorKind::ObstacleHeight { obstacle: label, height }));
+                return Err(err(WorldErrorKind::ObstacleHeight {
+                    obstacle: label,
+                    height,
+                }));
             }
-            obstacles.push(Obstacle { name, polygon, height });
+            obstacles.push(Obstacle {
+                name,
+                polygon,
+                height,
+            });
         }
 
         let inflation = spec.planner.inflation;
         for (which, p) in [("start", spec.start), ("goal", spec.goal)] {
             let point = Vec2::from(p);
             if !b.contains(point) {
-                return Err(err(WorldErrorKind::OutsideBounds { which, point: p, min: b.min, max: b.max }));
+                return Err(err(WorldErrorKind::OutsideBounds {
+                    which,
+                    point: p,
+                    min: b.min,
+                    max: b.max,
+                }));
             }
             for o in &obstacles {
                 if o.polygon.max_outside_distance(point) < inflation {
@@ -185,7 +211,10 @@ impl World {
 
     /// Obstacles grown by the planner's inflation.
     pub fn inflated_polygons(&self) -> Vec<ConvexPolygon> {
-        self.obstacles.iter().map(|o| o.polygon.offset(self.planner.inflation)).collect()
+        self.obstacles
+            .iter()
+            .map(|o| o.polygon.offset(self.planner.inflation))
+            .collect()
     }
 
     /// TOML text of this world.
@@ -225,7 +254,8 @@ bounds = { min = [-1.0, -1.0], max = [11.0, 11.0] }
 
     #[test]
     fn round_trips_through_toml() {
-        let w = load("[[obstacles]]\nname = \"a\"\nvertices = [[3.0,3.0],[4.0,3.0],[4.0,4.0]]\n").unwrap();
+        let w = load("[[obstacles]]\nname = \"a\"\nvertices = [[3.0,3.0],[4.0,3.0],[4.0,4.0]]\n")
+            .unwrap();
         let again = World::from_toml_str(&w.to_toml(), "again").unwrap();
         assert_eq!(again.obstacles, w.obstacles);
     }

@@ -27,7 +27,10 @@ pub struct BenchRow {
 }
 
 fn world_with(obstacles: usize, seed: u64) -> Result<World, String> {
-    let params = RandomWorldParams { obstacles, ..Default::default() };
+    let params = RandomWorldParams {
+        obstacles,
+        ..Default::default()
+    };
     let spec = random_world(seed, &params).map_err(|e| e.to_string())?;
     World::from_spec(spec, "bench").map_err(|e| e.to_string())
 }
@@ -37,7 +40,9 @@ fn measure(world: &World, repeats: usize) -> Result<BenchRow, String> {
     let mut times = Vec::new();
     let mut last = None;
     for _ in 0..repeats.max(1) {
-        let r = MilpPlanner.plan(world, &belief).map_err(|e| e.to_string())?;
+        let r = MilpPlanner
+            .plan(world, &belief)
+            .map_err(|e| e.to_string())?;
         times.push(r.stats.wall_time);
         last = Some(r);
     }
@@ -71,9 +76,15 @@ pub fn run_bench(
         rows.push(row);
     }
     let base = world_with(horizon_obstacles, seed)?;
-    let length = shortest_path(&base.inflated_polygons(), &base.bounds, base.start, base.goal, 0.1)
-        .map(|p| p.length())
-        .ok_or("bench world has no path")?;
+    let length = shortest_path(
+        &base.inflated_polygons(),
+        &base.bounds,
+        base.start,
+        base.goal,
+        0.1,
+    )
+    .map(|p| p.length())
+    .ok_or("bench world has no path")?;
     for &n in horizons {
         let mut cfg = base.planner.clone();
         cfg.horizon = Some(n);
@@ -99,7 +110,14 @@ pub fn bench_table(rows: &[BenchRow]) -> String {
         let _ = writeln!(
             s,
             "{:>9} {:>7} {:>8} {:>6} {:>10.3} {:>10.3} {:>10} {:>9.2}",
-            r.obstacles, r.horizon, r.binaries, r.rows, r.median_time, r.min_time, r.status, r.objective
+            r.obstacles,
+            r.horizon,
+            r.binaries,
+            r.rows,
+            r.median_time,
+            r.min_time,
+            r.status,
+            r.objective
         );
     }
     s

@@ -19,7 +19,11 @@ pub struct EpisodeSettings {
 
 impl Default for EpisodeSettings {
     fn default() -> Self {
-        Self { max_plans: 20, stop_on_collision: true, record_trace: false }
+        Self {
+            max_plans: 20,
+            stop_on_collision: true,
+            record_trace: false,
+        }
     }
 }
 
@@ -122,7 +126,13 @@ pub fn run_episode(
     let record = |out: &mut RunOutcome, plant: &dyn Plant, time: f64, sigma: f64, scan: bool| {
         out.max_drift = out.max_drift.max((plant.truth() - plant.estimate()).norm());
         if settings.record_trace {
-            out.trace.push(TracePoint { time, truth: plant.truth(), estimate: plant.estimate(), sigma, scan });
+            out.trace.push(TracePoint {
+                time,
+                truth: plant.truth(),
+                estimate: plant.estimate(),
+                sigma,
+                scan,
+            });
         }
     };
     record(&mut out, plant, time, cfg.uncertainty.sigma(0.0), true);
@@ -133,7 +143,9 @@ pub fn run_episode(
         let report = match planner.plan(world, &belief) {
             Ok(r) => r,
             Err(e) => {
-                out.end = EpisodeEnd::Error { message: e.to_string() };
+                out.end = EpisodeEnd::Error {
+                    message: e.to_string(),
+                };
                 break;
             }
         };
@@ -146,13 +158,17 @@ pub fn run_episode(
         });
         let Some(plan) = report.plan.filter(|_| report.status.has_plan()) else {
             out.compute_time += t0.elapsed().as_secs_f64();
-            out.end = EpisodeEnd::PlannerFailed { status: report.status.label().to_string() };
+            out.end = EpisodeEnd::PlannerFailed {
+                status: report.status.label().to_string(),
+            };
             break;
         };
         let check = verify_plan(world, &plan);
         out.compute_time += t0.elapsed().as_secs_f64();
         if !check.is_valid() {
-            out.end = EpisodeEnd::PlanRejected { violations: check.violations.iter().map(|v| v.to_string()).collect() };
+            out.end = EpisodeEnd::PlanRejected {
+                violations: check.violations.iter().map(|v| v.to_string()).collect(),
+            };
             break;
         }
         out.min_plan_margin = out.min_plan_margin.min(check.min_margin);
@@ -167,7 +183,9 @@ pub fn run_episode(
                     let r = match plant.execute_move(to, cfg.step_time) {
                         Ok(r) => r,
                         Err(e) => {
-                            out.end = EpisodeEnd::Error { message: e.to_string() };
+                            out.end = EpisodeEnd::Error {
+                                message: e.to_string(),
+                            };
                             break 'episode;
                         }
                     };
@@ -187,7 +205,9 @@ pub fn run_episode(
                     let measured = match plant.execute_scan(cfg.scan_time) {
                         Ok(m) => m,
                         Err(e) => {
-                            out.end = EpisodeEnd::Error { message: e.to_string() };
+                            out.end = EpisodeEnd::Error {
+                                message: e.to_string(),
+                            };
                             break 'episode;
                         }
                     };

@@ -28,7 +28,10 @@ pub struct PointMassParams {
 
 impl Default for PointMassParams {
     fn default() -> Self {
-        Self { noise_scale: 1.0, white_noise: 0.0 }
+        Self {
+            noise_scale: 1.0,
+            white_noise: 0.0,
+        }
     }
 }
 
@@ -78,7 +81,11 @@ impl Plant for PointMassPlant {
 
     fn reset(&mut self, world: &World, seed: u64) {
         self.model = world.planner.uncertainty;
-        self.obstacles = world.obstacles.iter().map(|o| (o.name.clone(), o.polygon.clone())).collect();
+        self.obstacles = world
+            .obstacles
+            .iter()
+            .map(|o| (o.name.clone(), o.polygon.clone()))
+            .collect();
         self.rng = ChaCha8Rng::seed_from_u64(seed);
         self.truth = world.start;
         self.estimate = world.start;
@@ -97,7 +104,12 @@ impl Plant for PointMassPlant {
             .obstacles
             .iter()
             .filter(|(_, poly)| poly.segment_enters(from, self.truth, 0.0))
-            .map(|(name, _)| Collision { time: self.time, link: "body".into(), obstacle: name.clone(), point: self.truth })
+            .map(|(name, _)| Collision {
+                time: self.time,
+                link: "body".into(),
+                obstacle: name.clone(),
+                point: self.truth,
+            })
             .collect();
         Ok(MoveResult { collisions })
     }
@@ -141,23 +153,31 @@ mod tests {
             let mut p = PointMassPlant::new(PointMassParams::default());
             p.reset(&w, seed);
             for i in 1..=20 {
-                p.execute_move(Vec2::new(0.25 * i as f64, 0.0), 0.5).unwrap();
+                p.execute_move(Vec2::new(0.25 * i as f64, 0.0), 0.5)
+                    .unwrap();
             }
             let e = p.truth() - p.estimate();
             sq += e.x * e.x;
         }
         let sigma = (sq / n as f64).sqrt();
         let expected = w.planner.uncertainty.sigma_rate * 10.0;
-        assert!((sigma - expected).abs() < 0.05 * expected, "σ {sigma} vs {expected}");
+        assert!(
+            (sigma - expected).abs() < 0.05 * expected,
+            "σ {sigma} vs {expected}"
+        );
     }
 
     #[test]
     fn scan_resets_estimate_to_truth_within_scan_noise() {
         let w = world();
-        let mut p = PointMassPlant::new(PointMassParams { noise_scale: 5.0, white_noise: 0.0 });
+        let mut p = PointMassPlant::new(PointMassParams {
+            noise_scale: 5.0,
+            white_noise: 0.0,
+        });
         p.reset(&w, 3);
         for i in 1..=20 {
-            p.execute_move(Vec2::new(0.25 * i as f64, 0.0), 0.5).unwrap();
+            p.execute_move(Vec2::new(0.25 * i as f64, 0.0), 0.5)
+                .unwrap();
         }
         assert!((p.truth() - p.estimate()).norm() > 0.2);
         let measured = p.execute_scan(100.0).unwrap();

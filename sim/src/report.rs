@@ -11,7 +11,18 @@ pub fn table(rows: &[Summary]) -> String {
     let _ = writeln!(
         s,
         "{:<12} {:<10} {:<10} {:>5} {:>4} {:>6} {:>4} {:>4} {:>18} {:>16} {:>12} {:>12}",
-        "world", "planner", "plant", "Δc", "runs", "SR %", "coll", "fail", "ET [s]", "CT [s]", "scans", "drift [m]"
+        "world",
+        "planner",
+        "plant",
+        "Δc",
+        "runs",
+        "SR %",
+        "coll",
+        "fail",
+        "ET [s]",
+        "CT [s]",
+        "scans",
+        "drift [m]"
     );
     for r in rows {
         let _ = writeln!(
@@ -66,7 +77,10 @@ pub fn summaries_csv(rows: &[Summary]) -> String {
 pub fn runs_csv(world: &str, planner: &str, plant: &str, runs: &[RunOutcome]) -> String {
     let mut s = String::new();
     for r in runs {
-        let end = serde_json::to_value(&r.end).ok().and_then(|v| v["end"].as_str().map(String::from)).unwrap_or_default();
+        let end = serde_json::to_value(&r.end)
+            .ok()
+            .and_then(|v| v["end"].as_str().map(String::from))
+            .unwrap_or_default();
         let _ = writeln!(
             s,
             "{world},{planner},{plant},{},{end},{},{},{},{},{},{},{},{}",

@@ -17,10 +17,18 @@ impl MeanSd {
         let v: Vec<f64> = values.into_iter().collect();
         let n = v.len();
         if n == 0 {
-            return Self { mean: f64::NAN, sd: f64::NAN, n };
+            return Self {
+                mean: f64::NAN,
+                sd: f64::NAN,
+                n,
+            };
         }
         let mean = v.iter().sum::<f64>() / n as f64;
-        let sd = if n > 1 { (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt() } else { 0.0 };
+        let sd = if n > 1 {
+            (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
+        } else {
+            0.0
+        };
         Self { mean, sd, n }
     }
 }
@@ -73,13 +81,21 @@ impl Summary {
             plant: plant.into(),
             risk,
             runs: runs.len(),
-            success_rate: if runs.is_empty() { f64::NAN } else { 100.0 * ok.len() as f64 / runs.len() as f64 },
+            success_rate: if runs.is_empty() {
+                f64::NAN
+            } else {
+                100.0 * ok.len() as f64 / runs.len() as f64
+            },
             collided_runs: runs.iter().filter(|r| !r.collisions.is_empty()).count(),
             failed_runs: failed,
             execution_time: MeanSd::of(ok.iter().map(|r| r.execution_time)),
             compute_time: MeanSd::of(ok.iter().map(|r| r.compute_time)),
             scans: MeanSd::of(ok.iter().map(|r| r.scans as f64)),
-            max_drift: MeanSd::of(runs.iter().filter(|r| r.max_drift.is_finite()).map(|r| r.max_drift)),
+            max_drift: MeanSd::of(
+                runs.iter()
+                    .filter(|r| r.max_drift.is_finite())
+                    .map(|r| r.max_drift),
+            ),
         }
     }
 }

@@ -69,19 +69,33 @@ pub struct Formulation {
 }
 
 /// Reachable axis-aligned box at step k (bounds ∩ start box ∩ goal box).
-fn reachable_box(world: &World, start: Vec2, k: usize, n: usize, cfg: &PlannerConfig) -> (Vec2, Vec2) {
+fn reachable_box(
+    world: &World,
+    start: Vec2,
+    k: usize,
+    n: usize,
+    cfg: &PlannerConfig,
+) -> (Vec2, Vec2) {
     let l = cfg.step_length();
     let from_start = k as f64 * l;
     let to_goal = (n - k) as f64 * l + cfg.goal_tolerance;
     let lo = world.bounds.lo();
     let hi = world.bounds.hi();
     let lo = Vec2::new(
-        lo.x.min(start.x).max(start.x - from_start).max(world.goal.x - to_goal),
-        lo.y.min(start.y).max(start.y - from_start).max(world.goal.y - to_goal),
+        lo.x.min(start.x)
+            .max(start.x - from_start)
+            .max(world.goal.x - to_goal),
+        lo.y.min(start.y)
+            .max(start.y - from_start)
+            .max(world.goal.y - to_goal),
     );
     let hi = Vec2::new(
-        hi.x.max(start.x).min(start.x + from_start).min(world.goal.x + to_goal),
-        hi.y.max(start.y).min(start.y + from_start).min(world.goal.y + to_goal),
+        hi.x.max(start.x)
+            .min(start.x + from_start)
+            .min(world.goal.x + to_goal),
+        hi.y.max(start.y)
+            .min(start.y + from_start)
+            .min(world.goal.y + to_goal),
     );
     (lo, hi)
 }
@@ -97,8 +111,14 @@ fn max_inside_depth(normal: Vec2, offset: f64, lo: Vec2, hi: Vec2) -> f64 {
 /// ends with σ above the goal bound.
 pub fn min_scans(world: &World, belief: &Belief) -> usize {
     let cfg = &world.planner;
-    let moves = (((world.goal - belief.position).norm() - cfg.goal_tolerance) / cfg.step_length()).ceil().max(0.0);
-    usize::from(cfg.uncertainty.sigma(belief.time_since_scan + moves * cfg.step_time) > cfg.goal_sigma + 1e-12)
+    let moves = (((world.goal - belief.position).norm() - cfg.goal_tolerance) / cfg.step_length())
+        .ceil()
+        .max(0.0);
+    usize::from(
+        cfg.uncertainty
+            .sigma(belief.time_since_scan + moves * cfg.step_time)
+            > cfg.goal_sigma + 1e-12,
+    )
 }
 
 /// Builds the MILP for planning from `belief` in `world` with horizon `n`.
@@ -140,7 +160,9 @@ pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
         unreachable |= blo.x > bhi.x || blo.y > bhi.y;
         layout.x.push(m.continuous(format!("x_{k}"), blo.x, bhi.x));
         layout.y.push(m.continuous(format!("y_{k}"), blo.y, bhi.y));
-        layout.tau.push(m.continuous(format!("tau_{k}"), 0.0, tau0 + k as f64 * dt));
+        layout
+            .tau
+            .push(m.continuous(format!("tau_{k}"), 0.0, tau0 + k as f64 * dt));
         let g = m.binary(format!("g_{k}"));
         if k < n {
             m.set_cost(g, dt);
@@ -154,7 +176,9 @@ pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
     m.fix(layout.tau[0], tau0);
     m.fix(layout.outside_goal[n], 0.0);
     // No step before this one can be in the goal set: too far to have arrived.
-    let first_arrival = (((start - world.goal).norm() - cfg.goal_tolerance) / cfg.step_length()).ceil().max(0.0) as usize;
+    let first_arrival = (((start - world.goal).norm() - cfg.goal_tolerance) / cfg.step_length())
+        .ceil()
+        .max(0.0) as usize;
     for k in 0..first_arrival.min(n) {
         m.fix(layout.outside_goal[k], 1.0);
     }
@@ -170,14 +194,35 @@ pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
     for k in 0..=n {
         let (x, y, g) = (layout.x[k], layout.y[k], layout.outside_goal[k]);
         let (blo, bhi) = reachable_box(world, start, k, n, cfg);
-        let max_l1 = (goal.x - blo.x).abs().max((bhi.x - goal.x).abs()) + (goal.y - blo.y).abs().max((bhi.y - goal.y).abs());
+        let max_l1 = (goal.x - blo.x).abs().max((bhi.x - goal.x).abs())
+            + (goal.y - blo.y).abs().max((bhi.y - goal.y).abs());
         let m_goal = (max_l1 - cfg.goal_tolerance).max(0.0);
         let m_sigma = (rate * (tau0 + k as f64 * dt) - (cfg.goal_sigma - sigma0)).max(0.0);
-        m.ge(format!("absx_pos_{k}"), vec![(abs_x[k], 1.0), (x, -1.0)], -goal.x);
-        m.ge(format!("absx_neg_{k}"), vec![(abs_x[k], 1.0), (x, 1.0)], goal.x);
-        m.ge(format!("absy_pos_{k}"), vec![(abs_y[k], 1.0), (y, -1.0)], -goal.y);
-        m.ge(format!("absy_neg_{k}"), vec![(abs_y[k], 1.0), (y, 1.0)], goal.y);
-        m.le(format!("goal_pos_{k}"), vec![(abs_x[k], 1.0), (abs_y[k], 1.0), (g, -m_goal)], cfg.goal_tolerance);
+        m.ge(
+            format!("absx_pos_{k}"),
+            vec![(abs_x[k], 1.0), (x, -1.0)],
+            -goal.x,
+        );
+        m.ge(
+            format!("absx_neg_{k}"),
+            vec![(abs_x[k], 1.0), (x, 1.0)],
+            goal.x,
+        );
+        m.ge(
+            format!("absy_pos_{k}"),
+            vec![(abs_y[k], 1.0), (y, -1.0)],
+            -goal.y,
+        );
+        m.ge(
+            format!("absy_neg_{k}"),
+            vec![(abs_y[k], 1.0), (y, 1.0)],
+            goal.y,
+        );
+        m.le(
+            format!("goal_pos_{k}"),
+            vec![(abs_x[k], 1.0), (abs_y[k], 1.0), (g, -m_goal)],
+            cfg.goal_tolerance,
+        );
         m.le(
             format!("goal_sigma_{k}"),
             vec![(layout.tau[k], rate), (g, -m_sigma)],
@@ -188,45 +233,85 @@ pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
     for k in 0..n {
         let (s, g) = (layout.scan[k], layout.outside_goal[k]);
         let (ux, uy) = (layout.ux[k], layout.uy[k]);
-        m.equal(format!("dyn_x_{k}"), vec![(layout.x[k + 1], 1.0), (layout.x[k], -1.0), (ux, -dt)], 0.0);
-        m.equal(format!("dyn_y_{k}"), vec![(layout.y[k + 1], 1.0), (layout.y[k], -1.0), (uy, -dt)], 0.0);
+        m.equal(
+            format!("dyn_x_{k}"),
+            vec![(layout.x[k + 1], 1.0), (layout.x[k], -1.0), (ux, -dt)],
+            0.0,
+        );
+        m.equal(
+            format!("dyn_y_{k}"),
+            vec![(layout.y[k + 1], 1.0), (layout.y[k], -1.0), (uy, -dt)],
+            0.0,
+        );
         for j in 0..sides {
             let a = std::f64::consts::TAU * j as f64 / sides as f64;
             let (c, sn) = (a.cos(), a.sin());
-            m.le(format!("speed_scan_{k}_{j}"), vec![(ux, c), (uy, sn), (s, v_in)], v_in);
-            m.le(format!("speed_goal_{k}_{j}"), vec![(ux, c), (uy, sn), (g, -v_in)], 0.0);
+            m.le(
+                format!("speed_scan_{k}_{j}"),
+                vec![(ux, c), (uy, sn), (s, v_in)],
+                v_in,
+            );
+            m.le(
+                format!("speed_goal_{k}_{j}"),
+                vec![(ux, c), (uy, sn), (g, -v_in)],
+                0.0,
+            );
         }
         // A scan must be able to reset any τₖ ≤ τ₀ + k·Δt.
         let m_clock = tau0 + (k + 1) as f64 * dt;
         m.ge(
             format!("clock_{k}"),
-            vec![(layout.tau[k + 1], 1.0), (layout.tau[k], -1.0), (g, -dt), (s, m_clock)],
+            vec![
+                (layout.tau[k + 1], 1.0),
+                (layout.tau[k], -1.0),
+                (g, -dt),
+                (s, m_clock),
+            ],
             0.0,
         );
-        m.le(format!("scan_outside_goal_{k}"), vec![(s, 1.0), (g, -1.0)], 0.0);
+        m.le(
+            format!("scan_outside_goal_{k}"),
+            vec![(s, 1.0), (g, -1.0)],
+            0.0,
+        );
         // Once in the goal set, stay (valid: the robot is stopped there, and staying is free).
-        m.le(format!("goal_monotone_{k}"), vec![(layout.outside_goal[k + 1], 1.0), (g, -1.0)], 0.0);
+        m.le(
+            format!("goal_monotone_{k}"),
+            vec![(layout.outside_goal[k + 1], 1.0), (g, -1.0)],
+            0.0,
+        );
     }
 
     // Scan-count cut: the LP relaxation would otherwise pay for the forced final scan
     // only fractionally.
     let scans_needed = min_scans(world, belief);
     if scans_needed > 0 {
-        m.ge("min_scans", layout.scan.iter().map(|&s| (s, 1.0)).collect(), scans_needed as f64);
+        m.ge(
+            "min_scans",
+            layout.scan.iter().map(|&s| (s, 1.0)).collect(),
+            scans_needed as f64,
+        );
     }
 
     // Distance-to-go cuts. Rₖ = number of Move steps from k on; every direction c gives
     // c·(goal − pₖ) ≤ ε_g + L·Rₖ, because each Move covers at most L and p_N ends within
     // ε_g of the goal. They make the LP bound count the steps still needed.
     let l = cfg.step_length();
-    let remaining: Vec<Var> = (0..=n).map(|k| m.continuous(format!("moves_left_{k}"), 0.0, (n - k) as f64)).collect();
+    let remaining: Vec<Var> = (0..=n)
+        .map(|k| m.continuous(format!("moves_left_{k}"), 0.0, (n - k) as f64))
+        .collect();
     m.fix(remaining[n], 0.0);
     layout.moves_left = remaining.clone();
     const CUT_DIRECTIONS: usize = 8;
     for k in 0..n {
         m.equal(
             format!("moves_left_rec_{k}"),
-            vec![(remaining[k], 1.0), (remaining[k + 1], -1.0), (layout.outside_goal[k], -1.0), (layout.scan[k], 1.0)],
+            vec![
+                (remaining[k], 1.0),
+                (remaining[k + 1], -1.0),
+                (layout.outside_goal[k], -1.0),
+                (layout.scan[k], 1.0),
+            ],
             0.0,
         );
         for j in 0..CUT_DIRECTIONS {
@@ -263,7 +348,8 @@ pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
                 .map(|e| {
                     [0, 1].map(|end| {
                         let (blo, bhi) = boxes[end];
-                        max_inside_depth(e.normal, e.offset, blo, bhi) + kappa * (sigma0 + rate * tau_caps[end])
+                        max_inside_depth(e.normal, e.offset, blo, bhi)
+                            + kappa * (sigma0 + rate * tau_caps[end])
                     })
                 })
                 .collect();
@@ -285,7 +371,11 @@ pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
                 })
                 .collect();
             let mut zs = Vec::with_capacity(poly.edges().len());
-            let mut choice = EdgeChoice { step: k, obstacle: o, edges: Vec::new() };
+            let mut choice = EdgeChoice {
+                step: k,
+                obstacle: o,
+                edges: Vec::new(),
+            };
             for (i, e) in poly.edges().iter().enumerate() {
                 if !usable[i] {
                     continue;
@@ -316,7 +406,12 @@ pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
     layout.abs_x = abs_x;
     layout.abs_y = abs_y;
 
-    Formulation { model: m, unreachable, layout, risk }
+    Formulation {
+        model: m,
+        unreachable,
+        layout,
+        risk,
+    }
 }
 
 impl Formulation {
@@ -386,7 +481,10 @@ impl Formulation {
             v[best.1 .0] = 1.0;
         }
         if std::env::var_os("BLISS_DEBUG_START").is_some() {
-            eprintln!("MIP start worst violation: {:?}", self.model.worst_violation(&v));
+            eprintln!(
+                "MIP start worst violation: {:?}",
+                self.model.worst_violation(&v)
+            );
         }
         Some(v)
     }

@@ -25,12 +25,28 @@ impl MilpPlanner {
     ///
     /// The horizon is the automatic (or configured) one, shortened to the longest plan
     /// that could still beat the heuristic's (which loses nothing: see `steps_to_beat`).
-    pub fn formulate_with_start(&self, world: &World, belief: &Belief) -> (Formulation, Option<Plan>) {
+    pub fn formulate_with_start(
+        &self,
+        world: &World,
+        belief: &Belief,
+    ) -> (Formulation, Option<Plan>) {
         let cfg = &world.planner;
         let n_full = planning_horizon(world, belief);
-        let seed = crate::heuristic::single_scan_plan(world, belief, inscribed_step(cfg), n_full);
+        // The cheaper of the single-scan heuristic and the two-stage plan (which scans
+        // wherever it must, so it also exists where every plan needs several scans).
+        let single = crate::heuristic::single_scan_plan(world, belief, inscribed_step(cfg), n_full);
+        let two_stage =
+            crate::two_stage::plan_two_stage(world, belief, inscribed_step(cfg), n_full).filter(
+                |p| p.steps.len() <= n_full && crate::verify::verify_plan(world, p).is_valid(),
+            );
+        let seed = [single, two_stage]
+            .into_iter()
+            .flatten()
+            .min_by(|a, b| a.objective.total_cmp(&b.objective));
         let n = match &seed {
-            Some(p) => n_full.min(steps_to_beat(cfg, p.objective, min_scans(world, belief))).max(p.steps.len()),
+            Some(p) => n_full
+                .min(steps_to_beat(cfg, p.objective, min_scans(world, belief)))
+                .max(p.steps.len()),
             None => n_full,
         };
         let f = build(world, belief, n);
@@ -47,7 +63,12 @@ impl MilpPlanner {
     }
 
     /// Writes the MILP for `belief` to `path` (`.mps` or `.lp`).
-    pub fn export_model(&self, world: &World, belief: &Belief, path: &Path) -> Result<(), PlannerError> {
+    pub fn export_model(
+        &self,
+        world: &World,
+        belief: &Belief,
+        path: &Path,
+    ) -> Result<(), PlannerError> {
         highs_backend::export(&self.formulate(world, belief).model, path)
     }
 }
@@ -61,12 +82,20 @@ fn inscribed_step(cfg: &crate::config::PlannerConfig) -> f64 {
 /// (objective − s·T_scan)/Δt moves, and more scans only leave fewer steps. So a horizon of
 /// this many steps loses no plan better than the incumbent.
 fn steps_to_beat(cfg: &crate::config::PlannerConfig, objective: f64, scans: usize) -> usize {
-    let moves = ((objective - scans as f64 * cfg.scan_time) / cfg.step_time + 1e-9).floor().max(0.0) as usize;
+    let moves = ((objective - scans as f64 * cfg.scan_time) / cfg.step_time + 1e-9)
+        .floor()
+        .max(0.0) as usize;
     moves + scans
 }
 
 /// Reads the plan out of a solution: steps until the goal indicator drops to 0.
-fn extract_plan(world: &World, belief: &Belief, f: &Formulation, values: &[f64], objective: f64) -> Plan {
+fn extract_plan(
+    world: &World,
+    belief: &Belief,
+    f: &Formulation,
+    values: &[f64],
+    objective: f64,
+) -> Plan {
     let cfg = &world.planner;
     let l = &f.layout;
     let mut steps = Vec::new();
@@ -81,10 +110,18 @@ fn extract_plan(world: &World, belief: &Belief, f: &Formulation, values: &[f64],
         } else {
             t += cfg.step_time;
             let to = crate::geometry::Vec2::new(values[l.x[k + 1].0], values[l.y[k + 1].0]);
-            steps.push(Step::Move { to, sigma: cfg.uncertainty.sigma(t) });
+            steps.push(Step::Move {
+                to,
+                sigma: cfg.uncertainty.sigma(t),
+            });
         }
     }
-    Plan { start: *belief, steps, horizon: l.horizon, objective }
+    Plan {
+        start: *belief,
+        steps,
+        horizon: l.horizon,
+        objective,
+    }
 }
 
 impl Planner for MilpPlanner {
@@ -106,26 +143,46 @@ impl Planner for MilpPlanner {
         };
         if f.unreachable {
             stats.wall_time = t0.elapsed().as_secs_f64();
-            return Ok(PlanReport { status: PlanStatus::Infeasible, plan: None, stats });
+            return Ok(PlanReport {
+                status: PlanStatus::Infeasible,
+                plan: None,
+                stats,
+            });
         }
         // Every objective value is a whole number of Move-step costs when the scan time is
         // a whole number of steps; then a gap just under one step proves optimality.
         let ratio = cfg.scan_time / cfg.step_time;
         let absolute_gap = ((ratio - ratio.round()).abs() < 1e-9).then_some(0.999 * cfg.step_time);
         let start = seed.as_ref().and_then(|p| f.assignment(world, p));
-        let out = solve(&f.model, &cfg.solver, SolveOptions { absolute_gap, start })?;
+        let out = solve(
+            &f.model,
+            &cfg.solver,
+            SolveOptions {
+                absolute_gap,
+                start,
+            },
+        )?;
         stats.gap = out.gap;
         // HiGHS reports the relative gap; on the lattice an absolute gap below one step is a
         // proof of optimality.
         let status = match out.status {
-            PlanStatus::WithinGap { gap } if absolute_gap.is_some() && (out.objective * gap).abs() < cfg.step_time => {
+            PlanStatus::WithinGap { gap }
+                if absolute_gap.is_some() && (out.objective * gap).abs() < cfg.step_time =>
+            {
                 PlanStatus::Optimal
             }
             s => s,
         };
-        let plan = out.values.as_ref().map(|v| extract_plan(world, belief, &f, v, out.objective));
+        let plan = out
+            .values
+            .as_ref()
+            .map(|v| extract_plan(world, belief, &f, v, out.objective));
         stats.wall_time = t0.elapsed().as_secs_f64();
-        Ok(PlanReport { status, plan, stats })
+        Ok(PlanReport {
+            status,
+            plan,
+            stats,
+        })
     }
 }
 
@@ -151,8 +208,9 @@ mod tests {
     /// L·cos(π/M).
     fn straight_moves(w: &World, distance: f64) -> f64 {
         let c = &w.planner;
-        ((distance - c.goal_tolerance) / (c.step_length() * (std::f64::consts::PI / c.speed_polygon_sides as f64).cos()))
-            .ceil()
+        ((distance - c.goal_tolerance)
+            / (c.step_length() * (std::f64::consts::PI / c.speed_polygon_sides as f64).cos()))
+        .ceil()
     }
 
     #[test]
@@ -166,7 +224,11 @@ mod tests {
         assert_eq!(moves, 8.0);
         assert_eq!(p.moves(), 8);
         assert_eq!(p.scans(), 1);
-        assert!((p.objective - (moves * 0.5 + 100.0)).abs() < 1e-6, "{}", p.objective);
+        assert!(
+            (p.objective - (moves * 0.5 + 100.0)).abs() < 1e-6,
+            "{}",
+            p.objective
+        );
         assert!((p.execution_time(&w.planner) - p.objective).abs() < 1e-9);
         assert!(verify_plan(&w, &p).is_valid());
     }
@@ -186,19 +248,31 @@ mod tests {
         // clear its corners by κσ₀. The shortest path passes (3.5 − m, 1 + m)–(4.5 + m, 1 + m)
         // (or the mirror), m = κσ₀ + … ; its steps are bounded by the exact polyline length
         // over the longest and the shortest step.
-        let obstacle = "[[obstacles]]\nvertices = [[3.5, -1.0], [4.5, -1.0], [4.5, 1.0], [3.5, 1.0]]\n";
-        let w = world([8.0, 0.0], obstacle, "goal_sigma = 0.5\n[planner.uncertainty]\nsigma_rate = 0.0\nsigma_scan = 0.1\n");
+        let obstacle =
+            "[[obstacles]]\nvertices = [[3.5, -1.0], [4.5, -1.0], [4.5, 1.0], [3.5, 1.0]]\n";
+        let w = world(
+            [8.0, 0.0],
+            obstacle,
+            "goal_sigma = 0.5\n[planner.uncertainty]\nsigma_rate = 0.0\nsigma_scan = 0.1\n",
+        );
         let r = plan(&w);
         assert_eq!(r.status, PlanStatus::Optimal);
         let p = r.plan.unwrap();
         assert_eq!(p.scans(), 0);
         let m = crate::risk::normal_quantile(0.9) * 0.1;
         let (a, b) = (Vec2::new(3.5, 1.0 + m), Vec2::new(4.5, 1.0 + m));
-        let exact = a.norm() + (b - a).norm() + (Vec2::new(8.0, 0.0) - b).norm() - w.planner.goal_tolerance;
+        let exact =
+            a.norm() + (b - a).norm() + (Vec2::new(8.0, 0.0) - b).norm() - w.planner.goal_tolerance;
         let (long_step, short_step) = (0.5, 0.5 * (std::f64::consts::PI / 16.0).cos());
         let moves = p.moves() as f64;
-        assert!(moves >= (exact / long_step).floor() && moves <= (exact / short_step).ceil() + 1.0, "{moves} moves, path {exact}");
-        assert!(moves > straight_moves(&w, 8.0), "the block must cost a detour");
+        assert!(
+            moves >= (exact / long_step).floor() && moves <= (exact / short_step).ceil() + 1.0,
+            "{moves} moves, path {exact}"
+        );
+        assert!(
+            moves > straight_moves(&w, 8.0),
+            "the block must cost a detour"
+        );
         assert!(verify_plan(&w, &p).is_valid());
     }
 
@@ -214,9 +288,17 @@ mod tests {
         assert!(r.status.has_plan(), "{:?}", r.status);
         let p = r.plan.unwrap();
         assert_eq!(p.scans(), 2);
-        let first_scan = p.steps.iter().position(|s| matches!(s, Step::Scan)).unwrap();
+        let first_scan = p
+            .steps
+            .iter()
+            .position(|s| matches!(s, Step::Scan))
+            .unwrap();
         let before = p.waypoints()[first_scan];
-        assert!(before.x < 6.0, "scan before entering the gap, at x = {}", before.x);
+        assert!(
+            before.x < 6.0,
+            "scan before entering the gap, at x = {}",
+            before.x
+        );
         assert!(verify_plan(&w, &p).is_valid());
     }
 
@@ -237,7 +319,11 @@ mod tests {
 
     #[test]
     fn exported_model_solves_to_the_same_objective() {
-        let w = world([4.0, 0.0], "[[obstacles]]\nvertices = [[2.0, -0.5], [2.5, -0.5], [2.5, 0.5], [2.0, 0.5]]\n", "");
+        let w = world(
+            [4.0, 0.0],
+            "[[obstacles]]\nvertices = [[2.0, -0.5], [2.5, -0.5], [2.5, 0.5], [2.0, 0.5]]\n",
+            "",
+        );
         let b = Belief::scanned_at(w.start);
         let ours = plan(&w).plan.unwrap().objective;
         let path = std::env::temp_dir().join(format!("bliss-milp-{}.mps", std::process::id()));
@@ -245,15 +331,23 @@ mod tests {
         let mut h = highs::Model::new(highs::RowProblem::default());
         h.make_quiet();
         let c = std::ffi::CString::new(path.to_string_lossy().as_bytes()).unwrap();
-        assert_eq!(unsafe { highs_sys::Highs_readModel(h.as_mut_ptr(), c.as_ptr()) }, 0);
+        assert_eq!(
+            unsafe { highs_sys::Highs_readModel(h.as_mut_ptr(), c.as_ptr()) },
+            0
+        );
         let solved = h.solve();
-        assert!((solved.objective_value() - ours).abs() < 1e-6, "{} vs {ours}", solved.objective_value());
+        assert!(
+            (solved.objective_value() - ours).abs() < 1e-6,
+            "{} vs {ours}",
+            solved.objective_value()
+        );
         std::fs::remove_file(path).ok();
     }
 
     #[test]
     fn episode_semantics_is_more_conservative() {
-        let obstacle = "[[obstacles]]\nvertices = [[2.0, -1.0], [3.0, -1.0], [3.0, 1.0], [2.0, 1.0]]\n";
+        let obstacle =
+            "[[obstacles]]\nvertices = [[2.0, -1.0], [3.0, -1.0], [3.0, 1.0], [2.0, 1.0]]\n";
         let per_step = world([6.0, 0.0], obstacle, "");
         let episode = world([6.0, 0.0], obstacle, "risk_semantics = \"episode\"");
         let a = plan(&per_step).plan.unwrap();

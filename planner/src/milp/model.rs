@@ -39,7 +39,13 @@ impl LinearModel {
     }
 
     fn push(&mut self, name: String, lower: f64, upper: f64, integer: bool) -> Var {
-        self.columns.push(Column { name, lower, upper, cost: 0.0, integer });
+        self.columns.push(Column {
+            name,
+            lower,
+            upper,
+            cost: 0.0,
+            integer,
+        });
         Var(self.columns.len() - 1)
     }
 
@@ -56,7 +62,12 @@ impl LinearModel {
 
     /// Adds `lower ≤ Σ coef·var ≤ upper`.
     pub fn row(&mut self, name: impl Into<String>, lower: f64, upper: f64, terms: Vec<(Var, f64)>) {
-        self.rows.push(Row { name: name.into(), lower, upper, terms });
+        self.rows.push(Row {
+            name: name.into(),
+            lower,
+            upper,
+            terms,
+        });
     }
 
     pub fn ge(&mut self, name: impl Into<String>, terms: Vec<(Var, f64)>, rhs: f64) {
@@ -77,7 +88,11 @@ impl LinearModel {
 
     /// Objective value of an assignment.
     pub fn objective(&self, values: &[f64]) -> f64 {
-        self.columns.iter().zip(values).map(|(c, v)| c.cost * v).sum()
+        self.columns
+            .iter()
+            .zip(values)
+            .map(|(c, v)| c.cost * v)
+            .sum()
     }
 
     /// Name of the row or column an assignment violates most, with the amount.

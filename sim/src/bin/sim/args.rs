@@ -44,6 +44,9 @@ pub enum WorldCommand {
         /// Number of quadrilaterals.
         #[arg(long, default_value_t = 6)]
         obstacles: usize,
+        /// World name (default: random-seed<SEED>).
+        #[arg(long)]
+        name: Option<String>,
         /// Write the TOML here instead of standard output.
         #[arg(long, short)]
         output: Option<PathBuf>,

@@ -11,7 +11,9 @@ use bliss_planner::{Belief, MilpPlanner, Planner, TwoStagePlanner, World};
 use bliss_sim::batch::progress_bar;
 use bliss_sim::bench::{bench_table, run_bench};
 use bliss_sim::report::{runs_csv, summaries_csv, table, RUNS_CSV_HEADER};
-use bliss_sim::{run_batch, EpisodeSettings, Plant, PointMassParams, PointMassPlant, RunOutcome, Summary};
+use bliss_sim::{
+    run_batch, EpisodeSettings, Plant, PointMassParams, PointMassPlant, RunOutcome, Summary,
+};
 use clap::Parser;
 
 use args::{BenchArgs, Cli, Command, PlannerKind, PlantKind, RunArgs, WorldCommand};
@@ -61,7 +63,9 @@ fn load_world(path: &Path, a: &RunArgs) -> Result<World> {
     if let Some(t) = a.threads {
         cfg.solver.threads = t;
     }
-    Ok(world.with_planner(cfg).with_context(|| format!("{}: command-line overrides", path.display()))?)
+    Ok(world
+        .with_planner(cfg)
+        .with_context(|| format!("{}: command-line overrides", path.display()))?)
 }
 
 fn write_output(path: &Path, text: &str) -> Result<()> {
@@ -81,20 +85,37 @@ fn run_command(a: RunArgs) -> Result<()> {
         bail!("--runs must be at least 1");
     }
     if !(a.noise_scale.is_finite() && a.noise_scale >= 0.0) {
-        bail!("--noise-scale must be a finite number >= 0, got {}", a.noise_scale);
+        bail!(
+            "--noise-scale must be a finite number >= 0, got {}",
+            a.noise_scale
+        );
     }
-    let worlds: Vec<World> = a.worlds.iter().map(|p| load_world(p, &a)).collect::<Result<_>>()?;
+    let worlds: Vec<World> = a
+        .worlds
+        .iter()
+        .map(|p| load_world(p, &a))
+        .collect::<Result<_>>()?;
     if let Some(path) = &a.export_model {
         let w = &worlds[0];
         MilpPlanner.export_model(w, &Belief::scanned_at(w.start), path)?;
-        println!("wrote the MILP for {} from its start to {}", w.name, path.display());
+        println!(
+            "wrote the MILP for {} from its start to {}",
+            w.name,
+            path.display()
+        );
         return Ok(());
     }
     if let Some(j) = a.jobs {
-        rayon::ThreadPoolBuilder::new().num_threads(j.max(1)).build_global().context("thread pool")?;
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(j.max(1))
+            .build_global()
+            .context("thread pool")?;
     }
     let settings = EpisodeSettings::default();
-    let params = PointMassParams { noise_scale: a.noise_scale, ..Default::default() };
+    let params = PointMassParams {
+        noise_scale: a.noise_scale,
+        ..Default::default()
+    };
     let make_plant = move || -> Box<dyn Plant> {
         match a.plant {
             PlantKind::PointMass => Box::new(PointMassPlant::new(params)),
@@ -110,14 +131,28 @@ fn run_command(a: RunArgs) -> Result<()> {
             let planner = planner_of(kind);
             let label = format!("{} / {}", world.name, planner.name());
             let bar = (!a.quiet && !single).then(|| progress_bar(a.runs as u64, &label));
-            let runs = run_batch(world, planner.as_ref(), &make_plant, a.runs, a.seed, &settings, bar.as_ref());
+            let runs = run_batch(
+                world,
+                planner.as_ref(),
+                &make_plant,
+                a.runs,
+                a.seed,
+                &settings,
+                bar.as_ref(),
+            );
             if let Some(b) = bar {
                 b.finish_and_clear();
             }
             for r in runs.iter().filter(|r| !r.success) {
                 eprintln!("{label}: run seed {} ended {:?}", r.seed, r.end);
             }
-            summaries.push(Summary::new(&world.name, planner.name(), plant_name, world.planner.risk, &runs));
+            summaries.push(Summary::new(
+                &world.name,
+                planner.name(),
+                plant_name,
+                world.planner.risk,
+                &runs,
+            ));
             all_runs.push((world.name.clone(), planner.name().to_string(), runs));
         }
     }
@@ -151,10 +186,19 @@ fn print_episode(world: &World, r: &RunOutcome) {
     println!("success        {}", r.success);
     println!("collisions     {}", r.collisions.len());
     for c in &r.collisions {
-        println!("  t = {:.1} s  {} hit '{}' at ({:.2}, {:.2})", c.time, c.link, c.obstacle, c.point.x, c.point.y);
+        println!(
+            "  t = {:.1} s  {} hit '{}' at ({:.2}, {:.2})",
+            c.time, c.link, c.obstacle, c.point.x, c.point.y
+        );
     }
-    println!("ET             {:.2} s ({} moves, {} scans)", r.execution_time, r.moves, r.scans);
-    println!("CT             {:.3} s over {} planning calls", r.compute_time, r.plans);
+    println!(
+        "ET             {:.2} s ({} moves, {} scans)",
+        r.execution_time, r.moves, r.scans
+    );
+    println!(
+        "CT             {:.3} s over {} planning calls",
+        r.compute_time, r.plans
+    );
     for (i, p) in r.plan_log.iter().enumerate() {
         println!(
             "  plan {}: {} in {:.3} s, N = {}, {} binaries, {} rows, objective {:.2} s ({} moves, {} scans)",
@@ -176,13 +220,28 @@ fn print_episode(world: &World, r: &RunOutcome) {
 
 fn world_command(kind: WorldCommand) -> Result<()> {
     match kind {
-        WorldCommand::Random { seed, obstacles, output } => {
-            let params = RandomWorldParams { obstacles, ..Default::default() };
-            let spec = random_world(seed, &params)?;
+        WorldCommand::Random {
+            seed,
+            obstacles,
+            name,
+            output,
+        } => {
+            let params = RandomWorldParams {
+                obstacles,
+                ..Default::default()
+            };
+            let mut spec = random_world(seed, &params)?;
+            if let Some(n) = name {
+                spec.name = n;
+            }
             let world = World::from_spec(spec, "generated")?;
-            let text = format!("# generated by `sim world random --seed {seed} --obstacles {obstacles}`\n{}", world.to_toml());
+            let text = format!(
+                "# generated by `sim world random --seed {seed} --obstacles {obstacles}`\n{}",
+                world.to_toml()
+            );
             match output {
-                Some(p) => std::fs::write(&p, text).with_context(|| format!("cannot write {}", p.display()))?,
+                Some(p) => std::fs::write(&p, text)
+                    .with_context(|| format!("cannot write {}", p.display()))?,
                 None => print!("{text}"),
             }
             Ok(())
@@ -191,10 +250,23 @@ fn world_command(kind: WorldCommand) -> Result<()> {
 }
 
 fn bench_command(b: BenchArgs) -> Result<()> {
-    eprintln!("MILP solve time (HiGHS, 1 thread), median of {} solves per row", b.repeats);
-    let rows = run_bench(&b.obstacles, &b.horizons, b.horizon_obstacles, b.repeats, b.seed, |r| {
-        eprintln!("  obstacles {} N {}: {:.3} s ({})", r.obstacles, r.horizon, r.median_time, r.status)
-    })
+    eprintln!(
+        "MILP solve time (HiGHS, 1 thread), median of {} solves per row",
+        b.repeats
+    );
+    let rows = run_bench(
+        &b.obstacles,
+        &b.horizons,
+        b.horizon_obstacles,
+        b.repeats,
+        b.seed,
+        |r| {
+            eprintln!(
+                "  obstacles {} N {}: {:.3} s ({})",
+                r.obstacles, r.horizon, r.median_time, r.status
+            )
+        },
+    )
     .map_err(anyhow::Error::msg)?;
     print!("{}", bench_table(&rows));
     if let Some(p) = b.json {

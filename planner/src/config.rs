@@ -91,9 +91,7 @@ pub struct TwoStageSettings {
 
 impl Default for TwoStageSettings {
     fn default() -> Self {
-        Self {
-            grid_resolution: 0.1,
-        }
+        Self { grid_resolution: 0.1 }
     }
 }
 
@@ -165,11 +163,7 @@ impl PlannerConfig {
             if ok && value.is_finite() {
                 Ok(())
             } else {
-                Err(ConfigError::OutOfRange {
-                    field,
-                    value,
-                    expected,
-                })
+                Err(ConfigError::OutOfRange { field, value, expected })
             }
         };
         let r = self.risk;
@@ -184,38 +178,18 @@ impl PlannerConfig {
         range("scan_time", self.scan_time, self.scan_time >= 0.0, ">= 0 s")?;
         range("max_speed", self.max_speed, self.max_speed > 0.0, "> 0 m/s")?;
         let sides = self.speed_polygon_sides as f64;
-        range(
-            "speed_polygon_sides",
-            sides,
-            self.speed_polygon_sides >= 4,
-            ">= 4",
-        )?;
+        range("speed_polygon_sides", sides, self.speed_polygon_sides >= 4, ">= 4")?;
         range(
             "goal_tolerance",
             self.goal_tolerance,
             self.goal_tolerance > 0.0,
             "> 0 m",
         )?;
-        range(
-            "goal_sigma",
-            self.goal_sigma,
-            self.goal_sigma > 0.0,
-            "> 0 m",
-        )?;
+        range("goal_sigma", self.goal_sigma, self.goal_sigma > 0.0, "> 0 m")?;
         range("inflation", self.inflation, self.inflation >= 0.0, ">= 0 m")?;
         let u = self.uncertainty;
-        range(
-            "uncertainty.sigma_scan",
-            u.sigma_scan,
-            u.sigma_scan >= 0.0,
-            ">= 0 m",
-        )?;
-        range(
-            "uncertainty.sigma_rate",
-            u.sigma_rate,
-            u.sigma_rate >= 0.0,
-            ">= 0 m/s",
-        )?;
+        range("uncertainty.sigma_scan", u.sigma_scan, u.sigma_scan >= 0.0, ">= 0 m")?;
+        range("uncertainty.sigma_rate", u.sigma_rate, u.sigma_rate >= 0.0, ">= 0 m/s")?;
         if u.sigma_scan > self.goal_sigma {
             return Err(ConfigError::Inconsistent(format!(
                 "uncertainty.sigma_scan ({}) exceeds goal_sigma ({}): no scan can ever satisfy the goal set",
@@ -223,12 +197,7 @@ impl PlannerConfig {
             )));
         }
         let s = self.solver;
-        range(
-            "solver.time_limit",
-            s.time_limit,
-            s.time_limit > 0.0,
-            "> 0 s",
-        )?;
+        range("solver.time_limit", s.time_limit, s.time_limit > 0.0, "> 0 s")?;
         range(
             "solver.mip_gap",
             s.mip_gap,

@@ -28,10 +28,7 @@ pub enum WorldErrorKind {
     #[error("bounds are empty: min {min:?} is not below max {max:?}")]
     EmptyBounds { min: [f64; 2], max: [f64; 2] },
     #[error("obstacle {obstacle}: {reason}")]
-    Obstacle {
-        obstacle: String,
-        reason: PolygonError,
-    },
+    Obstacle { obstacle: String, reason: PolygonError },
     #[error("obstacle {obstacle}: height {height} must be > 0 m")]
     ObstacleHeight { obstacle: String, height: f64 },
     #[error("{which} {point:?} is outside the bounds {min:?}..{max:?}")]
@@ -41,9 +38,7 @@ pub enum WorldErrorKind {
         min: [f64; 2],
         max: [f64; 2],
     },
-    #[error(
-        "{which} {point:?} is inside obstacle {obstacle} (grown by the inflation {inflation} m)"
-    )]
+    #[error("{which} {point:?} is inside obstacle {obstacle} (grown by the inflation {inflation} m)")]
     InsideObstacle {
         which: &'static str,
         point: [f64; 2],

@@ -68,9 +68,7 @@ fn random_quad(rng: &mut ChaCha8Rng, p: &RandomWorldParams) -> Option<ConvexPoly
         let (x, y) = (sx * hx * jitter_x, sy * hy * jitter_y);
         c + Vec2::new(cr * x - sr * y, sr * x + cr * y)
     });
-    ConvexPolygon::new(&corners)
-        .ok()
-        .filter(|q| q.vertices().len() == 4)
+    ConvexPolygon::new(&corners).ok().filter(|q| q.vertices().len() == 4)
 }
 
 /// A world of `params.obstacles` random convex quadrilaterals, non-overlapping (at least
@@ -99,19 +97,13 @@ pub fn random_world(seed: u64, params: &RandomWorldParams) -> Result<WorldSpec, 
             let grown = o.offset(params.min_gap);
             q.vertices().iter().all(|&v| !grown.contains(v, 0.0))
                 && grown.vertices().iter().all(|&v| !q.contains(v, 0.0))
-                && (0..4)
-                    .all(|i| !grown.segment_enters(q.vertices()[i], q.vertices()[(i + 1) % 4], 0.0))
+                && (0..4).all(|i| !grown.segment_enters(q.vertices()[i], q.vertices()[(i + 1) % 4], 0.0))
         });
         if clear_of_ends && apart {
             placed.push(q);
         }
     }
-    let round = |v: Vec2| {
-        [
-            (v.x * 1000.0).round() / 1000.0,
-            (v.y * 1000.0).round() / 1000.0,
-        ]
-    };
+    let round = |v: Vec2| [(v.x * 1000.0).round() / 1000.0, (v.y * 1000.0).round() / 1000.0];
     Ok(WorldSpec {
         name: format!("random-seed{seed}"),
         description: Some(format!(

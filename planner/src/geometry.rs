@@ -329,16 +329,9 @@ mod tests {
 
     #[test]
     fn rejects_bad_polygons() {
-        let p =
-            |v: &[[f64; 2]]| ConvexPolygon::new(&v.iter().map(|&a| a.into()).collect::<Vec<_>>());
-        assert_eq!(
-            p(&[[0.0, 0.0], [1.0, 0.0]]),
-            Err(PolygonError::TooFewVertices(2))
-        );
-        assert_eq!(
-            p(&[[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]]),
-            Err(PolygonError::ZeroArea)
-        );
+        let p = |v: &[[f64; 2]]| ConvexPolygon::new(&v.iter().map(|&a| a.into()).collect::<Vec<_>>());
+        assert_eq!(p(&[[0.0, 0.0], [1.0, 0.0]]), Err(PolygonError::TooFewVertices(2)));
+        assert_eq!(p(&[[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]]), Err(PolygonError::ZeroArea));
         assert!(matches!(
             p(&[[0.0, 0.0], [2.0, 0.0], [1.0, 0.5], [2.0, 2.0], [0.0, 2.0]]),
             Err(PolygonError::NonConvex(_))

@@ -53,10 +53,7 @@ impl Eq for Open {}
 impl Ord for Open {
     fn cmp(&self, other: &Self) -> Ordering {
         // Min-heap on f; ties broken by cell index for determinism.
-        other
-            .f
-            .total_cmp(&self.f)
-            .then_with(|| other.cell.cmp(&self.cell))
+        other.f.total_cmp(&self.f).then_with(|| other.cell.cmp(&self.cell))
     }
 }
 impl PartialOrd for Open {
@@ -98,13 +95,7 @@ pub fn shortest_path(
     };
     let (s, g) = (cell_of(start), cell_of(goal));
     let blocked: Vec<bool> = (0..nx * ny)
-        .map(|c| {
-            c != s
-                && c != g
-                && obstacles
-                    .iter()
-                    .any(|o| o.max_outside_distance(center(c)) < 0.0)
-        })
+        .map(|c| c != s && c != g && obstacles.iter().any(|o| o.max_outside_distance(center(c)) < 0.0))
         .collect();
 
     let mut best = vec![f64::INFINITY; nx * ny];
@@ -120,16 +111,7 @@ pub fn shortest_path(
             break;
         }
         let (ci, cj) = ((cell % nx) as i64, (cell / nx) as i64);
-        for (di, dj) in [
-            (-1, -1),
-            (0, -1),
-            (1, -1),
-            (-1, 0),
-            (1, 0),
-            (-1, 1),
-            (0, 1),
-            (1, 1),
-        ] {
+        for (di, dj) in [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)] {
             let (ni, nj) = (ci + di, cj + dj);
             if ni < 0 || nj < 0 || ni >= nx as i64 || nj >= ny as i64 {
                 continue;
@@ -208,14 +190,7 @@ mod tests {
 
     #[test]
     fn open_world_is_a_straight_line() {
-        let p = shortest_path(
-            &[],
-            &bounds(),
-            Vec2::new(0.0, 0.0),
-            Vec2::new(10.0, 10.0),
-            0.1,
-        )
-        .unwrap();
+        let p = shortest_path(&[], &bounds(), Vec2::new(0.0, 0.0), Vec2::new(10.0, 10.0), 0.1).unwrap();
         assert!((p.length() - 200f64.sqrt()).abs() < 1e-12);
     }
 
@@ -257,24 +232,13 @@ mod tests {
             Vec2::new(-1.0, 5.0),
         ])
         .unwrap();
-        assert!(shortest_path(
-            &[wall],
-            &bounds(),
-            Vec2::new(0.0, 0.0),
-            Vec2::new(10.0, 10.0),
-            0.1
-        )
-        .is_none());
+        assert!(shortest_path(&[wall], &bounds(), Vec2::new(0.0, 0.0), Vec2::new(10.0, 10.0), 0.1).is_none());
     }
 
     #[test]
     fn resample_spacing() {
         let p = GridPath {
-            points: vec![
-                Vec2::new(0.0, 0.0),
-                Vec2::new(1.0, 0.0),
-                Vec2::new(1.0, 1.2),
-            ],
+            points: vec![Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(1.0, 1.2)],
         };
         let r = p.resample(0.5);
         assert_eq!(r.len(), 6); // 0, .5, 1, (1,.5), (1,1), (1,1.2)

@@ -24,10 +24,7 @@ struct Open {
 impl Eq for Open {}
 impl Ord for Open {
     fn cmp(&self, other: &Self) -> Ordering {
-        other
-            .f
-            .total_cmp(&self.f)
-            .then_with(|| other.cell.cmp(&self.cell))
+        other.f.total_cmp(&self.f).then_with(|| other.cell.cmp(&self.cell))
     }
 }
 impl PartialOrd for Open {
@@ -40,12 +37,7 @@ impl PartialOrd for Open {
 /// chance constraint; `None` if the heuristic finds none. `step_length` is the distance of
 /// one Move (at most the speed limit × step time), `horizon` the plan's N (it sets the
 /// risk allocation and the longest plan allowed).
-pub fn single_scan_plan(
-    world: &World,
-    belief: &Belief,
-    step_length: f64,
-    horizon: usize,
-) -> Option<Plan> {
+pub fn single_scan_plan(world: &World, belief: &Belief, step_length: f64, horizon: usize) -> Option<Plan> {
     let cfg = &world.planner;
     let model = cfg.uncertainty;
     let obstacles = world.inflated_polygons();
@@ -98,16 +90,7 @@ pub fn single_scan_plan(
             break;
         }
         let (ci, cj) = ((cell % nx) as i64, (cell / nx) as i64);
-        for (di, dj) in [
-            (-1, -1),
-            (0, -1),
-            (1, -1),
-            (-1, 0),
-            (1, 0),
-            (-1, 1),
-            (0, 1),
-            (1, 1),
-        ] {
+        for (di, dj) in [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)] {
             let (ni, nj) = (ci + di, cj + dj);
             if ni < 0 || nj < 0 || ni >= nx as i64 || nj >= ny as i64 {
                 continue;
@@ -153,16 +136,9 @@ pub fn single_scan_plan(
         let mut j = raw.len() - 1;
         loop {
             let len = (raw[j] - raw[i]).norm();
-            let ok = obstacles.iter().all(|o| {
-                segment_margin(
-                    o,
-                    raw[i],
-                    raw[j],
-                    sigma_at(dist),
-                    sigma_at(dist + len),
-                    kappa,
-                ) >= buffer
-            });
+            let ok = obstacles
+                .iter()
+                .all(|o| segment_margin(o, raw[i], raw[j], sigma_at(dist), sigma_at(dist + len), kappa) >= buffer);
             if ok || j == i + 1 {
                 break;
             }

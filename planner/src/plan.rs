@@ -48,16 +48,10 @@ pub struct Plan {
 
 impl Plan {
     pub fn moves(&self) -> usize {
-        self.steps
-            .iter()
-            .filter(|s| matches!(s, Step::Move { .. }))
-            .count()
+        self.steps.iter().filter(|s| matches!(s, Step::Move { .. })).count()
     }
     pub fn scans(&self) -> usize {
-        self.steps
-            .iter()
-            .filter(|s| matches!(s, Step::Scan))
-            .count()
+        self.steps.iter().filter(|s| matches!(s, Step::Scan)).count()
     }
     /// Execution time if carried out as planned, s.
     pub fn execution_time(&self, cfg: &PlannerConfig) -> f64 {
@@ -99,10 +93,7 @@ impl PlanStatus {
     pub fn has_plan(&self) -> bool {
         matches!(
             self,
-            PlanStatus::Optimal
-                | PlanStatus::WithinGap { .. }
-                | PlanStatus::TimeLimit { .. }
-                | PlanStatus::Feasible
+            PlanStatus::Optimal | PlanStatus::WithinGap { .. } | PlanStatus::TimeLimit { .. } | PlanStatus::Feasible
         )
     }
     pub fn label(&self) -> &'static str {

@@ -36,22 +36,13 @@ impl Planner for TwoStagePlanner {
             wall_time: t0.elapsed().as_secs_f64(),
             ..Default::default()
         };
-        Ok(PlanReport {
-            status,
-            plan,
-            stats,
-        })
+        Ok(PlanReport { status, plan, stats })
     }
 }
 
 /// The two-stage plan with Moves of `step_length` and risk allocated for `horizon` steps,
 /// or `None` when the path cannot be made safe even with scans.
-pub fn plan_two_stage(
-    world: &World,
-    belief: &Belief,
-    step_length: f64,
-    horizon: usize,
-) -> Option<Plan> {
+pub fn plan_two_stage(world: &World, belief: &Belief, step_length: f64, horizon: usize) -> Option<Plan> {
     let cfg = &world.planner;
     let model = cfg.uncertainty;
     let obstacles = world.inflated_polygons();
@@ -72,16 +63,9 @@ pub fn plan_two_stage(
     let mut steps = Vec::new();
     let mut t = belief.time_since_scan;
     let clear = |a, b, t: f64| {
-        obstacles.iter().all(|o| {
-            segment_margin(
-                o,
-                a,
-                b,
-                model.sigma(t),
-                model.sigma(t + cfg.step_time),
-                risk.kappa,
-            ) >= 0.0
-        })
+        obstacles
+            .iter()
+            .all(|o| segment_margin(o, a, b, model.sigma(t), model.sigma(t + cfg.step_time), risk.kappa) >= 0.0)
     };
     for w in waypoints.windows(2) {
         if !clear(w[0], w[1], t) {

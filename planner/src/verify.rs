@@ -26,36 +26,13 @@ pub const VERIFY_TOL: f64 = 1e-6;
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(tag = "violation", rename_all = "kebab-case")]
 pub enum Violation {
-    NonFinite {
-        step: usize,
-    },
-    OutOfBounds {
-        step: usize,
-        point: Vec2,
-    },
-    TooFast {
-        step: usize,
-        length: f64,
-        limit: f64,
-    },
-    SigmaMismatch {
-        step: usize,
-        planned: f64,
-        recomputed: f64,
-    },
-    ChanceConstraint {
-        step: usize,
-        obstacle: String,
-        margin: f64,
-    },
-    LongerThanHorizon {
-        steps: usize,
-        horizon: usize,
-    },
-    NotInGoal {
-        l1_distance: f64,
-        sigma: f64,
-    },
+    NonFinite { step: usize },
+    OutOfBounds { step: usize, point: Vec2 },
+    TooFast { step: usize, length: f64, limit: f64 },
+    SigmaMismatch { step: usize, planned: f64, recomputed: f64 },
+    ChanceConstraint { step: usize, obstacle: String, margin: f64 },
+    LongerThanHorizon { steps: usize, horizon: usize },
+    NotInGoal { l1_distance: f64, sigma: f64 },
 }
 
 impl std::fmt::Display for Violation {
@@ -69,11 +46,7 @@ impl std::fmt::Display for Violation {
                     point.x, point.y
                 )
             }
-            Violation::TooFast {
-                step,
-                length,
-                limit,
-            } => {
+            Violation::TooFast { step, length, limit } => {
                 write!(f, "step {step}: moves {length:.4} m, limit {limit:.4} m")
             }
             Violation::SigmaMismatch {
@@ -81,16 +54,9 @@ impl std::fmt::Display for Violation {
                 planned,
                 recomputed,
             } => {
-                write!(
-                    f,
-                    "step {step}: planned σ {planned:.4} m, recomputed {recomputed:.4} m"
-                )
+                write!(f, "step {step}: planned σ {planned:.4} m, recomputed {recomputed:.4} m")
             }
-            Violation::ChanceConstraint {
-                step,
-                obstacle,
-                margin,
-            } => write!(
+            Violation::ChanceConstraint { step, obstacle, margin } => write!(
                 f,
                 "step {step}: chance constraint on obstacle '{obstacle}' violated by {:.4} m",
                 -margin
@@ -125,14 +91,7 @@ impl Verification {
 
 /// Minimum over the segment of the best edge's margin nᵢ·μ − bᵢ − κσ, m.
 /// `a`, `b`: segment ends; `sigma_a`, `sigma_b`: σ at the ends (linear in between).
-pub fn segment_margin(
-    poly: &ConvexPolygon,
-    a: Vec2,
-    b: Vec2,
-    sigma_a: f64,
-    sigma_b: f64,
-    kappa: f64,
-) -> f64 {
+pub fn segment_margin(poly: &ConvexPolygon, a: Vec2, b: Vec2, sigma_a: f64, sigma_b: f64, kappa: f64) -> f64 {
     // f_i(λ) = c_i + d_i λ
     let lines: Vec<(f64, f64)> = poly
         .edges()
@@ -195,11 +154,7 @@ pub fn verify_plan(world: &World, plan: &Plan) -> Verification {
                 }
                 let length = (to - p).norm();
                 if length > limit * (1.0 + 1e-6) + 1e-9 {
-                    violations.push(Violation::TooFast {
-                        step: k,
-                        length,
-                        limit,
-                    });
+                    violations.push(Violation::TooFast { step: k, length, limit });
                 }
                 let t_next = t + cfg.step_time;
                 let recomputed = model.sigma(t_next);
@@ -211,8 +166,7 @@ pub fn verify_plan(world: &World, plan: &Plan) -> Verification {
                     });
                 }
                 for (poly, obstacle) in polygons.iter().zip(&world.obstacles) {
-                    let margin =
-                        segment_margin(poly, p, to, model.sigma(t), recomputed, alloc.kappa);
+                    let margin = segment_margin(poly, p, to, model.sigma(t), recomputed, alloc.kappa);
                     min_margin = min_margin.min(margin);
                     if margin < -VERIFY_TOL {
                         violations.push(Violation::ChanceConstraint {
@@ -257,29 +211,13 @@ mod tests {
     fn margin_of_a_segment_past_a_corner() {
         // The segment from (-1, 2) to (2, -1) lies on x + y = 1, through the square.
         let sq = unit_square();
-        assert!(
-            segment_margin(
-                &sq,
-                Vec2::new(-1.0, 2.0),
-                Vec2::new(2.0, -1.0),
-                0.0,
-                0.0,
-                1.0
-            ) < 0.0
-        );
+        assert!(segment_margin(&sq, Vec2::new(-1.0, 2.0), Vec2::new(2.0, -1.0), 0.0, 0.0, 1.0) < 0.0);
         // x + y = 3 passes the corner (1, 1) at distance 1/√2 but each edge line only 0.5 away
         // at the midpoint (1.5, 1.5).
         let m = segment_margin(&sq, Vec2::new(0.0, 3.0), Vec2::new(3.0, 0.0), 0.0, 0.0, 1.0);
         assert!((m - 0.5).abs() < 1e-12, "{m}");
         // σ growing along the segment shrinks the margin linearly.
-        let m = segment_margin(
-            &sq,
-            Vec2::new(-1.0, 3.0),
-            Vec2::new(2.0, 3.0),
-            0.0,
-            0.5,
-            2.0,
-        );
+        let m = segment_margin(&sq, Vec2::new(-1.0, 3.0), Vec2::new(2.0, 3.0), 0.0, 0.5, 2.0);
         assert!((m - 1.0).abs() < 1e-12, "{m}");
     }
 
@@ -335,9 +273,10 @@ mod plan_tests {
         let w = block_world();
         let v = verify_plan(&w, &straight_plan(&w, 29));
         assert!(!v.is_valid());
-        assert!(v.violations.iter().any(
-            |x| matches!(x, Violation::ChanceConstraint { obstacle, .. } if obstacle == "block")
-        ));
+        assert!(v
+            .violations
+            .iter()
+            .any(|x| matches!(x, Violation::ChanceConstraint { obstacle, .. } if obstacle == "block")));
         assert!(v.min_margin < 0.0);
     }
 
@@ -345,10 +284,7 @@ mod plan_tests {
     fn rejects_too_fast_wrong_sigma_and_unfinished_plans() {
         let w = block_world();
         let v = verify_plan(&w, &straight_plan(&w, 10));
-        assert!(v
-            .violations
-            .iter()
-            .any(|x| matches!(x, Violation::TooFast { .. })));
+        assert!(v.violations.iter().any(|x| matches!(x, Violation::TooFast { .. })));
         let mut p = straight_plan(&w, 29);
         p.steps.pop();
         if let Some(Step::Move { sigma, .. }) = p.steps.first_mut() {
@@ -359,9 +295,6 @@ mod plan_tests {
             .violations
             .iter()
             .any(|x| matches!(x, Violation::SigmaMismatch { step: 0, .. })));
-        assert!(v
-            .violations
-            .iter()
-            .any(|x| matches!(x, Violation::NotInGoal { .. })));
+        assert!(v.violations.iter().any(|x| matches!(x, Violation::NotInGoal { .. })));
     }
 }

@@ -131,10 +131,7 @@ impl World {
         finite("bounds.max".into(), &spec.bounds.max)?;
         let b = spec.bounds;
         if !(b.min[0] < b.max[0] && b.min[1] < b.max[1]) {
-            return Err(err(WorldErrorKind::EmptyBounds {
-                min: b.min,
-                max: b.max,
-            }));
+            return Err(err(WorldErrorKind::EmptyBounds { min: b.min, max: b.max }));
         }
         spec.planner.validate().map_err(|e| err(e.into()))?;
 
@@ -156,11 +153,7 @@ impl World {
                     height,
                 }));
             }
-            obstacles.push(Obstacle {
-                name,
-                polygon,
-                height,
-            });
+            obstacles.push(Obstacle { name, polygon, height });
         }
 
         let inflation = spec.planner.inflation;
@@ -254,8 +247,7 @@ bounds = { min = [-1.0, -1.0], max = [11.0, 11.0] }
 
     #[test]
     fn round_trips_through_toml() {
-        let w = load("[[obstacles]]\nname = \"a\"\nvertices = [[3.0,3.0],[4.0,3.0],[4.0,4.0]]\n")
-            .unwrap();
+        let w = load("[[obstacles]]\nname = \"a\"\nvertices = [[3.0,3.0],[4.0,3.0],[4.0,4.0]]\n").unwrap();
         let again = World::from_toml_str(&w.to_toml(), "again").unwrap();
         assert_eq!(again.obstacles, w.obstacles);
     }

@@ -75,11 +75,9 @@ fn failed_run(seed: u64, message: String) -> RunOutcome {
 pub fn progress_bar(total: u64, label: &str) -> ProgressBar {
     let bar = ProgressBar::new(total);
     bar.set_style(
-        ProgressStyle::with_template(
-            "{msg:>24} [{bar:30}] {pos}/{len} episodes, {elapsed} elapsed, ETA {eta}",
-        )
-        .expect("valid template")
-        .progress_chars("=> "),
+        ProgressStyle::with_template("{msg:>24} [{bar:30}] {pos}/{len} episodes, {elapsed} elapsed, ETA {eta}")
+            .expect("valid template")
+            .progress_chars("=> "),
     );
     bar.set_message(label.to_string());
     bar

@@ -40,9 +40,7 @@ fn measure(world: &World, repeats: usize) -> Result<BenchRow, String> {
     let mut times = Vec::new();
     let mut last = None;
     for _ in 0..repeats.max(1) {
-        let r = MilpPlanner
-            .plan(world, &belief)
-            .map_err(|e| e.to_string())?;
+        let r = MilpPlanner.plan(world, &belief).map_err(|e| e.to_string())?;
         times.push(r.stats.wall_time);
         last = Some(r);
     }
@@ -67,24 +65,19 @@ pub fn run_bench(
     horizon_obstacles: usize,
     repeats: usize,
     seed: u64,
+    time_limit: f64,
     mut on_row: impl FnMut(&BenchRow),
 ) -> Result<Vec<BenchRow>, String> {
     let mut rows = Vec::new();
     for &k in obstacle_counts {
-        let row = measure(&world_with(k, seed)?, repeats)?;
+        let row = measure(&world_with(k, seed, time_limit)?, repeats)?;
         on_row(&row);
         rows.push(row);
     }
-    let base = world_with(horizon_obstacles, seed)?;
-    let length = shortest_path(
-        &base.inflated_polygons(),
-        &base.bounds,
-        base.start,
-        base.goal,
-        0.1,
-    )
-    .map(|p| p.length())
-    .ok_or("bench world has no path")?;
+    let base = world_with(horizon_obstacles, seed, time_limit)?;
+    let length = shortest_path(&base.inflated_polygons(), &base.bounds, base.start, base.goal, 0.1)
+        .map(|p| p.length())
+        .ok_or("bench world has no path")?;
     for &n in horizons {
         let mut cfg = base.planner.clone();
         cfg.horizon = Some(n);
@@ -110,14 +103,7 @@ pub fn bench_table(rows: &[BenchRow]) -> String {
         let _ = writeln!(
             s,
             "{:>9} {:>7} {:>8} {:>6} {:>10.3} {:>10.3} {:>10} {:>9.2}",
-            r.obstacles,
-            r.horizon,
-            r.binaries,
-            r.rows,
-            r.median_time,
-            r.min_time,
-            r.status,
-            r.objective
+            r.obstacles, r.horizon, r.binaries, r.rows, r.median_time, r.min_time, r.status, r.objective
         );
     }
     s

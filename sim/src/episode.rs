@@ -143,9 +143,7 @@ pub fn run_episode(
         let report = match planner.plan(world, &belief) {
             Ok(r) => r,
             Err(e) => {
-                out.end = EpisodeEnd::Error {
-                    message: e.to_string(),
-                };
+                out.end = EpisodeEnd::Error { message: e.to_string() };
                 break;
             }
         };
@@ -183,9 +181,7 @@ pub fn run_episode(
                     let r = match plant.execute_move(to, cfg.step_time) {
                         Ok(r) => r,
                         Err(e) => {
-                            out.end = EpisodeEnd::Error {
-                                message: e.to_string(),
-                            };
+                            out.end = EpisodeEnd::Error { message: e.to_string() };
                             break 'episode;
                         }
                     };
@@ -205,9 +201,7 @@ pub fn run_episode(
                     let measured = match plant.execute_scan(cfg.scan_time) {
                         Ok(m) => m,
                         Err(e) => {
-                            out.end = EpisodeEnd::Error {
-                                message: e.to_string(),
-                            };
+                            out.end = EpisodeEnd::Error { message: e.to_string() };
                             break 'episode;
                         }
                     };

@@ -153,18 +153,14 @@ mod tests {
             let mut p = PointMassPlant::new(PointMassParams::default());
             p.reset(&w, seed);
             for i in 1..=20 {
-                p.execute_move(Vec2::new(0.25 * i as f64, 0.0), 0.5)
-                    .unwrap();
+                p.execute_move(Vec2::new(0.25 * i as f64, 0.0), 0.5).unwrap();
             }
             let e = p.truth() - p.estimate();
             sq += e.x * e.x;
         }
         let sigma = (sq / n as f64).sqrt();
         let expected = w.planner.uncertainty.sigma_rate * 10.0;
-        assert!(
-            (sigma - expected).abs() < 0.05 * expected,
-            "σ {sigma} vs {expected}"
-        );
+        assert!((sigma - expected).abs() < 0.05 * expected, "σ {sigma} vs {expected}");
     }
 
     #[test]
@@ -176,8 +172,7 @@ mod tests {
         });
         p.reset(&w, 3);
         for i in 1..=20 {
-            p.execute_move(Vec2::new(0.25 * i as f64, 0.0), 0.5)
-                .unwrap();
+            p.execute_move(Vec2::new(0.25 * i as f64, 0.0), 0.5).unwrap();
         }
         assert!((p.truth() - p.estimate()).norm() > 0.2);
         let measured = p.execute_scan(100.0).unwrap();

@@ -11,18 +11,7 @@ pub fn table(rows: &[Summary]) -> String {
     let _ = writeln!(
         s,
         "{:<12} {:<10} {:<10} {:>5} {:>4} {:>6} {:>4} {:>4} {:>18} {:>16} {:>12} {:>12}",
-        "world",
-        "planner",
-        "plant",
-        "Δc",
-        "runs",
-        "SR %",
-        "coll",
-        "fail",
-        "ET [s]",
-        "CT [s]",
-        "scans",
-        "drift [m]"
+        "world", "planner", "plant", "Δc", "runs", "SR %", "coll", "fail", "ET [s]", "CT [s]", "scans", "drift [m]"
     );
     for r in rows {
         let _ = writeln!(

@@ -91,11 +91,7 @@ impl Summary {
             execution_time: MeanSd::of(ok.iter().map(|r| r.execution_time)),
             compute_time: MeanSd::of(ok.iter().map(|r| r.compute_time)),
             scans: MeanSd::of(ok.iter().map(|r| r.scans as f64)),
-            max_drift: MeanSd::of(
-                runs.iter()
-                    .filter(|r| r.max_drift.is_finite())
-                    .map(|r| r.max_drift),
-            ),
+            max_drift: MeanSd::of(runs.iter().filter(|r| r.max_drift.is_finite()).map(|r| r.max_drift)),
         }
     }
 }

@@ -69,33 +69,23 @@ pub struct Formulation {
 }
 
 /// Reachable axis-aligned box at step k (bounds ∩ start box ∩ goal box).
-fn reachable_box(
-    world: &World,
-    start: Vec2,
-    k: usize,
-    n: usize,
-    cfg: &PlannerConfig,
-) -> (Vec2, Vec2) {
+fn reachable_box(world: &World, start: Vec2, k: usize, n: usize, cfg: &PlannerConfig) -> (Vec2, Vec2) {
     let l = cfg.step_length();
     let from_start = k as f64 * l;
     let to_goal = (n - k) as f64 * l + cfg.goal_tolerance;
-    let lo = world.bounds.lo();
-    let hi = world.bounds.hi();
+    if k == 0 {
+        // The start itself may lie outside the bounds (an estimate after a scan near the
+        // edge); every later waypoint must be inside.
+        return (start, start);
+    }
+    let (lo, hi) = (world.bounds.lo(), world.bounds.hi());
     let lo = Vec2::new(
-        lo.x.min(start.x)
-            .max(start.x - from_start)
-            .max(world.goal.x - to_goal),
-        lo.y.min(start.y)
-            .max(start.y - from_start)
-            .max(world.goal.y - to_goal),
+        lo.x.max(start.x - from_start).max(world.goal.x - to_goal),
+        lo.y.max(start.y - from_start).max(world.goal.y - to_goal),
     );
     let hi = Vec2::new(
-        hi.x.max(start.x)
-            .min(start.x + from_start)
-            .min(world.goal.x + to_goal),
-        hi.y.max(start.y)
-            .min(start.y + from_start)
-            .min(world.goal.y + to_goal),
+        hi.x.min(start.x + from_start).min(world.goal.x + to_goal),
+        hi.y.min(start.y + from_start).min(world.goal.y + to_goal),
     );
     (lo, hi)
 }
@@ -114,11 +104,7 @@ pub fn min_scans(world: &World, belief: &Belief) -> usize {
     let moves = (((world.goal - belief.position).norm() - cfg.goal_tolerance) / cfg.step_length())
         .ceil()
         .max(0.0);
-    usize::from(
-        cfg.uncertainty
-            .sigma(belief.time_since_scan + moves * cfg.step_time)
-            > cfg.goal_sigma + 1e-12,
-    )
+    usize::from(cfg.uncertainty.sigma(belief.time_since_scan + moves * cfg.step_time) > cfg.goal_sigma + 1e-12)
 }
 
 /// Builds the MILP for planning from `belief` in `world` with horizon `n`.
@@ -194,30 +180,14 @@ pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
     for k in 0..=n {
         let (x, y, g) = (layout.x[k], layout.y[k], layout.outside_goal[k]);
         let (blo, bhi) = reachable_box(world, start, k, n, cfg);
-        let max_l1 = (goal.x - blo.x).abs().max((bhi.x - goal.x).abs())
-            + (goal.y - blo.y).abs().max((bhi.y - goal.y).abs());
+        let max_l1 =
+            (goal.x - blo.x).abs().max((bhi.x - goal.x).abs()) + (goal.y - blo.y).abs().max((bhi.y - goal.y).abs());
         let m_goal = (max_l1 - cfg.goal_tolerance).max(0.0);
         let m_sigma = (rate * (tau0 + k as f64 * dt) - (cfg.goal_sigma - sigma0)).max(0.0);
-        m.ge(
-            format!("absx_pos_{k}"),
-            vec![(abs_x[k], 1.0), (x, -1.0)],
-            -goal.x,
-        );
-        m.ge(
-            format!("absx_neg_{k}"),
-            vec![(abs_x[k], 1.0), (x, 1.0)],
-            goal.x,
-        );
-        m.ge(
-            format!("absy_pos_{k}"),
-            vec![(abs_y[k], 1.0), (y, -1.0)],
-            -goal.y,
-        );
-        m.ge(
-            format!("absy_neg_{k}"),
-            vec![(abs_y[k], 1.0), (y, 1.0)],
-            goal.y,
-        );
+        m.ge(format!("absx_pos_{k}"), vec![(abs_x[k], 1.0), (x, -1.0)], -goal.x);
+        m.ge(format!("absx_neg_{k}"), vec![(abs_x[k], 1.0), (x, 1.0)], goal.x);
+        m.ge(format!("absy_pos_{k}"), vec![(abs_y[k], 1.0), (y, -1.0)], -goal.y);
+        m.ge(format!("absy_neg_{k}"), vec![(abs_y[k], 1.0), (y, 1.0)], goal.y);
         m.le(
             format!("goal_pos_{k}"),
             vec![(abs_x[k], 1.0), (abs_y[k], 1.0), (g, -m_goal)],
@@ -246,34 +216,17 @@ pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
         for j in 0..sides {
             let a = std::f64::consts::TAU * j as f64 / sides as f64;
             let (c, sn) = (a.cos(), a.sin());
-            m.le(
-                format!("speed_scan_{k}_{j}"),
-                vec![(ux, c), (uy, sn), (s, v_in)],
-                v_in,
-            );
-            m.le(
-                format!("speed_goal_{k}_{j}"),
-                vec![(ux, c), (uy, sn), (g, -v_in)],
-                0.0,
-            );
+            m.le(format!("speed_scan_{k}_{j}"), vec![(ux, c), (uy, sn), (s, v_in)], v_in);
+            m.le(format!("speed_goal_{k}_{j}"), vec![(ux, c), (uy, sn), (g, -v_in)], 0.0);
         }
         // A scan must be able to reset any τₖ ≤ τ₀ + k·Δt.
         let m_clock = tau0 + (k + 1) as f64 * dt;
         m.ge(
             format!("clock_{k}"),
-            vec![
-                (layout.tau[k + 1], 1.0),
-                (layout.tau[k], -1.0),
-                (g, -dt),
-                (s, m_clock),
-            ],
+            vec![(layout.tau[k + 1], 1.0), (layout.tau[k], -1.0), (g, -dt), (s, m_clock)],
             0.0,
         );
-        m.le(
-            format!("scan_outside_goal_{k}"),
-            vec![(s, 1.0), (g, -1.0)],
-            0.0,
-        );
+        m.le(format!("scan_outside_goal_{k}"), vec![(s, 1.0), (g, -1.0)], 0.0);
         // Once in the goal set, stay (valid: the robot is stopped there, and staying is free).
         m.le(
             format!("goal_monotone_{k}"),
@@ -333,8 +286,7 @@ pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
             let grown = poly.offset(kappa * sigma_max);
             let reach_start = (k + 1) as f64 * l;
             let reach_goal = (n - k) as f64 * l + cfg.goal_tolerance;
-            if grown.distance_to_point(start) > reach_start + 1e-9
-                || grown.distance_to_point(goal) > reach_goal + 1e-9
+            if grown.distance_to_point(start) > reach_start + 1e-9 || grown.distance_to_point(goal) > reach_goal + 1e-9
             {
                 continue;
             }
@@ -348,8 +300,7 @@ pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
                 .map(|e| {
                     [0, 1].map(|end| {
                         let (blo, bhi) = boxes[end];
-                        max_inside_depth(e.normal, e.offset, blo, bhi)
-                            + kappa * (sigma0 + rate * tau_caps[end])
+                        max_inside_depth(e.normal, e.offset, blo, bhi) + kappa * (sigma0 + rate * tau_caps[end])
                     })
                 })
                 .collect();
@@ -481,10 +432,7 @@ impl Formulation {
             v[best.1 .0] = 1.0;
         }
         if std::env::var_os("BLISS_DEBUG_START").is_some() {
-            eprintln!(
-                "MIP start worst violation: {:?}",
-                self.model.worst_violation(&v)
-            );
+            eprintln!("MIP start worst violation: {:?}", self.model.worst_violation(&v));
         }
         Some(v)
     }

@@ -57,14 +57,12 @@ fn to_highs(model: &LinearModel) -> (RowProblem, Vec<highs::Col>) {
 fn set_names(highs_model: &mut highs::Model, model: &LinearModel) -> Result<(), PlannerError> {
     let ptr = highs_model.as_mut_ptr();
     for (i, c) in model.columns.iter().enumerate() {
-        let name =
-            CString::new(c.name.as_str()).map_err(|e| PlannerError::Solver(e.to_string()))?;
+        let name = CString::new(c.name.as_str()).map_err(|e| PlannerError::Solver(e.to_string()))?;
         // SAFETY: `ptr` is a live Highs instance owned by `highs_model`; i < num_cols.
         unsafe { highs_sys::Highs_passColName(ptr, i as highs_sys::HighsInt, name.as_ptr()) };
     }
     for (i, r) in model.rows.iter().enumerate() {
-        let name =
-            CString::new(r.name.as_str()).map_err(|e| PlannerError::Solver(e.to_string()))?;
+        let name = CString::new(r.name.as_str()).map_err(|e| PlannerError::Solver(e.to_string()))?;
         // SAFETY: as above; i < num_rows.
         unsafe { highs_sys::Highs_passRowName(ptr, i as highs_sys::HighsInt, name.as_ptr()) };
     }
@@ -101,16 +99,10 @@ pub fn solve(
         m.try_set_solution(Some(start), None, None, None)
             .map_err(|e| PlannerError::Solver(format!("MIP start: {e:?}")))?;
     }
-    let solved = m
-        .try_solve()
-        .map_err(|e| PlannerError::Solver(format!("{e:?}")))?;
+    let solved = m.try_solve().map_err(|e| PlannerError::Solver(format!("{e:?}")))?;
     let wall_time = t0.elapsed().as_secs_f64();
     let has_solution = solved.primal_solution_status() == HighsSolutionStatus::Feasible;
-    let gap = if has_solution {
-        solved.mip_gap()
-    } else {
-        f64::NAN
-    };
+    let gap = if has_solution { solved.mip_gap() } else { f64::NAN };
     let status = match solved.status() {
         HighsModelStatus::Optimal if gap <= 1e-9 => PlanStatus::Optimal,
         HighsModelStatus::Optimal => PlanStatus::WithinGap { gap },
@@ -127,10 +119,7 @@ pub fn solve(
         _ => PlanStatus::NoSolution,
     };
     let (values, objective) = if status.has_plan() {
-        (
-            Some(solved.get_solution().columns().to_vec()),
-            solved.objective_value(),
-        )
+        (Some(solved.get_solution().columns().to_vec()), solved.objective_value())
     } else {
         (None, f64::NAN)
     };
@@ -151,9 +140,7 @@ pub fn export(model: &LinearModel, path: &Path) -> Result<(), PlannerError> {
     };
     let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
     if !matches!(ext, "mps" | "lp") {
-        return Err(err(format!(
-            "unknown model format '.{ext}': use .mps or .lp"
-        )));
+        return Err(err(format!("unknown model format '.{ext}': use .mps or .lp")));
     }
     let (problem, _) = to_highs(model);
     let mut m = problem
@@ -193,12 +180,7 @@ mod tests {
 
     #[test]
     fn solves_a_hand_checked_knapsack() {
-        let out = solve(
-            &knapsack(),
-            &SolverSettings::default(),
-            SolveOptions::default(),
-        )
-        .unwrap();
+        let out = solve(&knapsack(), &SolverSettings::default(), SolveOptions::default()).unwrap();
         assert_eq!(out.status, PlanStatus::Optimal);
         assert!((out.objective + 9.0).abs() < 1e-9);
         let v = out.values.unwrap();
@@ -208,11 +190,7 @@ mod tests {
     #[test]
     fn infeasible_is_an_outcome() {
         let mut m = knapsack();
-        m.ge(
-            "impossible",
-            vec![(Var(0), 1.0), (Var(1), 1.0), (Var(2), 1.0)],
-            4.0,
-        );
+        m.ge("impossible", vec![(Var(0), 1.0), (Var(1), 1.0), (Var(2), 1.0)], 4.0);
         let out = solve(&m, &SolverSettings::default(), SolveOptions::default()).unwrap();
         assert_eq!(out.status, PlanStatus::Infeasible);
         assert!(out.values.is_none());

@@ -25,20 +25,14 @@ impl MilpPlanner {
     ///
     /// The horizon is the automatic (or configured) one, shortened to the longest plan
     /// that could still beat the heuristic's (which loses nothing: see `steps_to_beat`).
-    pub fn formulate_with_start(
-        &self,
-        world: &World,
-        belief: &Belief,
-    ) -> (Formulation, Option<Plan>) {
+    pub fn formulate_with_start(&self, world: &World, belief: &Belief) -> (Formulation, Option<Plan>) {
         let cfg = &world.planner;
         let n_full = planning_horizon(world, belief);
         // The cheaper of the single-scan heuristic and the two-stage plan (which scans
         // wherever it must, so it also exists where every plan needs several scans).
         let single = crate::heuristic::single_scan_plan(world, belief, inscribed_step(cfg), n_full);
-        let two_stage =
-            crate::two_stage::plan_two_stage(world, belief, inscribed_step(cfg), n_full).filter(
-                |p| p.steps.len() <= n_full && crate::verify::verify_plan(world, p).is_valid(),
-            );
+        let two_stage = crate::two_stage::plan_two_stage(world, belief, inscribed_step(cfg), n_full)
+            .filter(|p| p.steps.len() <= n_full && crate::verify::verify_plan(world, p).is_valid());
         let seed = [single, two_stage]
             .into_iter()
             .flatten()
@@ -63,12 +57,7 @@ impl MilpPlanner {
     }
 
     /// Writes the MILP for `belief` to `path` (`.mps` or `.lp`).
-    pub fn export_model(
-        &self,
-        world: &World,
-        belief: &Belief,
-        path: &Path,
-    ) -> Result<(), PlannerError> {
+    pub fn export_model(&self, world: &World, belief: &Belief, path: &Path) -> Result<(), PlannerError> {
         highs_backend::export(&self.formulate(world, belief).model, path)
     }
 }
@@ -89,13 +78,7 @@ fn steps_to_beat(cfg: &crate::config::PlannerConfig, objective: f64, scans: usiz
 }
 
 /// Reads the plan out of a solution: steps until the goal indicator drops to 0.
-fn extract_plan(
-    world: &World,
-    belief: &Belief,
-    f: &Formulation,
-    values: &[f64],
-    objective: f64,
-) -> Plan {
+fn extract_plan(world: &World, belief: &Belief, f: &Formulation, values: &[f64], objective: f64) -> Plan {
     let cfg = &world.planner;
     let l = &f.layout;
     let mut steps = Vec::new();
@@ -154,21 +137,12 @@ impl Planner for MilpPlanner {
         let ratio = cfg.scan_time / cfg.step_time;
         let absolute_gap = ((ratio - ratio.round()).abs() < 1e-9).then_some(0.999 * cfg.step_time);
         let start = seed.as_ref().and_then(|p| f.assignment(world, p));
-        let out = solve(
-            &f.model,
-            &cfg.solver,
-            SolveOptions {
-                absolute_gap,
-                start,
-            },
-        )?;
+        let out = solve(&f.model, &cfg.solver, SolveOptions { absolute_gap, start })?;
         stats.gap = out.gap;
         // HiGHS reports the relative gap; on the lattice an absolute gap below one step is a
         // proof of optimality.
         let status = match out.status {
-            PlanStatus::WithinGap { gap }
-                if absolute_gap.is_some() && (out.objective * gap).abs() < cfg.step_time =>
-            {
+            PlanStatus::WithinGap { gap } if absolute_gap.is_some() && (out.objective * gap).abs() < cfg.step_time => {
                 PlanStatus::Optimal
             }
             s => s,
@@ -178,11 +152,7 @@ impl Planner for MilpPlanner {
             .as_ref()
             .map(|v| extract_plan(world, belief, &f, v, out.objective));
         stats.wall_time = t0.elapsed().as_secs_f64();
-        Ok(PlanReport {
-            status,
-            plan,
-            stats,
-        })
+        Ok(PlanReport { status, plan, stats })
     }
 }
 
@@ -224,11 +194,7 @@ mod tests {
         assert_eq!(moves, 8.0);
         assert_eq!(p.moves(), 8);
         assert_eq!(p.scans(), 1);
-        assert!(
-            (p.objective - (moves * 0.5 + 100.0)).abs() < 1e-6,
-            "{}",
-            p.objective
-        );
+        assert!((p.objective - (moves * 0.5 + 100.0)).abs() < 1e-6, "{}", p.objective);
         assert!((p.execution_time(&w.planner) - p.objective).abs() < 1e-9);
         assert!(verify_plan(&w, &p).is_valid());
     }
@@ -248,8 +214,7 @@ mod tests {
         // clear its corners by κσ₀. The shortest path passes (3.5 − m, 1 + m)–(4.5 + m, 1 + m)
         // (or the mirror), m = κσ₀ + … ; its steps are bounded by the exact polyline length
         // over the longest and the shortest step.
-        let obstacle =
-            "[[obstacles]]\nvertices = [[3.5, -1.0], [4.5, -1.0], [4.5, 1.0], [3.5, 1.0]]\n";
+        let obstacle = "[[obstacles]]\nvertices = [[3.5, -1.0], [4.5, -1.0], [4.5, 1.0], [3.5, 1.0]]\n";
         let w = world(
             [8.0, 0.0],
             obstacle,
@@ -261,18 +226,14 @@ mod tests {
         assert_eq!(p.scans(), 0);
         let m = crate::risk::normal_quantile(0.9) * 0.1;
         let (a, b) = (Vec2::new(3.5, 1.0 + m), Vec2::new(4.5, 1.0 + m));
-        let exact =
-            a.norm() + (b - a).norm() + (Vec2::new(8.0, 0.0) - b).norm() - w.planner.goal_tolerance;
+        let exact = a.norm() + (b - a).norm() + (Vec2::new(8.0, 0.0) - b).norm() - w.planner.goal_tolerance;
         let (long_step, short_step) = (0.5, 0.5 * (std::f64::consts::PI / 16.0).cos());
         let moves = p.moves() as f64;
         assert!(
             moves >= (exact / long_step).floor() && moves <= (exact / short_step).ceil() + 1.0,
             "{moves} moves, path {exact}"
         );
-        assert!(
-            moves > straight_moves(&w, 8.0),
-            "the block must cost a detour"
-        );
+        assert!(moves > straight_moves(&w, 8.0), "the block must cost a detour");
         assert!(verify_plan(&w, &p).is_valid());
     }
 
@@ -288,17 +249,9 @@ mod tests {
         assert!(r.status.has_plan(), "{:?}", r.status);
         let p = r.plan.unwrap();
         assert_eq!(p.scans(), 2);
-        let first_scan = p
-            .steps
-            .iter()
-            .position(|s| matches!(s, Step::Scan))
-            .unwrap();
+        let first_scan = p.steps.iter().position(|s| matches!(s, Step::Scan)).unwrap();
         let before = p.waypoints()[first_scan];
-        assert!(
-            before.x < 6.0,
-            "scan before entering the gap, at x = {}",
-            before.x
-        );
+        assert!(before.x < 6.0, "scan before entering the gap, at x = {}", before.x);
         assert!(verify_plan(&w, &p).is_valid());
     }
 
@@ -331,10 +284,7 @@ mod tests {
         let mut h = highs::Model::new(highs::RowProblem::default());
         h.make_quiet();
         let c = std::ffi::CString::new(path.to_string_lossy().as_bytes()).unwrap();
-        assert_eq!(
-            unsafe { highs_sys::Highs_readModel(h.as_mut_ptr(), c.as_ptr()) },
-            0
-        );
+        assert_eq!(unsafe { highs_sys::Highs_readModel(h.as_mut_ptr(), c.as_ptr()) }, 0);
         let solved = h.solve();
         assert!(
             (solved.objective_value() - ours).abs() < 1e-6,
@@ -346,8 +296,7 @@ mod tests {
 
     #[test]
     fn episode_semantics_is_more_conservative() {
-        let obstacle =
-            "[[obstacles]]\nvertices = [[2.0, -1.0], [3.0, -1.0], [3.0, 1.0], [2.0, 1.0]]\n";
+        let obstacle = "[[obstacles]]\nvertices = [[2.0, -1.0], [3.0, -1.0], [3.0, 1.0], [2.0, 1.0]]\n";
         let per_step = world([6.0, 0.0], obstacle, "");
         let episode = world([6.0, 0.0], obstacle, "risk_semantics = \"episode\"");
         let a = plan(&per_step).plan.unwrap();

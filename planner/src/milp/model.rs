@@ -88,11 +88,7 @@ impl LinearModel {
 
     /// Objective value of an assignment.
     pub fn objective(&self, values: &[f64]) -> f64 {
-        self.columns
-            .iter()
-            .zip(values)
-            .map(|(c, v)| c.cost * v)
-            .sum()
+        self.columns.iter().zip(values).map(|(c, v)| c.cost * v).sum()
     }
 
     /// Name of the row or column an assignment violates most, with the amount.

@@ -65,8 +65,11 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 4)]
     pub horizon_obstacles: usize,
     /// Solves per configuration (the median is reported).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 1)]
     pub repeats: usize,
+    /// Solver time limit per solve, s (a row that hits it says `time-limit`).
+    #[arg(long, default_value_t = 30.0)]
+    pub time_limit: f64,
     /// Seed of the random worlds.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,

@@ -11,9 +11,7 @@ use bliss_planner::{Belief, MilpPlanner, Planner, TwoStagePlanner, World};
 use bliss_sim::batch::progress_bar;
 use bliss_sim::bench::{bench_table, run_bench};
 use bliss_sim::report::{runs_csv, summaries_csv, table, RUNS_CSV_HEADER};
-use bliss_sim::{
-    run_batch, EpisodeSettings, Plant, PointMassParams, PointMassPlant, RunOutcome, Summary,
-};
+use bliss_sim::{run_batch, EpisodeSettings, Plant, PointMassParams, PointMassPlant, RunOutcome, Summary};
 use clap::Parser;
 
 use args::{BenchArgs, Cli, Command, PlannerKind, PlantKind, RunArgs, WorldCommand};
@@ -85,24 +83,13 @@ fn run_command(a: RunArgs) -> Result<()> {
         bail!("--runs must be at least 1");
     }
     if !(a.noise_scale.is_finite() && a.noise_scale >= 0.0) {
-        bail!(
-            "--noise-scale must be a finite number >= 0, got {}",
-            a.noise_scale
-        );
+        bail!("--noise-scale must be a finite number >= 0, got {}", a.noise_scale);
     }
-    let worlds: Vec<World> = a
-        .worlds
-        .iter()
-        .map(|p| load_world(p, &a))
-        .collect::<Result<_>>()?;
+    let worlds: Vec<World> = a.worlds.iter().map(|p| load_world(p, &a)).collect::<Result<_>>()?;
     if let Some(path) = &a.export_model {
         let w = &worlds[0];
         MilpPlanner.export_model(w, &Belief::scanned_at(w.start), path)?;
-        println!(
-            "wrote the MILP for {} from its start to {}",
-            w.name,
-            path.display()
-        );
+        println!("wrote the MILP for {} from its start to {}", w.name, path.display());
         return Ok(());
     }
     if let Some(j) = a.jobs {
@@ -174,7 +161,8 @@ fn run_command(a: RunArgs) -> Result<()> {
             .iter()
             .map(|(w, p, r)| serde_json::json!({"world": w, "planner": p, "plant": plant_name, "runs": r}))
             .collect();
-        let doc = serde_json::json!({"summaries": summaries, "batches": runs, "summaries_csv": summaries_csv(&summaries)});
+        let doc =
+            serde_json::json!({"summaries": summaries, "batches": runs, "summaries_csv": summaries_csv(&summaries)});
         write_output(path, &serde_json::to_string_pretty(&doc)?)?;
     }
     Ok(())
@@ -195,10 +183,7 @@ fn print_episode(world: &World, r: &RunOutcome) {
         "ET             {:.2} s ({} moves, {} scans)",
         r.execution_time, r.moves, r.scans
     );
-    println!(
-        "CT             {:.3} s over {} planning calls",
-        r.compute_time, r.plans
-    );
+    println!("CT             {:.3} s over {} planning calls", r.compute_time, r.plans);
     for (i, p) in r.plan_log.iter().enumerate() {
         println!(
             "  plan {}: {} in {:.3} s, N = {}, {} binaries, {} rows, objective {:.2} s ({} moves, {} scans)",
@@ -240,8 +225,7 @@ fn world_command(kind: WorldCommand) -> Result<()> {
                 world.to_toml()
             );
             match output {
-                Some(p) => std::fs::write(&p, text)
-                    .with_context(|| format!("cannot write {}", p.display()))?,
+                Some(p) => std::fs::write(&p, text).with_context(|| format!("cannot write {}", p.display()))?,
                 None => print!("{text}"),
             }
             Ok(())
@@ -254,19 +238,12 @@ fn bench_command(b: BenchArgs) -> Result<()> {
         "MILP solve time (HiGHS, 1 thread), median of {} solves per row",
         b.repeats
     );
-    let rows = run_bench(
-        &b.obstacles,
-        &b.horizons,
-        b.horizon_obstacles,
-        b.repeats,
-        b.seed,
-        |r| {
-            eprintln!(
-                "  obstacles {} N {}: {:.3} s ({})",
-                r.obstacles, r.horizon, r.median_time, r.status
-            )
-        },
-    )
+    let rows = run_bench(&b.obstacles, &b.horizons, b.horizon_obstacles, b.repeats, b.seed, b.time_limit, |r| {
+        eprintln!(
+            "  obstacles {} N {}: {:.3} s ({})",
+            r.obstacles, r.horizon, r.median_time, r.status
+        )
+    })
     .map_err(anyhow::Error::msg)?;
     print!("{}", bench_table(&rows));
     if let Some(p) = b.json {

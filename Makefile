@@ -1,0 +1,20 @@
+# The two commands of the README. Both install the build prerequisites first (cmake and
+# libclang for HiGHS) when they are missing, and use the release profile only, so HiGHS
+# and rapier are compiled once for runs and tests alike.
+
+WORLD ?= worlds/standard.toml
+ARGS ?=
+
+.PHONY: run test prerequisites
+
+prerequisites:
+	@./scripts/prerequisites.sh
+
+## make run [WORLD=worlds/narrow.toml] [ARGS="--runs 25"]: one episode on a bundled world
+run: prerequisites
+	cargo run --release --bin sim -- $(WORLD) $(ARGS)
+
+## make test: build everything and run every test (unit and end-to-end)
+test: prerequisites
+	cargo build --release --workspace --all-targets
+	cargo test --release --workspace

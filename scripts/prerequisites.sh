@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# Installs what building bliss needs and a fresh machine may lack: cmake and libclang
+# (bindgen) for the bundled HiGHS solver. Idempotent: does nothing when both are present.
+set -euo pipefail
+
+need=()
+command -v cmake >/dev/null 2>&1 || need+=(cmake)
+if ! ls /usr/lib/llvm-*/lib/libclang*.so* >/dev/null 2>&1 && ! ldconfig -p 2>/dev/null | grep -q 'libclang'; then
+  need+=(libclang-dev)
+fi
+if [ ${#need[@]} -eq 0 ]; then
+  exit 0
+fi
+echo "bliss: installing build prerequisites: ${need[*]}" >&2
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then
+  SUDO="sudo"
+fi
+export DEBIAN_FRONTEND=noninteractive
+if ! $SUDO apt-get install -y --no-install-recommends "${need[@]}" >/dev/null 2>&1; then
+  $SUDO apt-get update -qq
+  $SUDO apt-get install -y --no-install-recommends "${need[@]}"
+fi

@@ -1,0 +1,130 @@
+//! The `sim` binary: clear errors and non-zero exits on bad input, help, generators, export.
+
+mod common;
+
+use common::{scratch, sim, world_path};
+
+fn stderr(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn unknown_flag_is_rejected() {
+    let o = sim(&["worlds/standard.toml", "--no-such-flag"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--no-such-flag"), "{}", stderr(&o));
+}
+
+#[test]
+fn bad_world_file_exits_non_zero_with_the_reason() {
+    let dir = scratch("cli-bad");
+    let f = dir.join("concave.toml");
+    std::fs::write(
+        &f,
+        "name='c'\nstart=[0.0,0.0]\ngoal=[10.0,10.0]\nbounds={min=[-1.0,-1.0],max=[11.0,11.0]}\n\
+         [[obstacles]]\nname='v'\nvertices=[[2.0,2.0],[5.0,2.0],[3.0,3.0],[5.0,5.0],[2.0,5.0]]\n",
+    )
+    .unwrap();
+    let o = sim(&[f.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    assert!(e.contains("concave.toml") && e.contains("not convex"), "{e}");
+    assert!(!e.contains("panicked"), "{e}");
+}
+
+#[test]
+fn risk_flag_out_of_range_is_rejected() {
+    let o = sim(&[world_path("standard").to_str().unwrap(), "--risk", "1.2"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("(0, 1)"), "{}", stderr(&o));
+}
+
+#[test]
+fn help_explains_every_flag() {
+    let o = sim(&["--help"]);
+    assert!(o.status.success());
+    let h = String::from_utf8_lossy(&o.stdout);
+    for flag in [
+        "--planner",
+        "--plant",
+        "--runs",
+        "--seed",
+        "--risk",
+        "--risk-semantics",
+        "--horizon",
+        "--time-limit",
+        "--json",
+        "--csv",
+        "--export-model",
+        "--jobs",
+    ] {
+        assert!(h.contains(flag), "--help lacks {flag}");
+    }
+}
+
+#[test]
+fn random_world_generator_is_deterministic_and_loadable() {
+    let a = sim(&["world", "random", "--seed", "5", "--obstacles", "4"]);
+    let b = sim(&["world", "random", "--seed", "5", "--obstacles", "4"]);
+    assert!(a.status.success());
+    assert_eq!(a.stdout, b.stdout);
+    let text = String::from_utf8(a.stdout).unwrap();
+    let w = bliss_planner::World::from_toml_str(&text, "generated").unwrap();
+    assert_eq!(w.obstacles.len(), 4);
+    let shipped = std::fs::read_to_string(world_path("random-03")).unwrap();
+    let regenerated = sim(&[
+        "world",
+        "random",
+        "--seed",
+        "3",
+        "--obstacles",
+        "6",
+        "--name",
+        "random-03",
+    ]);
+    assert_eq!(
+        String::from_utf8(regenerated.stdout).unwrap(),
+        shipped,
+        "worlds/random-03.toml is reproducible"
+    );
+}
+
+#[test]
+fn export_model_writes_an_lp_file() {
+    let dir = scratch("cli-export");
+    let f = dir.join("standard.lp");
+    let o = sim(&[
+        world_path("standard").to_str().unwrap(),
+        "--export-model",
+        f.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&f).unwrap();
+    assert!(
+        text.contains("cc_") && text.contains("s_0"),
+        "named chance-constraint rows and scan binaries"
+    );
+}
+
+#[test]
+fn batch_prints_table_two_columns_and_writes_csv() {
+    let dir = scratch("cli-batch");
+    let csv = dir.join("runs.csv");
+    let o = sim(&[
+        world_path("standard").to_str().unwrap(),
+        "--planner",
+        "two-stage",
+        "--runs",
+        "3",
+        "--quiet",
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let table = String::from_utf8_lossy(&o.stdout);
+    for col in ["SR %", "ET [s]", "CT [s]", "scans", "two-stage"] {
+        assert!(table.contains(col), "{table}");
+    }
+    let lines = std::fs::read_to_string(&csv).unwrap();
+    assert_eq!(lines.lines().count(), 4, "header + one line per run");
+}

@@ -1,0 +1,130 @@
+//! Every class of bad world file gives a clear error naming the file and the item.
+
+mod common;
+
+use bliss_planner::World;
+
+const HEAD: &str = r#"name = "bad"
+start = [0.0, 0.0]
+goal = [10.0, 10.0]
+bounds = { min = [-1.0, -1.0], max = [11.0, 11.0] }
+"#;
+
+fn error_of(body: &str) -> String {
+    World::from_toml_str(&format!("{HEAD}{body}"), "bad.toml")
+        .expect_err("must be rejected")
+        .to_string()
+}
+
+fn assert_mentions(msg: &str, parts: &[&str]) {
+    for p in parts {
+        assert!(msg.contains(p), "message {msg:?} should mention {p:?}");
+    }
+    assert!(msg.starts_with("bad.toml: "), "message names the file: {msg}");
+}
+
+#[test]
+fn too_few_vertices() {
+    let m = error_of("[[obstacles]]\nname = \"sliver\"\nvertices = [[1.0, 1.0], [2.0, 1.0]]\n");
+    assert_mentions(&m, &["'sliver'", "at least 3 vertices", "got 2"]);
+}
+
+#[test]
+fn non_convex_polygon() {
+    let m = error_of(
+        "[[obstacles]]\nname = \"arrow\"\nvertices = [[2.0, 2.0], [5.0, 2.0], [3.0, 3.0], [5.0, 5.0], [2.0, 5.0]]\n",
+    );
+    assert_mentions(&m, &["'arrow'", "not convex", "vertex 2"]);
+}
+
+#[test]
+fn zero_area_polygon() {
+    let m = error_of("[[obstacles]]\nvertices = [[1.0, 1.0], [2.0, 2.0], [3.0, 3.0]]\n");
+    assert_mentions(&m, &["'#0' (index 0)", "zero area"]);
+}
+
+#[test]
+fn nan_and_infinite_numbers() {
+    let m = error_of("[[obstacles]]\nname = \"n\"\nvertices = [[1.0, nan], [2.0, 1.0], [2.0, 2.0]]\n");
+    assert_mentions(&m, &["'n'", "vertex 0", "finite"]);
+    let m = World::from_toml_str(&HEAD.replace("goal = [10.0, 10.0]", "goal = [inf, 10.0]"), "bad.toml")
+        .unwrap_err()
+        .to_string();
+    assert_mentions(&m, &["`goal`", "finite"]);
+}
+
+#[test]
+fn start_inside_an_obstacle_and_inside_the_inflation() {
+    let m =
+        error_of("[[obstacles]]\nname = \"rock\"\nvertices = [[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]]\n");
+    assert_mentions(&m, &["start", "inside obstacle 'rock'"]);
+    let m = error_of("[[obstacles]]\nname = \"near\"\nvertices = [[0.2, -1.0], [1.0, -1.0], [1.0, 1.0], [0.2, 1.0]]\n[planner]\ninflation = 0.3\n");
+    assert_mentions(&m, &["start", "'near'", "inflation 0.3"]);
+}
+
+#[test]
+fn goal_outside_the_bounds() {
+    let m = World::from_toml_str(&HEAD.replace("goal = [10.0, 10.0]", "goal = [12.0, 10.0]"), "bad.toml")
+        .unwrap_err()
+        .to_string();
+    assert_mentions(&m, &["goal", "outside the bounds"]);
+}
+
+#[test]
+fn risk_outside_the_open_unit_interval() {
+    for r in ["0.0", "1.0", "1.5", "-0.2"] {
+        let m = error_of(&format!("[planner]\nrisk = {r}\n"));
+        assert_mentions(&m, &["`risk`", "(0, 1)"]);
+    }
+}
+
+#[test]
+fn unknown_keys_anywhere() {
+    let m = error_of("colour = \"red\"\n");
+    assert_mentions(&m, &["unknown field `colour`"]);
+    let m = error_of("[[obstacles]]\nvertices = [[1.0, 1.0], [2.0, 1.0], [2.0, 2.0]]\nheigth = 2.0\n");
+    assert_mentions(&m, &["unknown field `heigth`"]);
+    let m = error_of("[planner]\nrisk_tolerance = 0.1\n");
+    assert_mentions(&m, &["unknown field `risk_tolerance`"]);
+}
+
+#[test]
+fn malformed_toml_and_missing_fields() {
+    let m = World::from_toml_str("name = \"x\"\nstart = [0.0, 0.0\n", "bad.toml")
+        .unwrap_err()
+        .to_string();
+    assert_mentions(&m, &["malformed TOML"]);
+    let m = World::from_toml_str("name = \"x\"\nstart = [0.0, 0.0]\n", "bad.toml")
+        .unwrap_err()
+        .to_string();
+    assert_mentions(&m, &["missing field `goal`"]);
+}
+
+#[test]
+fn empty_bounds_and_bad_height() {
+    let m = World::from_toml_str(&HEAD.replace("max = [11.0, 11.0]", "max = [-2.0, 11.0]"), "bad.toml")
+        .unwrap_err()
+        .to_string();
+    assert_mentions(&m, &["bounds are empty"]);
+    let m = error_of("[[obstacles]]\nname = \"flat\"\nvertices = [[1.0, 1.0], [2.0, 1.0], [2.0, 2.0]]\nheight = 0.0\n");
+    assert_mentions(&m, &["'flat'", "height"]);
+}
+
+#[test]
+fn missing_file() {
+    let m = World::load("no/such/world.toml").unwrap_err().to_string();
+    assert!(m.starts_with("no/such/world.toml: cannot read file"), "{m}");
+}
+
+#[test]
+fn shipped_worlds_all_load() {
+    let mut n = 0;
+    for entry in std::fs::read_dir(common::root().join("worlds")).unwrap() {
+        let p = entry.unwrap().path();
+        if p.extension().is_some_and(|e| e == "toml") {
+            World::load(&p).unwrap_or_else(|e| panic!("{e}"));
+            n += 1;
+        }
+    }
+    assert!(n >= 13, "standard, entrapped, narrow and ten random maps; found {n}");
+}

@@ -26,12 +26,13 @@ pub struct BenchRow {
     pub objective: f64,
 }
 
-fn world_with(obstacles: usize, seed: u64) -> Result<World, String> {
+fn world_with(obstacles: usize, seed: u64, time_limit: f64) -> Result<World, String> {
     let params = RandomWorldParams {
         obstacles,
         ..Default::default()
     };
-    let spec = random_world(seed, &params).map_err(|e| e.to_string())?;
+    let mut spec = random_world(seed, &params).map_err(|e| e.to_string())?;
+    spec.planner.solver.time_limit = time_limit;
     World::from_spec(spec, "bench").map_err(|e| e.to_string())
 }
 

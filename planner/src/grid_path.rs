@@ -62,6 +62,98 @@ impl PartialOrd for Open {
     }
 }
 
+/// A regular grid over the map bounds; cells are indexed row-major.
+#[derive(Debug, Clone, Copy)]
+pub struct Grid {
+    lo: Vec2,
+    resolution: f64,
+    nx: usize,
+    ny: usize,
+}
+
+impl Grid {
+    pub fn new(bounds: &Bounds, resolution: f64) -> Self {
+        let (lo, hi) = (bounds.lo(), bounds.hi());
+        let nx = (((hi.x - lo.x) / resolution).ceil() as usize).max(1);
+        let ny = (((hi.y - lo.y) / resolution).ceil() as usize).max(1);
+        Self { lo, resolution, nx, ny }
+    }
+    pub fn cells(&self) -> usize {
+        self.nx * self.ny
+    }
+    pub fn center(&self, c: usize) -> Vec2 {
+        let r = self.resolution;
+        Vec2::new(self.lo.x + ((c % self.nx) as f64 + 0.5) * r, self.lo.y + ((c / self.nx) as f64 + 0.5) * r)
+    }
+    /// The cell containing `p` (clamped to the grid).
+    pub fn cell_of(&self, p: Vec2) -> usize {
+        let r = self.resolution;
+        let i = (((p.x - self.lo.x) / r).floor().max(0.0) as usize).min(self.nx - 1);
+        let j = (((p.y - self.lo.y) / r).floor().max(0.0) as usize).min(self.ny - 1);
+        j * self.nx + i
+    }
+
+    /// 8-connected A* from the cell of `start` to the cell of `goal`. `enter(cell, cost)`
+    /// says whether a cell may be entered with path length `cost` (the start cell is
+    /// always allowed); a diagonal move also needs both side cells enterable. Returns the
+    /// polyline start, cell centres…, goal.
+    pub fn astar(&self, start: Vec2, goal: Vec2, enter: impl Fn(usize, f64) -> bool) -> Option<Vec<Vec2>> {
+        let (s, g) = (self.cell_of(start), self.cell_of(goal));
+        let n = self.cells();
+        let mut best = vec![f64::INFINITY; n];
+        let mut parent = vec![usize::MAX; n];
+        let mut closed = vec![false; n];
+        let mut heap = BinaryHeap::new();
+        best[s] = (self.center(s) - start).norm();
+        heap.push(Open { f: best[s] + (self.center(s) - goal).norm(), cell: s });
+        while let Some(Open { cell, .. }) = heap.pop() {
+            if std::mem::replace(&mut closed[cell], true) {
+                continue;
+            }
+            if cell == g {
+                break;
+            }
+            let (ci, cj) = ((cell % self.nx) as i64, (cell / self.nx) as i64);
+            for (di, dj) in [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)] {
+                let (ni, nj) = (ci + di, cj + dj);
+                if ni < 0 || nj < 0 || ni >= self.nx as i64 || nj >= self.ny as i64 {
+                    continue;
+                }
+                let next = nj as usize * self.nx + ni as usize;
+                let diagonal = di != 0 && dj != 0;
+                let cost = best[cell] + if diagonal { std::f64::consts::SQRT_2 } else { 1.0 } * self.resolution;
+                if cost >= best[next] || !(next == g || enter(next, cost)) {
+                    continue;
+                }
+                if diagonal {
+                    let side_a = cj as usize * self.nx + ni as usize;
+                    let side_b = nj as usize * self.nx + ci as usize;
+                    if !(enter(side_a, cost) && enter(side_b, cost)) {
+                        continue;
+                    }
+                }
+                best[next] = cost;
+                parent[next] = cell;
+                heap.push(Open { f: cost + (self.center(next) - goal).norm(), cell: next });
+            }
+        }
+        if !best[g].is_finite() {
+            return None;
+        }
+        let mut cells = vec![g];
+        while *cells.last().unwrap() != s {
+            cells.push(parent[*cells.last().unwrap()]);
+        }
+        cells.reverse();
+        let mut raw = vec![start];
+        if cells.len() > 2 {
+            raw.extend(cells[1..cells.len() - 1].iter().map(|&c| self.center(c)));
+        }
+        raw.push(goal);
+        Some(raw)
+    }
+}
+
 /// Shortest path from `start` to `goal` avoiding `obstacles` (already grown by whatever
 /// margin the caller wants) inside `bounds`, or `None` when none exists at this
 /// `resolution`. The start and goal cells are always allowed, so a start that sits inside
@@ -74,91 +166,15 @@ pub fn shortest_path(
     resolution: f64,
 ) -> Option<GridPath> {
     if segment_free(obstacles, start, goal) {
-        return Some(GridPath {
-            points: vec![start, goal],
-        });
+        return Some(GridPath { points: vec![start, goal] });
     }
-    let lo = bounds.lo();
-    let hi = bounds.hi();
-    let nx = (((hi.x - lo.x) / resolution).ceil() as usize).max(1);
-    let ny = (((hi.y - lo.y) / resolution).ceil() as usize).max(1);
-    let center = |c: usize| {
-        Vec2::new(
-            lo.x + ((c % nx) as f64 + 0.5) * resolution,
-            lo.y + ((c / nx) as f64 + 0.5) * resolution,
-        )
-    };
-    let cell_of = |p: Vec2| {
-        let i = (((p.x - lo.x) / resolution).floor().max(0.0) as usize).min(nx - 1);
-        let j = (((p.y - lo.y) / resolution).floor().max(0.0) as usize).min(ny - 1);
-        j * nx + i
-    };
-    let (s, g) = (cell_of(start), cell_of(goal));
-    let blocked: Vec<bool> = (0..nx * ny)
-        .map(|c| c != s && c != g && obstacles.iter().any(|o| o.max_outside_distance(center(c)) < 0.0))
+    let grid = Grid::new(bounds, resolution);
+    let free: Vec<bool> = (0..grid.cells())
+        .map(|c| obstacles.iter().all(|o| o.max_outside_distance(grid.center(c)) >= 0.0))
         .collect();
-
-    let mut best = vec![f64::INFINITY; nx * ny];
-    let mut parent = vec![usize::MAX; nx * ny];
-    let mut heap = BinaryHeap::new();
-    best[s] = 0.0;
-    heap.push(Open {
-        f: (center(s) - goal).norm(),
-        cell: s,
-    });
-    while let Some(Open { cell, .. }) = heap.pop() {
-        if cell == g {
-            break;
-        }
-        let (ci, cj) = ((cell % nx) as i64, (cell / nx) as i64);
-        for (di, dj) in [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)] {
-            let (ni, nj) = (ci + di, cj + dj);
-            if ni < 0 || nj < 0 || ni >= nx as i64 || nj >= ny as i64 {
-                continue;
-            }
-            let next = nj as usize * nx + ni as usize;
-            if blocked[next] {
-                continue;
-            }
-            if di != 0 && dj != 0 {
-                let side_a = cj as usize * nx + ni as usize;
-                let side_b = nj as usize * nx + ci as usize;
-                if blocked[side_a] || blocked[side_b] {
-                    continue;
-                }
-            }
-            let step = if di != 0 && dj != 0 {
-                std::f64::consts::SQRT_2
-            } else {
-                1.0
-            } * resolution;
-            let cost = best[cell] + step;
-            if cost < best[next] {
-                best[next] = cost;
-                parent[next] = cell;
-                heap.push(Open {
-                    f: cost + (center(next) - goal).norm(),
-                    cell: next,
-                });
-            }
-        }
-    }
-    if !best[g].is_finite() {
-        return None;
-    }
-    let mut cells = vec![g];
-    while *cells.last().unwrap() != s {
-        cells.push(parent[*cells.last().unwrap()]);
-    }
-    cells.reverse();
-    let mut raw: Vec<Vec2> = vec![start];
-    if cells.len() > 2 {
-        raw.extend(cells[1..cells.len() - 1].iter().map(|&c| center(c)));
-    }
-    raw.push(goal);
-    Some(GridPath {
-        points: shortcut(obstacles, &raw),
-    })
+    let start_cell = grid.cell_of(start);
+    let raw = grid.astar(start, goal, |c, _| free[c] || c == start_cell)?;
+    Some(GridPath { points: shortcut(obstacles, &raw) })
 }
 
 /// Greedy line-of-sight shortcutting: from each kept point jump to the farthest later

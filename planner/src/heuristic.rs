@@ -7,31 +7,11 @@
 //! The path is shortcut with the exact segment test under time-varying σ, resampled at
 //! the MILP's step length and checked by the verifier.
 
-use std::cmp::Ordering;
-use std::collections::BinaryHeap;
-
-use crate::geometry::Vec2;
+use crate::grid_path::{GridPath, Grid};
 use crate::plan::{Belief, Plan, Step};
 use crate::risk::RiskAllocation;
 use crate::verify::{segment_margin, verify_plan};
 use crate::world::World;
-
-#[derive(Copy, Clone, PartialEq)]
-struct Open {
-    f: f64,
-    cell: usize,
-}
-impl Eq for Open {}
-impl Ord for Open {
-    fn cmp(&self, other: &Self) -> Ordering {
-        other.f.total_cmp(&self.f).then_with(|| other.cell.cmp(&self.cell))
-    }
-}
-impl PartialOrd for Open {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
-    }
-}
 
 /// A plan that moves blind from `belief` to the goal and scans once there, keeping every
 /// chance constraint; `None` if the heuristic finds none. `step_length` is the distance of
@@ -48,84 +28,16 @@ pub fn single_scan_plan(world: &World, belief: &Belief, step_length: f64, horizo
     let speed = step_length / cfg.step_time;
     let t0 = belief.time_since_scan;
     let sigma_at = |dist: f64| model.sigma(t0 + dist / speed);
-    let (lo, hi) = (world.bounds.lo(), world.bounds.hi());
-    let nx = (((hi.x - lo.x) / res).ceil() as usize).max(1);
-    let ny = (((hi.y - lo.y) / res).ceil() as usize).max(1);
-    let center = |c: usize| {
-        Vec2::new(
-            lo.x + ((c % nx) as f64 + 0.5) * res,
-            lo.y + ((c / nx) as f64 + 0.5) * res,
-        )
-    };
-    let clearance: Vec<f64> = (0..nx * ny)
+    let grid = Grid::new(&world.bounds, res);
+    let clearance: Vec<f64> = (0..grid.cells())
         .map(|c| {
-            let p = center(c);
-            obstacles
-                .iter()
-                .map(|o| o.max_outside_distance(p))
-                .fold(f64::INFINITY, f64::min)
+            let p = grid.center(c);
+            obstacles.iter().map(|o| o.max_outside_distance(p)).fold(f64::INFINITY, f64::min)
         })
         .collect();
-    let cell_of = |p: Vec2| {
-        let i = (((p.x - lo.x) / res).floor().max(0.0) as usize).min(nx - 1);
-        let j = (((p.y - lo.y) / res).floor().max(0.0) as usize).min(ny - 1);
-        j * nx + i
-    };
-    let (s, g) = (cell_of(belief.position), cell_of(world.goal));
-    let mut best = vec![f64::INFINITY; nx * ny];
-    let mut parent = vec![usize::MAX; nx * ny];
-    let mut heap = BinaryHeap::new();
-    best[s] = (center(s) - belief.position).norm();
-    heap.push(Open {
-        f: best[s] + (center(s) - world.goal).norm(),
-        cell: s,
-    });
-    let mut closed = vec![false; nx * ny];
-    while let Some(Open { cell, .. }) = heap.pop() {
-        if closed[cell] {
-            continue;
-        }
-        closed[cell] = true;
-        if cell == g {
-            break;
-        }
-        let (ci, cj) = ((cell % nx) as i64, (cell / nx) as i64);
-        for (di, dj) in [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)] {
-            let (ni, nj) = (ci + di, cj + dj);
-            if ni < 0 || nj < 0 || ni >= nx as i64 || nj >= ny as i64 {
-                continue;
-            }
-            let next = nj as usize * nx + ni as usize;
-            let step = if di != 0 && dj != 0 {
-                std::f64::consts::SQRT_2
-            } else {
-                1.0
-            } * res;
-            let cost = best[cell] + step;
-            if cost >= best[next] || clearance[next] < kappa * sigma_at(cost) + buffer {
-                continue;
-            }
-            best[next] = cost;
-            parent[next] = cell;
-            heap.push(Open {
-                f: cost + (center(next) - world.goal).norm(),
-                cell: next,
-            });
-        }
-    }
-    if !best[g].is_finite() {
-        return None;
-    }
-    let mut cells = vec![g];
-    while *cells.last().unwrap() != s {
-        cells.push(parent[*cells.last().unwrap()]);
-    }
-    cells.reverse();
-    let mut raw = vec![belief.position];
-    if cells.len() > 2 {
-        raw.extend(cells[1..cells.len() - 1].iter().map(|&c| center(c)));
-    }
-    raw.push(world.goal);
+    // Arriving earlier is never worse (σ grows with t), so A*'s first arrival is the one
+    // to keep, and a cell's test only needs the arrival's path length.
+    let raw = grid.astar(belief.position, world.goal, |c, cost| clearance[c] >= kappa * sigma_at(cost) + buffer)?;
 
     // Shortcut under time-varying σ: a jump is allowed if it keeps every chance
     // constraint (with the buffer) at the times it would be flown.
@@ -148,7 +60,7 @@ pub fn single_scan_plan(world: &World, belief: &Belief, step_length: f64, horizo
         path.push(raw[j]);
         i = j;
     }
-    let waypoints = crate::grid_path::GridPath { points: path }.resample(step_length);
+    let waypoints = GridPath { points: path }.resample(step_length);
     let mut steps = Vec::with_capacity(waypoints.len());
     let mut t = t0;
     for w in &waypoints[1..] {

@@ -2,8 +2,10 @@
 //!
 //! Worlds come from the seeded random generator (k convex quadrilaterals between (0,0) and
 //! (10,10)). For the horizon sweep the speed limit is scaled so that the shortest path
-//! takes N / `horizon_factor` steps: every N is then a problem with the same slack as the
-//! automatic horizon, just finer or coarser in time.
+//! takes N / `horizon_factor` steps, and σ_rate with it (same σ per metre): every N is then
+//! the same geometric problem with the same slack as the automatic horizon, just finer or
+//! coarser in time. The planner may still shorten N below the request (lossless, from its
+//! MIP start); the table shows the N solved.
 
 use std::fmt::Write as _;
 
@@ -83,7 +85,10 @@ pub fn run_bench(
         let mut cfg = base.planner.clone();
         cfg.horizon = Some(n);
         let moves = n as f64 / cfg.horizon_factor;
-        cfg.max_speed = length / (moves * cfg.step_time);
+        let speed = length / (moves * cfg.step_time);
+        // Same σ per metre travelled, so only the time discretisation changes.
+        cfg.uncertainty.sigma_rate *= speed / cfg.max_speed;
+        cfg.max_speed = speed;
         let w = base.with_planner(cfg).map_err(|e| e.to_string())?;
         let row = measure(&w, repeats)?;
         on_row(&row);

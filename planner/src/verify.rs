@@ -27,6 +27,7 @@ pub const VERIFY_TOL: f64 = 1e-6;
 #[serde(tag = "violation", rename_all = "kebab-case")]
 pub enum Violation {
     NonFinite { step: usize },
+    /// Outside the bounds (grown to contain the plan's start).
     OutOfBounds { step: usize, point: Vec2 },
     TooFast { step: usize, length: f64, limit: f64 },
     SigmaMismatch { step: usize, planned: f64, recomputed: f64 },
@@ -149,7 +150,8 @@ pub fn verify_plan(world: &World, plan: &Plan) -> Verification {
                     violations.push(Violation::NonFinite { step: k });
                     break;
                 }
-                if !world.bounds.contains(to) {
+                let (lo, hi) = world.bounds.grown_to(plan.start.position);
+                if to.x < lo.x || to.y < lo.y || to.x > hi.x || to.y > hi.y {
                     violations.push(Violation::OutOfBounds { step: k, point: to });
                 }
                 let length = (to - p).norm();

@@ -27,6 +27,13 @@ impl Bounds {
     pub fn contains(&self, p: Vec2) -> bool {
         p.x >= self.min[0] && p.x <= self.max[0] && p.y >= self.min[1] && p.y <= self.max[1]
     }
+    /// The corners (min, max) of the smallest box holding the bounds and `p`.
+    pub fn grown_to(&self, p: Vec2) -> (Vec2, Vec2) {
+        (
+            Vec2::new(self.min[0].min(p.x), self.min[1].min(p.y)),
+            Vec2::new(self.max[0].max(p.x), self.max[1].max(p.y)),
+        )
+    }
     pub fn lo(&self) -> Vec2 {
         self.min.into()
     }

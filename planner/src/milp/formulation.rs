@@ -73,12 +73,10 @@ fn reachable_box(world: &World, start: Vec2, k: usize, n: usize, cfg: &PlannerCo
     let l = cfg.step_length();
     let from_start = k as f64 * l;
     let to_goal = (n - k) as f64 * l + cfg.goal_tolerance;
-    if k == 0 {
-        // The start itself may lie outside the bounds (an estimate after a scan near the
-        // edge); every later waypoint must be inside.
-        return (start, start);
-    }
-    let (lo, hi) = (world.bounds.lo(), world.bounds.hi());
+    // Bounds grown to contain the start: an estimate after a scan may lie just outside
+    // the map, and the plan must be able to leave from there (the verifier uses the same
+    // rule).
+    let (lo, hi) = world.bounds.grown_to(start);
     let lo = Vec2::new(
         lo.x.max(start.x - from_start).max(world.goal.x - to_goal),
         lo.y.max(start.y - from_start).max(world.goal.y - to_goal),

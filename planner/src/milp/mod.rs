@@ -308,3 +308,22 @@ mod tests {
         assert!(mb.is_valid() && ma.is_valid());
     }
 }
+
+#[cfg(test)]
+mod edge_of_map_tests {
+    use super::*;
+    use crate::verify::verify_plan;
+
+    #[test]
+    fn replans_from_an_estimate_just_outside_the_bounds() {
+        // After a final scan the estimate can land outside the map (the goal is 1 m from
+        // the edge); the plan must still lead back into the goal set.
+        let w = World::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../worlds/narrow.toml")).unwrap();
+        let b = Belief::scanned_at(crate::geometry::Vec2::new(11.6, 9.78));
+        let r = MilpPlanner.plan(&w, &b).unwrap();
+        assert!(r.status.has_plan(), "{:?}", r.status);
+        let p = r.plan.unwrap();
+        assert!(verify_plan(&w, &p).is_valid(), "{:?}", verify_plan(&w, &p).violations);
+        assert!(p.moves() >= 3);
+    }
+}

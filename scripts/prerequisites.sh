@@ -5,7 +5,8 @@ set -euo pipefail
 
 need=()
 command -v cmake >/dev/null 2>&1 || need+=(cmake)
-if ! ls /usr/lib/llvm-*/lib/libclang*.so* >/dev/null 2>&1 && ! ldconfig -p 2>/dev/null | grep -q 'libclang'; then
+# bindgen needs libclang itself (libclang-cpp, which some images carry, is not enough).
+if ! dpkg -s libclang-dev >/dev/null 2>&1; then
   need+=(libclang-dev)
 fi
 if [ ${#need[@]} -eq 0 ]; then

@@ -83,7 +83,10 @@ impl Grid {
     }
     pub fn center(&self, c: usize) -> Vec2 {
         let r = self.resolution;
-        Vec2::new(self.lo.x + ((c % self.nx) as f64 + 0.5) * r, self.lo.y + ((c / self.nx) as f64 + 0.5) * r)
+        Vec2::new(
+            self.lo.x + ((c % self.nx) as f64 + 0.5) * r,
+            self.lo.y + ((c / self.nx) as f64 + 0.5) * r,
+        )
     }
     /// The cell containing `p` (clamped to the grid).
     pub fn cell_of(&self, p: Vec2) -> usize {
@@ -105,7 +108,10 @@ impl Grid {
         let mut closed = vec![false; n];
         let mut heap = BinaryHeap::new();
         best[s] = (self.center(s) - start).norm();
-        heap.push(Open { f: best[s] + (self.center(s) - goal).norm(), cell: s });
+        heap.push(Open {
+            f: best[s] + (self.center(s) - goal).norm(),
+            cell: s,
+        });
         while let Some(Open { cell, .. }) = heap.pop() {
             if std::mem::replace(&mut closed[cell], true) {
                 continue;
@@ -134,7 +140,10 @@ impl Grid {
                 }
                 best[next] = cost;
                 parent[next] = cell;
-                heap.push(Open { f: cost + (self.center(next) - goal).norm(), cell: next });
+                heap.push(Open {
+                    f: cost + (self.center(next) - goal).norm(),
+                    cell: next,
+                });
             }
         }
         if !best[g].is_finite() {
@@ -166,7 +175,9 @@ pub fn shortest_path(
     resolution: f64,
 ) -> Option<GridPath> {
     if segment_free(obstacles, start, goal) {
-        return Some(GridPath { points: vec![start, goal] });
+        return Some(GridPath {
+            points: vec![start, goal],
+        });
     }
     let grid = Grid::new(bounds, resolution);
     let free: Vec<bool> = (0..grid.cells())
@@ -174,7 +185,9 @@ pub fn shortest_path(
         .collect();
     let start_cell = grid.cell_of(start);
     let raw = grid.astar(start, goal, |c, _| free[c] || c == start_cell)?;
-    Some(GridPath { points: shortcut(obstacles, &raw) })
+    Some(GridPath {
+        points: shortcut(obstacles, &raw),
+    })
 }
 
 /// Greedy line-of-sight shortcutting: from each kept point jump to the farthest later

@@ -7,7 +7,7 @@
 //! The path is shortcut with the exact segment test under time-varying σ, resampled at
 //! the MILP's step length and checked by the verifier.
 
-use crate::grid_path::{GridPath, Grid};
+use crate::grid_path::{Grid, GridPath};
 use crate::plan::{Belief, Plan, Step};
 use crate::risk::RiskAllocation;
 use crate::verify::{segment_margin, verify_plan};
@@ -32,12 +32,17 @@ pub fn single_scan_plan(world: &World, belief: &Belief, step_length: f64, horizo
     let clearance: Vec<f64> = (0..grid.cells())
         .map(|c| {
             let p = grid.center(c);
-            obstacles.iter().map(|o| o.max_outside_distance(p)).fold(f64::INFINITY, f64::min)
+            obstacles
+                .iter()
+                .map(|o| o.max_outside_distance(p))
+                .fold(f64::INFINITY, f64::min)
         })
         .collect();
     // Arriving earlier is never worse (σ grows with t), so A*'s first arrival is the one
     // to keep, and a cell's test only needs the arrival's path length.
-    let raw = grid.astar(belief.position, world.goal, |c, cost| clearance[c] >= kappa * sigma_at(cost) + buffer)?;
+    let raw = grid.astar(belief.position, world.goal, |c, cost| {
+        clearance[c] >= kappa * sigma_at(cost) + buffer
+    })?;
 
     // Shortcut under time-varying σ: a jump is allowed if it keeps every chance
     // constraint (with the buffer) at the times it would be flown.

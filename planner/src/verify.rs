@@ -26,14 +26,37 @@ pub const VERIFY_TOL: f64 = 1e-6;
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(tag = "violation", rename_all = "kebab-case")]
 pub enum Violation {
-    NonFinite { step: usize },
+    NonFinite {
+        step: usize,
+    },
     /// Outside the bounds (grown to contain the plan's start).
-    OutOfBounds { step: usize, point: Vec2 },
-    TooFast { step: usize, length: f64, limit: f64 },
-    SigmaMismatch { step: usize, planned: f64, recomputed: f64 },
-    ChanceConstraint { step: usize, obstacle: String, margin: f64 },
-    LongerThanHorizon { steps: usize, horizon: usize },
-    NotInGoal { l1_distance: f64, sigma: f64 },
+    OutOfBounds {
+        step: usize,
+        point: Vec2,
+    },
+    TooFast {
+        step: usize,
+        length: f64,
+        limit: f64,
+    },
+    SigmaMismatch {
+        step: usize,
+        planned: f64,
+        recomputed: f64,
+    },
+    ChanceConstraint {
+        step: usize,
+        obstacle: String,
+        margin: f64,
+    },
+    LongerThanHorizon {
+        steps: usize,
+        horizon: usize,
+    },
+    NotInGoal {
+        l1_distance: f64,
+        sigma: f64,
+    },
 }
 
 impl std::fmt::Display for Violation {

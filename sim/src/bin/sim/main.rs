@@ -238,12 +238,20 @@ fn bench_command(b: BenchArgs) -> Result<()> {
         "MILP solve time (HiGHS, 1 thread), median of {} solves per row",
         b.repeats
     );
-    let rows = run_bench(&b.obstacles, &b.horizons, b.horizon_obstacles, b.repeats, b.seed, b.time_limit, |r| {
-        eprintln!(
-            "  obstacles {} N {}: {:.3} s ({})",
-            r.obstacles, r.horizon, r.median_time, r.status
-        )
-    })
+    let rows = run_bench(
+        &b.obstacles,
+        &b.horizons,
+        b.horizon_obstacles,
+        b.repeats,
+        b.seed,
+        b.time_limit,
+        |r| {
+            eprintln!(
+                "  obstacles {} N {}: {:.3} s ({})",
+                r.obstacles, r.horizon, r.median_time, r.status
+            )
+        },
+    )
     .map_err(anyhow::Error::msg)?;
     print!("{}", bench_table(&rows));
     if let Some(p) = b.json {

@@ -364,9 +364,10 @@ pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
 }
 
 impl Formulation {
-    /// A full column assignment for `plan` (a MIP start), or `None` if the plan does not
-    /// fit this model (longer than N, or a segment clear of an obstacle only by different
-    /// edges at its two ends, which the MILP's rule does not allow).
+    /// A full column assignment for `plan` (a MIP start), or `None` if the plan is longer
+    /// than N. Each (step, obstacle) gets the edge with the best margin; where no single
+    /// edge clears both ends the assignment violates that row slightly, and HiGHS repairs
+    /// it by solving the LP with these binaries fixed.
     pub fn assignment(&self, world: &World, plan: &Plan) -> Option<Vec<f64>> {
         let cfg = &world.planner;
         let l = &self.layout;
@@ -428,9 +429,6 @@ impl Formulation {
                 margin(*i).total_cmp(&margin(*j))
             })?;
             v[best.1 .0] = 1.0;
-        }
-        if std::env::var_os("BLISS_DEBUG_START").is_some() {
-            eprintln!("MIP start worst violation: {:?}", self.model.worst_violation(&v));
         }
         Some(v)
     }

@@ -91,25 +91,6 @@ impl LinearModel {
         self.columns.iter().zip(values).map(|(c, v)| c.cost * v).sum()
     }
 
-    /// Name of the row or column an assignment violates most, with the amount.
-    pub fn worst_violation(&self, values: &[f64]) -> (String, f64) {
-        let mut worst = (String::new(), 0.0);
-        for (c, &v) in self.columns.iter().zip(values) {
-            let e = (c.lower - v).max(v - c.upper);
-            if e > worst.1 {
-                worst = (c.name.clone(), e);
-            }
-        }
-        for r in &self.rows {
-            let a: f64 = r.terms.iter().map(|(var, coef)| coef * values[var.0]).sum();
-            let e = (r.lower - a).max(a - r.upper);
-            if e > worst.1 {
-                worst = (r.name.clone(), e);
-            }
-        }
-        worst
-    }
-
     /// Largest violation of any bound, row or integrality by an assignment.
     pub fn max_violation(&self, values: &[f64]) -> f64 {
         let mut worst: f64 = 0.0;

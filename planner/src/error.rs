@@ -45,6 +45,8 @@ pub enum WorldErrorKind {
         obstacle: String,
         inflation: f64,
     },
+    #[error("ground_friction {0} must be in [0, 2]")]
+    GroundFriction(f64),
     #[error("{0}")]
     Config(#[from] ConfigError),
 }

@@ -122,6 +122,7 @@ pub fn random_world(seed: u64, params: &RandomWorldParams) -> Result<WorldSpec, 
                 height: None,
             })
             .collect(),
+        ground_friction: None,
         planner: PlannerConfig::default(),
     })
 }

@@ -54,6 +54,13 @@ impl std::ops::Sub for Vec2 {
         Vec2::new(self.x - o.x, self.y - o.y)
     }
 }
+impl std::ops::Mul<f64> for Vec2 {
+    type Output = Vec2;
+    fn mul(self, s: f64) -> Vec2 {
+        self.scale(s)
+    }
+}
+
 impl std::ops::Neg for Vec2 {
     type Output = Vec2;
     fn neg(self) -> Vec2 {

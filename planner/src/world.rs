@@ -15,6 +15,10 @@ use crate::geometry::{ConvexPolygon, Vec2};
 /// Default obstacle height, m.
 pub const DEFAULT_OBSTACLE_HEIGHT: f64 = 1.0;
 
+/// Default Coulomb friction coefficient of the ground (ice), dimensionless. Used by the
+/// full-body plant; the point mass and the planners ignore it.
+pub const DEFAULT_GROUND_FRICTION: f64 = 0.1;
+
 /// Axis-aligned map bounds; the robot's mean must stay inside.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -69,6 +73,9 @@ pub struct WorldSpec {
     pub bounds: Bounds,
     #[serde(default)]
     pub obstacles: Vec<ObstacleSpec>,
+    /// Coulomb friction coefficient between robot and ground. Default 0.1 (ice).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ground_friction: Option<f64>,
     #[serde(default, skip_serializing_if = "is_default")]
     pub planner: PlannerConfig,
 }
@@ -94,6 +101,8 @@ pub struct World {
     pub goal: Vec2,
     pub bounds: Bounds,
     pub obstacles: Vec<Obstacle>,
+    /// Coulomb friction coefficient of the ground.
+    pub ground_friction: f64,
     pub planner: PlannerConfig,
     spec: WorldSpec,
 }
@@ -141,6 +150,10 @@ impl World {
             return Err(err(WorldErrorKind::EmptyBounds { min: b.min, max: b.max }));
         }
         spec.planner.validate().map_err(|e| err(e.into()))?;
+        let ground_friction = spec.ground_friction.unwrap_or(DEFAULT_GROUND_FRICTION);
+        if !(ground_friction.is_finite() && (0.0..=2.0).contains(&ground_friction)) {
+            return Err(err(WorldErrorKind::GroundFriction(ground_friction)));
+        }
 
         let mut obstacles = Vec::with_capacity(spec.obstacles.len());
         for (i, o) in spec.obstacles.iter().enumerate() {
@@ -192,6 +205,7 @@ impl World {
             goal: spec.goal.into(),
             bounds: b,
             obstacles,
+            ground_friction,
             planner: spec.planner.clone(),
             spec,
         })

@@ -66,6 +66,8 @@ fn failed_run(seed: u64, message: String) -> RunOutcome {
         max_drift: f64::NAN,
         final_goal_error: f64::NAN,
         min_plan_margin: f64::NAN,
+        min_clearance: f64::NAN,
+        physics: None,
         plan_log: Vec::new(),
         trace: Vec::new(),
     }

@@ -4,7 +4,7 @@
 use bliss_planner::{verify_plan, Belief, Planner, SolveStats, Step, Vec2, World};
 use serde::Serialize;
 
-use crate::plant::{Collision, Plant};
+use crate::plant::{Collision, PhysicsStats, Plant, PlantError};
 
 /// Episode limits.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -41,8 +41,19 @@ pub enum EpisodeEnd {
     PlanRejected { violations: Vec<String> },
     /// Too many planning calls.
     PlanLimit,
+    /// The physics went unstable (NaN, explosion, sinking): the episode is void.
+    Unstable { message: String },
     /// The planner or the plant failed.
     Error { message: String },
+}
+
+fn plant_failed(e: PlantError) -> EpisodeEnd {
+    match e {
+        PlantError::Unstable { .. } => EpisodeEnd::Unstable { message: e.to_string() },
+        other => EpisodeEnd::Error {
+            message: other.to_string(),
+        },
+    }
 }
 
 /// One sample of the trace (after each step).
@@ -78,6 +89,12 @@ pub struct RunOutcome {
     pub final_goal_error: f64,
     /// Smallest verifier margin over the executed plans, m.
     pub min_plan_margin: f64,
+    /// Smallest true distance between the robot's body and an obstacle over the executed
+    /// moves, m (∞ without obstacles).
+    pub min_clearance: f64,
+    /// Physics speed (full-body plant only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub physics: Option<PhysicsStats>,
     /// One entry per planning call.
     pub plan_log: Vec<PlanLogEntry>,
     #[serde(skip_serializing_if = "Vec::is_empty")]
@@ -104,7 +121,7 @@ pub fn run_episode(
     settings: &EpisodeSettings,
 ) -> RunOutcome {
     let cfg = &world.planner;
-    plant.reset(world, seed);
+    let reset = plant.reset(world, seed);
     let mut out = RunOutcome {
         seed,
         end: EpisodeEnd::PlanLimit,
@@ -118,9 +135,15 @@ pub fn run_episode(
         max_drift: 0.0,
         final_goal_error: f64::NAN,
         min_plan_margin: f64::INFINITY,
+        min_clearance: f64::INFINITY,
+        physics: None,
         plan_log: Vec::new(),
         trace: Vec::new(),
     };
+    if let Err(e) = reset {
+        out.end = plant_failed(e);
+        return out;
+    }
     let mut belief = Belief::scanned_at(plant.estimate());
     let mut time = 0.0;
     let record = |out: &mut RunOutcome, plant: &dyn Plant, time: f64, sigma: f64, scan: bool| {
@@ -174,6 +197,7 @@ pub fn run_episode(
             out.end = EpisodeEnd::Reached;
             break;
         }
+        plant.observe_plan(&plan, world);
         let mut t_blind = belief.time_since_scan;
         for step in &plan.steps {
             match *step {
@@ -181,7 +205,7 @@ pub fn run_episode(
                     let r = match plant.execute_move(to, cfg.step_time) {
                         Ok(r) => r,
                         Err(e) => {
-                            out.end = EpisodeEnd::Error { message: e.to_string() };
+                            out.end = plant_failed(e);
                             break 'episode;
                         }
                     };
@@ -190,6 +214,7 @@ pub fn run_episode(
                     out.moves += 1;
                     out.execution_time += cfg.step_time;
                     record(&mut out, plant, time, cfg.uncertainty.sigma(t_blind), false);
+                    out.min_clearance = out.min_clearance.min(r.min_clearance);
                     let hit = !r.collisions.is_empty();
                     out.collisions.extend(r.collisions);
                     if hit && settings.stop_on_collision {
@@ -201,7 +226,7 @@ pub fn run_episode(
                     let measured = match plant.execute_scan(cfg.scan_time) {
                         Ok(m) => m,
                         Err(e) => {
-                            out.end = EpisodeEnd::Error { message: e.to_string() };
+                            out.end = plant_failed(e);
                             break 'episode;
                         }
                     };
@@ -220,6 +245,7 @@ pub fn run_episode(
         break;
     }
     out.final_goal_error = (plant.truth() - world.goal).norm();
+    out.physics = plant.physics_stats();
     out.success = out.end == EpisodeEnd::Reached && out.collisions.is_empty();
     out
 }

@@ -7,13 +7,18 @@
 pub mod batch;
 pub mod bench;
 pub mod episode;
+pub mod full_body;
+pub mod physics_bench;
 pub mod plant;
 pub mod point_mass;
+pub mod recording;
 pub mod report;
+pub mod robot;
 pub mod summary;
 
 pub use batch::{run_batch, run_seed};
 pub use episode::{run_episode, EpisodeEnd, EpisodeSettings, RunOutcome};
-pub use plant::{Collision, Plant, PlantError};
+pub use full_body::FullBodyPlant;
+pub use plant::{Collision, MoveResult, PhysicsStats, Plant, PlantError};
 pub use point_mass::{PointMassParams, PointMassPlant};
 pub use summary::{MeanSd, Summary};

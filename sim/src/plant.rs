@@ -1,7 +1,7 @@
 //! The plant interface: what executes a plan's steps and reports truth and estimate.
 //! Point-mass and full-body plants implement it; the episode loop only sees this.
 
-use bliss_planner::{Vec2, World};
+use bliss_planner::{Plan, Vec2, World};
 use serde::Serialize;
 
 /// A contact between the robot and an obstacle.
@@ -17,9 +17,39 @@ pub struct Collision {
 }
 
 /// Result of executing one Move.
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct MoveResult {
     pub collisions: Vec<Collision>,
+    /// Smallest distance between the robot's body and any obstacle during the move, m
+    /// (∞ without obstacles; ≤ 0 in contact).
+    pub min_clearance: f64,
+}
+
+impl Default for MoveResult {
+    fn default() -> Self {
+        Self {
+            collisions: Vec::new(),
+            min_clearance: f64::INFINITY,
+        }
+    }
+}
+
+/// How fast a physics plant ran.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct PhysicsStats {
+    /// Physics steps taken.
+    pub steps: u64,
+    /// Simulated time that was stepped, s (scan holds that are not stepped excluded).
+    pub stepped_time: f64,
+    /// Wall time spent stepping (physics, drive, controller, odometry, monitor), s.
+    pub wall_time: f64,
+}
+
+impl PhysicsStats {
+    /// Simulated seconds per wall second.
+    pub fn real_time_factor(&self) -> f64 {
+        self.stepped_time / self.wall_time.max(1e-12)
+    }
 }
 
 /// A plant failure that makes the episode meaningless (e.g. a physics blow-up).
@@ -27,6 +57,8 @@ pub struct MoveResult {
 pub enum PlantError {
     #[error("simulation became unstable at t = {time:.2} s: {what}")]
     Unstable { time: f64, what: String },
+    #[error("the robot cannot start here: {0}")]
+    InvalidStart(String),
 }
 
 /// Something that carries out Move and Scan steps.
@@ -35,7 +67,10 @@ pub trait Plant {
     fn name(&self) -> &'static str;
     /// Places the robot at the world's start (truth and estimate) with fresh noise drawn
     /// from `seed`.
-    fn reset(&mut self, world: &World, seed: u64);
+    fn reset(&mut self, world: &World, seed: u64) -> Result<(), PlantError>;
+    /// Told each plan before its steps are executed (a tracking controller can look ahead;
+    /// a logger can draw it). Default: ignored.
+    fn observe_plan(&mut self, _plan: &Plan, _world: &World) {}
     /// Drives blind from the current estimate towards waypoint `to` (estimated frame) for
     /// `duration` seconds.
     fn execute_move(&mut self, to: Vec2, duration: f64) -> Result<MoveResult, PlantError>;
@@ -46,4 +81,8 @@ pub trait Plant {
     fn estimate(&self) -> Vec2;
     /// Current true position.
     fn truth(&self) -> Vec2;
+    /// Physics speed so far this episode (None for plants without physics).
+    fn physics_stats(&self) -> Option<PhysicsStats> {
+        None
+    }
 }

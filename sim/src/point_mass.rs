@@ -79,7 +79,7 @@ impl Plant for PointMassPlant {
         "point-mass"
     }
 
-    fn reset(&mut self, world: &World, seed: u64) {
+    fn reset(&mut self, world: &World, seed: u64) -> Result<(), PlantError> {
         self.model = world.planner.uncertainty;
         self.obstacles = world
             .obstacles
@@ -91,6 +91,7 @@ impl Plant for PointMassPlant {
         self.estimate = world.start;
         self.time = 0.0;
         self.draw_drift();
+        Ok(())
     }
 
     fn execute_move(&mut self, to: Vec2, duration: f64) -> Result<MoveResult, PlantError> {
@@ -111,7 +112,21 @@ impl Plant for PointMassPlant {
                 point: self.truth,
             })
             .collect();
-        Ok(MoveResult { collisions })
+        let min_clearance = self
+            .obstacles
+            .iter()
+            .map(|(_, poly)| {
+                if poly.segment_enters(from, self.truth, 0.0) {
+                    0.0
+                } else {
+                    poly.distance_to_point(from).min(poly.distance_to_point(self.truth))
+                }
+            })
+            .fold(f64::INFINITY, f64::min);
+        Ok(MoveResult {
+            collisions,
+            min_clearance,
+        })
     }
 
     fn execute_scan(&mut self, duration: f64) -> Result<Vec2, PlantError> {
@@ -151,7 +166,7 @@ mod tests {
         let mut sq = 0.0;
         for seed in 0..n {
             let mut p = PointMassPlant::new(PointMassParams::default());
-            p.reset(&w, seed);
+            p.reset(&w, seed).unwrap();
             for i in 1..=20 {
                 p.execute_move(Vec2::new(0.25 * i as f64, 0.0), 0.5).unwrap();
             }
@@ -170,7 +185,7 @@ mod tests {
             noise_scale: 5.0,
             white_noise: 0.0,
         });
-        p.reset(&w, 3);
+        p.reset(&w, 3).unwrap();
         for i in 1..=20 {
             p.execute_move(Vec2::new(0.25 * i as f64, 0.0), 0.5).unwrap();
         }

@@ -32,6 +32,43 @@ pub enum Command {
     },
     /// Benchmark MILP solve time against the number of obstacles and the horizon.
     Bench(BenchArgs),
+    /// Benchmark the full-body physics: simulated seconds per wall second on one core.
+    PhysicsBench(PhysicsBenchArgs),
+    /// Run full-body episodes and check the physics stayed sane (no NaN, explosion or
+    /// sinking); prints one line per episode and fails if any went unstable.
+    Stability(StabilityArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct PhysicsBenchArgs {
+    /// Robot parameter file.
+    #[arg(long, default_value = "robots/eels.toml")]
+    pub robot: PathBuf,
+    /// Simulated seconds per repeat.
+    #[arg(long, default_value_t = 60.0)]
+    pub seconds: f64,
+    /// Repeats (the table shows each and the median).
+    #[arg(long, default_value_t = 3)]
+    pub repeats: usize,
+}
+
+#[derive(Debug, Args)]
+pub struct StabilityArgs {
+    /// World files; the episodes are spread over them.
+    #[arg(value_name = "WORLD", required = true)]
+    pub worlds: Vec<PathBuf>,
+    /// Robot parameter file.
+    #[arg(long, default_value = "robots/eels.toml")]
+    pub robot: PathBuf,
+    /// Episodes in total.
+    #[arg(long, default_value_t = 20)]
+    pub episodes: usize,
+    /// Batch seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Solver time limit per planning call, s.
+    #[arg(long, default_value_t = 20.0)]
+    pub time_limit: f64,
 }
 
 #[derive(Debug, Subcommand)]
@@ -88,6 +125,9 @@ pub enum PlannerKind {
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum PlantKind {
+    /// The articulated snake of --robot in rapier3d: screw drive, tracking controller,
+    /// drifting odometry, head-raising scans, body collisions.
+    FullBody,
     /// The paper's point mass with linearly growing drift.
     PointMass,
 }
@@ -100,9 +140,20 @@ pub struct RunArgs {
     /// Planner(s); comma-separated for a side-by-side table.
     #[arg(long, value_enum, value_delimiter = ',', default_values_t = [PlannerKind::Milp])]
     pub planner: Vec<PlannerKind>,
-    /// Plant that executes the plans.
-    #[arg(long, value_enum, default_value_t = PlantKind::PointMass)]
+    /// Plant that executes the plans. With full-body, the planner uses the robot's cruise
+    /// speed, its uncertainty model and the body radius + tracking margin as inflation.
+    #[arg(long, value_enum, default_value_t = PlantKind::FullBody)]
     pub plant: PlantKind,
+    /// Robot parameter file (TOML naming its URDF) for the full-body plant.
+    #[arg(long, default_value = "robots/eels.toml")]
+    pub robot: PathBuf,
+    /// MCAP log of the episode (Foxglove opens it); single full-body episodes only (one
+    /// world, one planner, --runs 1). Default: out/<world>-seed<SEED>.mcap.
+    #[arg(long)]
+    pub mcap: Option<PathBuf>,
+    /// Write no MCAP log.
+    #[arg(long, conflicts_with = "mcap")]
+    pub no_mcap: bool,
     /// Episodes per world and planner.
     #[arg(long, default_value_t = 1)]
     pub runs: usize,

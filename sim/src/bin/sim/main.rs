@@ -1,6 +1,7 @@
 //! `sim`: closed-loop BLISS-TAMP episodes, batches, world generation and benchmarks.
 
 mod args;
+mod physics_cmds;
 
 use std::io::Write;
 use std::path::Path;
@@ -10,9 +11,15 @@ use bliss_planner::generator::{random_world, RandomWorldParams};
 use bliss_planner::{Belief, MilpPlanner, Planner, TwoStagePlanner, World};
 use bliss_sim::batch::progress_bar;
 use bliss_sim::bench::{bench_table, run_bench};
+use bliss_sim::recording::McapLog;
 use bliss_sim::report::{runs_csv, summaries_csv, table, RUNS_CSV_HEADER};
-use bliss_sim::{run_batch, EpisodeSettings, Plant, PointMassParams, PointMassPlant, RunOutcome, Summary};
+use bliss_sim::robot::Robot;
+use bliss_sim::{
+    run_batch, run_episode, run_seed, EpisodeSettings, FullBodyPlant, Plant, PointMassParams, PointMassPlant,
+    RunOutcome, Summary,
+};
 use clap::Parser;
+use std::sync::Arc;
 
 use args::{BenchArgs, Cli, Command, PlannerKind, PlantKind, RunArgs, WorldCommand};
 
@@ -21,6 +28,8 @@ fn main() {
     let result = match cli.command {
         Some(Command::World { kind }) => world_command(kind),
         Some(Command::Bench(b)) => bench_command(b),
+        Some(Command::PhysicsBench(b)) => physics_cmds::physics_bench_command(b),
+        Some(Command::Stability(a)) => physics_cmds::stability_command(a),
         None => run_command(cli.run),
     };
     if let Err(e) = result {
@@ -29,7 +38,7 @@ fn main() {
     }
 }
 
-fn planner_of(kind: PlannerKind) -> Box<dyn Planner> {
+pub(crate) fn planner_of(kind: PlannerKind) -> Box<dyn Planner> {
     match kind {
         PlannerKind::Milp => Box::new(MilpPlanner),
         PlannerKind::TwoStage => Box::new(TwoStagePlanner),
@@ -85,7 +94,19 @@ fn run_command(a: RunArgs) -> Result<()> {
     if !(a.noise_scale.is_finite() && a.noise_scale >= 0.0) {
         bail!("--noise-scale must be a finite number >= 0, got {}", a.noise_scale);
     }
-    let worlds: Vec<World> = a.worlds.iter().map(|p| load_world(p, &a)).collect::<Result<_>>()?;
+    let robot = match a.plant {
+        PlantKind::FullBody => Some(Arc::new(Robot::load(&a.robot)?)),
+        PlantKind::PointMass => None,
+    };
+    let mut worlds: Vec<World> = a.worlds.iter().map(|p| load_world(p, &a)).collect::<Result<_>>()?;
+    if let Some(robot) = &robot {
+        for w in &mut worlds {
+            let cfg = robot.planner_config(&w.planner);
+            *w = w
+                .with_planner(cfg)
+                .with_context(|| format!("world '{}' with robot '{}'", w.name, robot.name))?;
+        }
+    }
     if let Some(path) = &a.export_model {
         let w = &worlds[0];
         MilpPlanner.export_model(w, &Belief::scanned_at(w.start), path)?;
@@ -103,13 +124,73 @@ fn run_command(a: RunArgs) -> Result<()> {
         noise_scale: a.noise_scale,
         ..Default::default()
     };
+    let plant_kind = a.plant;
+    let robot_for_plants = robot.clone();
     let make_plant = move || -> Box<dyn Plant> {
-        match a.plant {
+        match plant_kind {
+            PlantKind::FullBody => Box::new(FullBodyPlant::new(robot_for_plants.clone().expect("robot loaded"))),
             PlantKind::PointMass => Box::new(PointMassPlant::new(params)),
         }
     };
-    let plant_name = make_plant().name();
+    let plant_name = match a.plant {
+        PlantKind::FullBody => "full-body",
+        PlantKind::PointMass => "point-mass",
+    };
     let single = worlds.len() == 1 && a.planner.len() == 1 && a.runs == 1;
+    if a.mcap.is_some() && !(single && robot.is_some()) {
+        bail!("--mcap logs a single full-body episode: one world, one planner, --runs 1, --plant full-body");
+    }
+    if single {
+        if let Some(robot) = &robot {
+            let world = &worlds[0];
+            let planner = planner_of(a.planner[0]);
+            let seed = run_seed(a.seed, 0);
+            let mut plant = FullBodyPlant::new(robot.clone());
+            let path = (!a.no_mcap).then(|| {
+                a.mcap
+                    .clone()
+                    .unwrap_or_else(|| Path::new("out").join(format!("{}-seed{}.mcap", world.name, a.seed)))
+            });
+            if let Some(p) = &path {
+                plant = plant.with_log(McapLog::create(p)?);
+            }
+            let wall = std::time::Instant::now();
+            let run = run_episode(world, planner.as_ref(), &mut plant, seed, &settings);
+            let wall = wall.elapsed().as_secs_f64();
+            print_episode(world, &run);
+            if let Some(p) = &run.physics {
+                println!(
+                    "physics        {} steps, {:.1} s stepped in {:.2} s: {:.0}× real time (episode wall {:.2} s)",
+                    p.steps,
+                    p.stepped_time,
+                    p.wall_time,
+                    p.real_time_factor(),
+                    wall
+                );
+            }
+            if let Some(log) = plant.take_log() {
+                let summary = log.finish()?;
+                let total: u64 = summary.counts.values().sum();
+                println!(
+                    "MCAP log       {} ({} messages; open it in Foxglove: File > Open local file)",
+                    summary.path.display(),
+                    total
+                );
+            }
+            return write_reports(
+                &a,
+                &[Summary::new(
+                    &world.name,
+                    planner.name(),
+                    plant_name,
+                    world.planner.risk,
+                    std::slice::from_ref(&run),
+                )],
+                &[(world.name.clone(), planner.name().to_string(), vec![run])],
+                plant_name,
+            );
+        }
+    }
 
     let mut summaries = Vec::new();
     let mut all_runs: Vec<(String, String, Vec<RunOutcome>)> = Vec::new();
@@ -149,9 +230,15 @@ fn run_command(a: RunArgs) -> Result<()> {
     } else {
         print!("{}", table(&summaries));
     }
+    write_reports(&a, &summaries, &all_runs, plant_name)
+}
+
+type Batches = [(String, String, Vec<RunOutcome>)];
+
+fn write_reports(a: &RunArgs, summaries: &[Summary], all_runs: &Batches, plant_name: &str) -> Result<()> {
     if let Some(path) = &a.csv {
         let mut text = String::from(RUNS_CSV_HEADER);
-        for (w, p, runs) in &all_runs {
+        for (w, p, runs) in all_runs {
             text.push_str(&runs_csv(w, p, plant_name, runs));
         }
         write_output(path, &text)?;
@@ -162,7 +249,7 @@ fn run_command(a: RunArgs) -> Result<()> {
             .map(|(w, p, r)| serde_json::json!({"world": w, "planner": p, "plant": plant_name, "runs": r}))
             .collect();
         let doc =
-            serde_json::json!({"summaries": summaries, "batches": runs, "summaries_csv": summaries_csv(&summaries)});
+            serde_json::json!({"summaries": summaries, "batches": runs, "summaries_csv": summaries_csv(summaries)});
         write_output(path, &serde_json::to_string_pretty(&doc)?)?;
     }
     Ok(())
@@ -198,7 +285,16 @@ fn print_episode(world: &World, r: &RunOutcome) {
             p.scans
         );
     }
+    println!(
+        "reached goal   {}",
+        if r.end == bliss_sim::EpisodeEnd::Reached {
+            "yes"
+        } else {
+            "no"
+        }
+    );
     println!("max drift      {:.3} m", r.max_drift);
+    println!("min clearance  {:.3} m (true body to obstacles)", r.min_clearance);
     println!("goal error     {:.3} m (true position)", r.final_goal_error);
     println!("seed           {}", r.seed);
 }

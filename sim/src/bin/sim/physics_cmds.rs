@@ -1,0 +1,99 @@
+//! `sim physics-bench` and `sim stability`.
+
+use std::sync::Arc;
+
+use anyhow::{bail, Context, Result};
+use bliss_planner::World;
+use bliss_sim::batch::progress_bar;
+use bliss_sim::physics_bench::{physics_bench_table, run_physics_bench};
+use bliss_sim::robot::Robot;
+use bliss_sim::{run_episode, run_seed, EpisodeEnd, EpisodeSettings, FullBodyPlant};
+use rayon::prelude::*;
+
+use crate::args::{PhysicsBenchArgs, PlannerKind, StabilityArgs};
+use crate::planner_of;
+
+pub fn physics_bench_command(b: PhysicsBenchArgs) -> Result<()> {
+    if !(b.seconds.is_finite() && b.seconds > 0.0) || b.repeats == 0 {
+        bail!("--seconds must be > 0 and --repeats >= 1");
+    }
+    let robot = Arc::new(Robot::load(&b.robot)?);
+    let rows = run_physics_bench(robot.clone(), b.seconds, b.repeats)?;
+    print!("{}", physics_bench_table(&robot, &rows));
+    Ok(())
+}
+
+pub fn stability_command(a: StabilityArgs) -> Result<()> {
+    if a.episodes == 0 {
+        bail!("--episodes must be at least 1");
+    }
+    let robot = Arc::new(Robot::load(&a.robot)?);
+    let worlds: Vec<World> = a
+        .worlds
+        .iter()
+        .map(|p| {
+            let w = World::load(p)?;
+            let mut cfg = robot.planner_config(&w.planner);
+            cfg.solver.time_limit = a.time_limit;
+            Ok(w.with_planner(cfg)
+                .with_context(|| format!("{} with robot {}", p.display(), robot.name))?)
+        })
+        .collect::<Result<_>>()?;
+    let planner = planner_of(PlannerKind::Milp);
+    let settings = EpisodeSettings {
+        stop_on_collision: false,
+        ..Default::default()
+    };
+    let bar = progress_bar(a.episodes as u64, "stability");
+    let runs: Vec<_> = (0..a.episodes)
+        .into_par_iter()
+        .map(|i| {
+            let world = &worlds[i % worlds.len()];
+            let seed = run_seed(a.seed, i as u64);
+            let mut plant = FullBodyPlant::new(robot.clone());
+            let r = run_episode(world, planner.as_ref(), &mut plant, seed, &settings);
+            bar.inc(1);
+            (world.name.clone(), r)
+        })
+        .collect();
+    bar.finish_and_clear();
+    println!("world        seed                  end           stepped s  × real time  collisions  min clearance m");
+    let mut unstable = 0;
+    let mut stepped = 0.0;
+    let mut wall = 0.0;
+    for (w, r) in &runs {
+        let end = match &r.end {
+            EpisodeEnd::Reached => "reached".to_string(),
+            EpisodeEnd::Unstable { message } => {
+                unstable += 1;
+                format!("UNSTABLE: {message}")
+            }
+            other => format!("{other:?}"),
+        };
+        let p = r.physics.unwrap_or_default();
+        stepped += p.stepped_time;
+        wall += p.wall_time;
+        println!(
+            "{:<12} {:<20} {:<14} {:>10.1} {:>12.0} {:>11} {:>16.3}",
+            w,
+            r.seed,
+            end,
+            p.stepped_time,
+            p.real_time_factor(),
+            r.collisions.len(),
+            r.min_clearance
+        );
+    }
+    println!(
+        "{} episodes, {} unstable (NaN, > {} m/s, or a body below the ground); {:.0} s stepped at {:.0}× real time",
+        runs.len(),
+        unstable,
+        bliss_sim::full_body::monitor::MAX_SANE_SPEED,
+        stepped,
+        stepped / wall.max(1e-9)
+    );
+    if unstable > 0 {
+        bail!("{unstable} episode(s) went unstable");
+    }
+    Ok(())
+}

@@ -1,0 +1,205 @@
+//! Builds the rapier3d scene of one episode: ground, obstacles extruded from the world
+//! file, and the snake from its [`RobotModel`] (one rigid body per segment, one impulse
+//! joint per junction with its yaw and pitch rotations free). Z-up; gravity −9.81 m/s² on z.
+
+use std::f32::consts::FRAC_PI_2;
+
+use bliss_planner::{Vec2, World};
+use rapier3d::prelude::*;
+
+use crate::robot::{Robot, ShapeKind};
+
+/// What a collider belongs to, stored in its `user_data`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ColliderTag {
+    Ground,
+    /// A robot body, by index (head = 0).
+    Robot(usize),
+    /// A world obstacle, by index.
+    Obstacle(usize),
+}
+
+impl ColliderTag {
+    pub fn encode(self) -> u128 {
+        match self {
+            ColliderTag::Ground => 1 << 64,
+            ColliderTag::Robot(i) => (2 << 64) | i as u128,
+            ColliderTag::Obstacle(i) => (3 << 64) | i as u128,
+        }
+    }
+    pub fn decode(v: u128) -> Option<ColliderTag> {
+        let i = (v & 0xffff_ffff_ffff_ffff) as usize;
+        match v >> 64 {
+            1 => Some(ColliderTag::Ground),
+            2 => Some(ColliderTag::Robot(i)),
+            3 => Some(ColliderTag::Obstacle(i)),
+            _ => None,
+        }
+    }
+}
+
+/// Handles of one snake body.
+#[derive(Debug, Clone)]
+pub struct BodyHandles {
+    pub body: RigidBodyHandle,
+    pub colliders: Vec<ColliderHandle>,
+}
+
+/// The physics scene of one episode.
+pub struct Scene {
+    pub physics: PhysicsWorld,
+    pub ground: ColliderHandle,
+    pub obstacles: Vec<ColliderHandle>,
+    pub bodies: Vec<BodyHandles>,
+    pub junctions: Vec<ImpulseJointHandle>,
+}
+
+/// Friction between the robot and obstacles (rock or ice walls), dimensionless.
+pub const OBSTACLE_FRICTION: f32 = 0.3;
+
+/// Rotation taking rapier's cylinder/capsule axis (y) onto URDF's (z).
+fn y_to_z() -> Pose {
+    Pose::from_rotation(Rotation::from_rotation_x(FRAC_PI_2))
+}
+
+/// The pose of the head frame when the head's reference point is at `head` (ground plane)
+/// with heading `yaw`, lifted so the lowest shape rests on the ground.
+pub fn placement(robot: &Robot, head: Vec2, yaw: f64) -> Pose {
+    let m = &robot.model;
+    let mut lowest = f32::INFINITY;
+    for b in &m.bodies {
+        for s in &b.shapes {
+            let pose = b.pose * s.origin;
+            let c = pose.translation.z;
+            let down = match s.kind {
+                ShapeKind::Cylinder { radius, half_length } | ShapeKind::Capsule { radius, half_length } => {
+                    let axis = pose.rotation * Vector::Z;
+                    half_length * axis.z.abs() + radius * (1.0 - axis.z * axis.z).max(0.0).sqrt()
+                }
+                ShapeKind::Box { half_extents } => {
+                    let r = Matrix::from_quat(pose.rotation);
+                    (r.row(2).abs() * half_extents).element_sum()
+                }
+                ShapeKind::Sphere { radius } => radius,
+            };
+            lowest = lowest.min(c - down);
+        }
+    }
+    let lift = if lowest.is_finite() { -lowest } else { 0.0 } + 1e-3;
+    Pose::from_parts(
+        Vector::new(head.x as f32, head.y as f32, lift),
+        Rotation::from_rotation_z(yaw as f32),
+    )
+}
+
+/// Builds the scene with the robot's head frame at `place`.
+pub fn build_scene(world: &World, robot: &Robot, place: Pose) -> Scene {
+    let params = &robot.params.physics;
+    let mut physics = PhysicsWorld::new();
+    physics.gravity = Vector::new(0.0, 0.0, -9.81);
+    physics.integration_parameters.dt = params.dt as f32;
+    physics.integration_parameters.num_solver_iterations = params.solver_iterations;
+    let friction = world.ground_friction as f32;
+
+    // Ground: the half-space z ≤ 0.
+    let ground = physics.colliders.insert(
+        ColliderBuilder::new(SharedShape::halfspace(Vector::Z))
+            .friction(friction)
+            .friction_combine_rule(CoefficientCombineRule::Min)
+            .user_data(ColliderTag::Ground.encode())
+            .build(),
+    );
+    let obstacles = world
+        .obstacles
+        .iter()
+        .enumerate()
+        .map(|(i, o)| {
+            let mut pts = Vec::new();
+            for v in o.polygon.vertices() {
+                pts.push(Vector::new(v.x as f32, v.y as f32, 0.0));
+                pts.push(Vector::new(v.x as f32, v.y as f32, o.height as f32));
+            }
+            let collider = ColliderBuilder::convex_hull(&pts)
+                .expect("a validated convex polygon with positive height has a hull")
+                .friction(OBSTACLE_FRICTION)
+                .user_data(ColliderTag::Obstacle(i).encode())
+                .build();
+            physics.colliders.insert(collider)
+        })
+        .collect();
+
+    let mut bodies = Vec::with_capacity(robot.model.bodies.len());
+    for (i, b) in robot.model.bodies.iter().enumerate() {
+        let rb = RigidBodyBuilder::dynamic()
+            .pose(place * b.pose)
+            .additional_mass_properties(b.mass)
+            .build();
+        let handle = physics.bodies.insert(rb);
+        let mut colliders = Vec::new();
+        for s in &b.shapes {
+            let (shape, fix) = match s.kind {
+                ShapeKind::Cylinder { radius, half_length } => (SharedShape::cylinder(half_length, radius), y_to_z()),
+                ShapeKind::Capsule { radius, half_length } => (SharedShape::capsule_y(half_length, radius), y_to_z()),
+                ShapeKind::Box { half_extents } => (
+                    SharedShape::cuboid(half_extents.x, half_extents.y, half_extents.z),
+                    Pose::IDENTITY,
+                ),
+                ShapeKind::Sphere { radius } => (SharedShape::ball(radius), Pose::IDENTITY),
+            };
+            let c = ColliderBuilder::new(shape)
+                .position(s.origin * fix)
+                .density(0.0)
+                .friction(friction)
+                .user_data(ColliderTag::Robot(i).encode())
+                .build();
+            colliders.push(physics.colliders.insert_with_parent(c, handle, &mut physics.bodies));
+        }
+        bodies.push(BodyHandles {
+            body: handle,
+            colliders,
+        });
+    }
+
+    let junctions = robot
+        .model
+        .junctions
+        .iter()
+        .map(|j| {
+            let mut locked = JointAxesMask::LIN_AXES | JointAxesMask::ANG_X;
+            if j.yaw.is_none() {
+                locked |= JointAxesMask::ANG_Z;
+            }
+            if j.pitch.is_none() {
+                locked |= JointAxesMask::ANG_Y;
+            }
+            let mut joint = GenericJointBuilder::new(locked)
+                .local_frame1(j.frame_in_parent)
+                .local_frame2(j.frame_in_child)
+                .contacts_enabled(false)
+                .build();
+            for (axis, model) in [(JointAxis::AngZ, j.yaw), (JointAxis::AngY, j.pitch)] {
+                if let Some(m) = model {
+                    joint.set_limits(axis, m.limits);
+                    joint.set_motor_position(
+                        axis,
+                        0.0,
+                        robot.params.motors.stiffness as f32,
+                        robot.params.motors.damping as f32,
+                    );
+                    joint.set_motor_max_force(axis, m.effort);
+                }
+            }
+            physics
+                .impulse_joints
+                .insert(bodies[j.parent].body, bodies[j.child].body, joint, true)
+        })
+        .collect();
+
+    Scene {
+        physics,
+        ground,
+        obstacles,
+        bodies,
+        junctions,
+    }
+}

@@ -1,0 +1,268 @@
+//! Short-range tracking controller: follows the long-range plan's waypoints from the
+//! *estimated* pose (never the true one).
+//!
+//! - Speed: the remaining distance to the current waypoint over the time left in its step,
+//!   capped at the drive's top speed, so the robot keeps the plan's timing (the planner's σ
+//!   grows with time).
+//! - Steering: pure pursuit of a carrot `lookahead` metres ahead along the plan; the head
+//!   junction's yaw is set to curvature × junction spacing (within the joint limits).
+//! - Body: follow-the-leader. Junction i takes the angle the head junction had when the
+//!   head was i junction spacings further back (by odometry distance), so every segment
+//!   follows the head's path.
+
+use std::collections::VecDeque;
+
+use bliss_planner::Vec2;
+
+use crate::robot::params::ControllerParams;
+
+/// What the controller asks of the robot for one physics step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Command {
+    /// Speed the odometry should see, m/s (≥ 0).
+    pub speed: f64,
+    /// Turn of each junction, head first, rad: positive bends the part in front of the
+    /// junction to the left of the part behind it.
+    pub bend: Vec<f64>,
+}
+
+#[derive(Debug, Clone)]
+pub struct TrackingController {
+    params: ControllerParams,
+    /// Distance between neighbouring junctions, m.
+    spacing: f64,
+    /// Largest bend the junctions allow, rad, head first.
+    bend_limits: Vec<f64>,
+    /// Top speed the drive can give, as the odometry sees it, m/s.
+    top_speed: f64,
+    path: Vec<Vec2>,
+    target: usize,
+    /// (odometry distance, head bend), oldest first.
+    history: VecDeque<(f64, f64)>,
+}
+
+fn wrap(a: f64) -> f64 {
+    let t = std::f64::consts::TAU;
+    (a + std::f64::consts::PI).rem_euclid(t) - std::f64::consts::PI
+}
+
+impl TrackingController {
+    pub fn new(params: ControllerParams, spacing: f64, bend_limits: Vec<f64>, top_speed: f64) -> Self {
+        Self {
+            params,
+            spacing,
+            bend_limits,
+            top_speed,
+            path: Vec::new(),
+            target: 0,
+            history: VecDeque::new(),
+        }
+    }
+
+    /// Forgets the path and the body shape history (new episode or after a scan).
+    pub fn clear_path(&mut self) {
+        self.path.clear();
+        self.target = 0;
+    }
+
+    /// The plan ahead, starting at the estimate it was made from.
+    pub fn set_path(&mut self, points: Vec<Vec2>) {
+        self.path = points;
+        self.target = 0;
+    }
+
+    /// Makes `to` the current waypoint: the next occurrence in the known path, or a fresh
+    /// one-leg path from `from`.
+    pub fn set_target(&mut self, from: Vec2, to: Vec2) {
+        let found = (self.target.max(1)..self.path.len()).find(|&i| self.path[i] == to);
+        match found {
+            Some(i) => self.target = i,
+            None => {
+                self.path = vec![from, to];
+                self.target = 1;
+            }
+        }
+    }
+
+    /// The current waypoint, if any.
+    pub fn waypoint(&self) -> Option<Vec2> {
+        self.path.get(self.target).copied()
+    }
+
+    /// The carrot: `lookahead` along the path from the projection of `p` on the current leg.
+    fn carrot(&self, p: Vec2, heading: f64) -> Vec2 {
+        let i = self.target;
+        let a = self.path[i - 1];
+        let b = self.path[i];
+        let ab = b - a;
+        let len = ab.norm();
+        let (mut point, mut left) = if len > 1e-9 {
+            let t = ((p - a).dot(ab) / (len * len)).clamp(0.0, 1.0);
+            (a + ab * t, self.params.lookahead)
+        } else {
+            (b, self.params.lookahead)
+        };
+        let mut k = i;
+        let mut last_dir = if len > 1e-9 {
+            ab * (1.0 / len)
+        } else {
+            Vec2::new(heading.cos(), heading.sin())
+        };
+        while k < self.path.len() {
+            let to = self.path[k];
+            let d = (to - point).norm();
+            if d >= left {
+                return point + (to - point) * (left / d);
+            }
+            if d > 1e-9 {
+                last_dir = (to - point) * (1.0 / d);
+            }
+            left -= d;
+            point = to;
+            k += 1;
+        }
+        // Past the end of the known path: keep going the way the path last went.
+        point + last_dir * left
+    }
+
+    /// The command for one step, from the estimated pose, the time left in the current
+    /// step (s) and the odometry distance so far (m).
+    pub fn command(&mut self, p: Vec2, heading: f64, time_left: f64, distance: f64) -> Command {
+        let Some(to) = self.waypoint() else {
+            return self.hold(distance);
+        };
+        let remaining = (to - p).norm();
+        let carrot = self.carrot(p, heading);
+        let d = carrot - p;
+        let alpha = wrap(d.y.atan2(d.x) - heading);
+        let curvature = 2.0 * alpha.sin() / d.norm().max(1e-6);
+        let limit = self.bend_limits.first().copied().unwrap_or(0.0);
+        let head_bend = if alpha.abs() > std::f64::consts::FRAC_PI_2 {
+            limit * alpha.signum()
+        } else {
+            (curvature * self.spacing).clamp(-limit, limit)
+        };
+        let mut speed = if remaining < 0.005 {
+            0.0
+        } else {
+            (remaining / time_left.max(1e-3)).min(self.top_speed)
+        };
+        if alpha.abs() > std::f64::consts::FRAC_PI_3 {
+            // Turning on the spot is not possible; creep while the head comes round.
+            speed = speed.min(0.5 * self.params.cruise_speed);
+        }
+        self.record(distance, head_bend);
+        Command {
+            speed,
+            bend: self.bends(distance),
+        }
+    }
+
+    /// Standing still: speed zero, the body keeps its shape.
+    pub fn hold(&mut self, distance: f64) -> Command {
+        Command {
+            speed: 0.0,
+            bend: self.bends(distance),
+        }
+    }
+
+    fn record(&mut self, s: f64, bend: f64) {
+        match self.history.back_mut() {
+            Some(last) if s - last.0 < 1e-3 => last.1 = bend,
+            _ => self.history.push_back((s, bend)),
+        }
+        let keep = s - (self.bend_limits.len() as f64 + 1.0) * self.spacing;
+        while self.history.len() > 2 && self.history[1].0 < keep {
+            self.history.pop_front();
+        }
+    }
+
+    fn bend_at(&self, s: f64) -> f64 {
+        let h = &self.history;
+        if h.is_empty() || s < h[0].0 {
+            return 0.0;
+        }
+        // Binary search for the last entry at or before s, then interpolate.
+        let idx = h.partition_point(|e| e.0 <= s);
+        if idx >= h.len() {
+            return h[h.len() - 1].1;
+        }
+        let (s0, b0) = h[idx - 1];
+        let (s1, b1) = h[idx];
+        b0 + (b1 - b0) * ((s - s0) / (s1 - s0))
+    }
+
+    fn bends(&self, s: f64) -> Vec<f64> {
+        self.bend_limits
+            .iter()
+            .enumerate()
+            .map(|(i, &lim)| self.bend_at(s - i as f64 * self.spacing).clamp(-lim, lim))
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ctrl() -> TrackingController {
+        TrackingController::new(ControllerParams::default(), 0.2, vec![0.6; 4], 0.3)
+    }
+
+    #[test]
+    fn steers_towards_a_waypoint_on_the_left() {
+        let mut c = ctrl();
+        c.set_target(Vec2::new(0.0, 0.0), Vec2::new(1.0, 1.0));
+        let cmd = c.command(Vec2::new(0.0, 0.0), 0.0, 2.0, 0.0);
+        assert!(cmd.bend[0] > 0.0, "{cmd:?}");
+        let mut c = ctrl();
+        c.set_target(Vec2::new(0.0, 0.0), Vec2::new(1.0, -1.0));
+        assert!(c.command(Vec2::new(0.0, 0.0), 0.0, 2.0, 0.0).bend[0] < 0.0);
+    }
+
+    #[test]
+    fn speed_keeps_the_schedule_and_stops_at_the_waypoint() {
+        let mut c = ctrl();
+        c.set_target(Vec2::new(0.0, 0.0), Vec2::new(0.2, 0.0));
+        let cmd = c.command(Vec2::new(0.0, 0.0), 0.0, 2.0, 0.0);
+        assert!((cmd.speed - 0.1).abs() < 1e-9);
+        // Far behind schedule: capped at top speed.
+        assert_eq!(c.command(Vec2::new(-5.0, 0.0), 0.0, 1.0, 0.0).speed, 0.3);
+        assert_eq!(c.command(Vec2::new(0.2, 0.0), 0.0, 1.0, 0.0).speed, 0.0);
+    }
+
+    #[test]
+    fn body_follows_the_head_with_a_delay_of_one_spacing_per_junction() {
+        let mut c = ctrl();
+        c.set_target(Vec2::new(0.0, 0.0), Vec2::new(10.0, 3.0));
+        let first = c.command(Vec2::new(0.0, 0.0), 0.0, 10.0, 0.0);
+        assert!(first.bend[0] > 0.0);
+        assert_eq!(first.bend[1], 0.0, "the next junction has not reached the bend yet");
+        // Straight afterwards (the carrot dead ahead).
+        let heading = 3.0f64.atan2(10.0);
+        for k in 1..=30 {
+            let s = k as f64 * 0.01;
+            let cmd = c.command(Vec2::new(s * heading.cos(), s * heading.sin()), heading, 10.0, s);
+            assert!(cmd.bend[0].abs() < 0.5 * first.bend[0], "the head straightens");
+        }
+        // After one spacing (0.2 m) the second junction bends as the head did at s = 0,
+        // after two the third.
+        assert!((c.bends(0.2)[1] - first.bend[0]).abs() < 1e-9);
+        assert!((c.bends(0.4)[2] - first.bend[0]).abs() < 1e-9);
+        assert_eq!(c.bends(0.3)[1], c.bend_at(0.1));
+    }
+
+    #[test]
+    fn known_path_is_followed_waypoint_by_waypoint() {
+        let mut c = ctrl();
+        let pts = vec![Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(1.0, 1.0)];
+        c.set_path(pts.clone());
+        c.set_target(pts[0], pts[1]);
+        assert_eq!(c.target, 1);
+        // Near the corner, the carrot already turns up the next leg.
+        let carrot = c.carrot(Vec2::new(0.9, 0.0), 0.0);
+        assert!(carrot.y > 0.0 && (carrot.x - 1.0).abs() < 1e-9, "{carrot:?}");
+        c.set_target(pts[1], pts[2]);
+        assert_eq!(c.target, 2);
+    }
+}

@@ -1,0 +1,92 @@
+//! Screw-drive model: the force each segment's screw puts into the ground.
+//!
+//! A segment in ground contact with thread speed `u` (m/s, = screw rate × lead / 2π) pushes
+//! along its own axis `a` (projected into the ground plane) and resists sideways motion:
+//!
+//! ```text
+//! F = k_axial · (η·ε·u − v·a) · a  −  k_lateral · (v·n) · n
+//! ```
+//!
+//! `v` is the segment's velocity, `n` the in-plane normal to `a`, `η` the nominal efficiency
+//! (the part of the thread speed the threads carry into ice) and `ε` the episode's terrain
+//! factor (drawn around 1). The axial term is a slip law: the screw pulls until the segment
+//! moves at the thread's ground speed; the lateral term is the threads' resistance to being
+//! dragged sideways, which makes the body follow its head like a train on rails. Ground
+//! Coulomb friction (the world's `ground_friction`) acts on top through rapier's contacts.
+//! The gains are capped at half of `m/dt` so the explicit force cannot overshoot in one step.
+
+use rapier3d::prelude::*;
+
+use crate::robot::params::DriveParams;
+
+/// Thread speed (m/s) for a screw rate (rad/s).
+pub fn thread_speed(params: &DriveParams, screw_rate: f64) -> f64 {
+    screw_rate * params.lead / std::f64::consts::TAU
+}
+
+/// Largest thread speed the drive can produce, m/s.
+pub fn max_thread_speed(params: &DriveParams) -> f64 {
+    thread_speed(params, params.max_screw_rate)
+}
+
+/// The drive force on one segment, N (world frame, in the ground plane).
+pub fn screw_force(
+    params: &DriveParams,
+    terrain: f64,
+    thread_speed: f64,
+    axis: Vector,
+    velocity: Vector,
+    mass: f32,
+    dt: f32,
+) -> Vector {
+    let a = Vector::new(axis.x, axis.y, 0.0);
+    let len = a.length();
+    if len < 1e-3 {
+        // Standing on end: the screw does not bite.
+        return Vector::ZERO;
+    }
+    let a = a / len;
+    let n = Vector::new(-a.y, a.x, 0.0);
+    let cap = 0.5 * mass / dt;
+    let k_axial = (params.axial_gain as f32).min(cap);
+    let k_lateral = (params.lateral_gain as f32).min(cap);
+    let ground_speed = (params.efficiency * terrain * thread_speed) as f32;
+    a * (k_axial * (ground_speed - velocity.dot(a))) - n * (k_lateral * velocity.dot(n))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pulls_to_the_thread_ground_speed_and_resists_sideways_motion() {
+        let p = DriveParams::default();
+        let u = 0.3;
+        let axis = Vector::X;
+        // At rest: forward pull.
+        let f = screw_force(&p, 1.0, u, axis, Vector::ZERO, 100.0, 0.01);
+        assert!(f.x > 0.0 && f.y.abs() < 1e-6);
+        // Moving at the ground speed: no axial force.
+        let v = Vector::new((p.efficiency * u) as f32, 0.0, 0.0);
+        assert!(screw_force(&p, 1.0, u, axis, v, 100.0, 0.01).length() < 1e-5);
+        // Sliding sideways: pushed back.
+        let f = screw_force(&p, 1.0, 0.0, axis, Vector::new(0.0, 0.2, 0.0), 100.0, 0.01);
+        assert!(f.y < 0.0 && (f.y + p.lateral_gain as f32 * 0.2).abs() < 1e-4);
+        // Vertical axis: no drive.
+        assert_eq!(
+            screw_force(&p, 1.0, u, Vector::Z, Vector::ZERO, 1.0, 0.01),
+            Vector::ZERO
+        );
+    }
+
+    #[test]
+    fn gains_are_capped_for_light_segments() {
+        let p = DriveParams {
+            lateral_gain: 1e6,
+            ..Default::default()
+        };
+        let f = screw_force(&p, 1.0, 0.0, Vector::X, Vector::new(0.0, 1.0, 0.0), 1.0, 0.01);
+        // cap = 0.5 · m/dt = 50 N per m/s.
+        assert!((f.y + 50.0).abs() < 1e-3, "{f:?}");
+    }
+}

@@ -1,0 +1,477 @@
+//! The full-body plant: an articulated snake from URDF in rapier3d, driven by its screws,
+//! steered by a tracking controller that sees only its own odometry, scanning by raising
+//! its head, with every body–obstacle contact recorded.
+//!
+//! Drake-style separation: [`build`] makes the plant (scene), [`controller`] is the
+//! short-range controller, [`odometry`] the estimator, [`drive`] the actuator model and
+//! [`monitor`] the observer; [`FullBodyPlant`] wires them into the episode loop's
+//! [`Plant`] interface. Frame: world z up, robot x forward.
+
+pub mod build;
+pub mod controller;
+pub mod drive;
+pub mod monitor;
+pub mod odometry;
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use bliss_planner::{Plan, Step, Vec2, World};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+use rapier3d::prelude::*;
+
+use self::build::{build_scene, placement, Scene};
+use self::controller::{Command, TrackingController};
+use self::monitor::{check_sane, ContactMonitor};
+use self::odometry::Odometry;
+use crate::plant::{Collision, MoveResult, PhysicsStats, Plant, PlantError};
+use crate::recording::McapLog;
+use crate::robot::Robot;
+
+/// One physics snapshot of the robot for loggers: true poses of all bodies.
+pub struct BodySnapshot<'a> {
+    pub names: &'a [String],
+    pub poses: Vec<Pose>,
+}
+
+/// The episode state of a full-body plant (everything `reset` rebuilds).
+struct Episode {
+    world: World,
+    scene: Scene,
+    odometry: Odometry,
+    controller: TrackingController,
+    monitor: ContactMonitor,
+    rng: ChaCha8Rng,
+    /// Terrain factor of this episode (multiplies the drive efficiency).
+    terrain: f64,
+    /// Episode time, s.
+    time: f64,
+    /// Current pitch of each junction for the scan pose, rad (robot convention: + lifts).
+    lift: Vec<f64>,
+    /// Last command.
+    command: Command,
+    steps_since_clearance: usize,
+    next_log_time: f64,
+    /// Contacts made outside a Move (settling, scanning), reported with the next Move.
+    pending: Vec<Collision>,
+}
+
+/// The full-body snake plant.
+pub struct FullBodyPlant {
+    robot: Arc<Robot>,
+    link_names: Vec<String>,
+    /// Junction spacing along the body, m.
+    spacing: f64,
+    episode: Option<Episode>,
+    stats: PhysicsStats,
+    log: Option<McapLog>,
+}
+
+fn yaw_of(rot: Rotation) -> f64 {
+    let x = rot * Vector::X;
+    (x.y as f64).atan2(x.x as f64)
+}
+
+impl FullBodyPlant {
+    pub fn new(robot: Arc<Robot>) -> Self {
+        let link_names = robot.model.bodies.iter().map(|b| b.name.clone()).collect();
+        let m = &robot.model;
+        // Mean distance between neighbouring junctions (the head's length if only one).
+        let anchors: Vec<Vector> = m
+            .junctions
+            .iter()
+            .map(|j| (m.bodies[j.parent].pose * j.frame_in_parent).translation)
+            .collect();
+        let spacing = if anchors.len() > 1 {
+            anchors.windows(2).map(|w| (w[1] - w[0]).length() as f64).sum::<f64>() / (anchors.len() - 1) as f64
+        } else {
+            (anchors[0] - m.bodies[0].pose.translation).length() as f64 * 2.0
+        };
+        Self {
+            robot,
+            link_names,
+            spacing,
+            episode: None,
+            stats: PhysicsStats::default(),
+            log: None,
+        }
+    }
+
+    /// Records the next episodes into an MCAP log.
+    pub fn with_log(mut self, log: McapLog) -> Self {
+        self.log = Some(log);
+        self
+    }
+
+    /// Takes the log (to finish it).
+    pub fn take_log(&mut self) -> Option<McapLog> {
+        self.log.take()
+    }
+
+    pub fn robot(&self) -> &Robot {
+        &self.robot
+    }
+
+    fn ep(&self) -> &Episode {
+        self.episode.as_ref().expect("FullBodyPlant used before reset")
+    }
+
+    /// True poses of all bodies.
+    pub fn snapshot(&self) -> BodySnapshot<'_> {
+        let ep = self.ep();
+        BodySnapshot {
+            names: &self.link_names,
+            poses: ep
+                .scene
+                .bodies
+                .iter()
+                .map(|b| *ep.scene.physics.bodies[b.body].position())
+                .collect(),
+        }
+    }
+
+    /// True heading of the head, rad.
+    pub fn true_heading(&self) -> f64 {
+        let ep = self.ep();
+        yaw_of(*ep.scene.physics.bodies[ep.scene.bodies[0].body].rotation())
+    }
+
+    /// Estimated heading of the head, rad.
+    pub fn estimated_heading(&self) -> f64 {
+        self.ep().odometry.heading
+    }
+
+    /// Height of the scan sensor above the ground, m.
+    pub fn sensor_height(&self) -> f64 {
+        let ep = self.ep();
+        let (b, local) = self.robot.model.sensor;
+        let pose = ep.scene.physics.bodies[ep.scene.bodies[b].body].position() * local;
+        pose.translation.z as f64
+    }
+
+    /// Current junction angles read by the encoders, (bend, lift) per junction, rad, in the
+    /// controller's convention (bend + turns the front left, lift + raises the front).
+    pub fn encoders(&self) -> Vec<(f64, f64)> {
+        let ep = self.ep();
+        let bodies = &ep.scene.physics.bodies;
+        self.robot
+            .model
+            .junctions
+            .iter()
+            .map(|j| {
+                let fp = bodies[ep.scene.bodies[j.parent].body].position() * j.frame_in_parent;
+                let fc = bodies[ep.scene.bodies[j.child].body].position() * j.frame_in_child;
+                // Child frame's x axis in the parent junction frame.
+                let x = (fp.rotation.inverse() * fc.rotation) * Vector::X;
+                let yaw = (x.y as f64).atan2(x.x as f64);
+                let pitch = (-(x.z as f64)).atan2(((x.x * x.x + x.y * x.y) as f64).sqrt());
+                let bend = j.yaw.map_or(0.0, |a| -yaw * a.sign as f64);
+                let lift = j.pitch.map_or(0.0, |a| pitch * a.sign as f64);
+                (bend, lift)
+            })
+            .collect()
+    }
+
+    fn top_odometry_speed(robot: &Robot) -> f64 {
+        drive::max_thread_speed(&robot.params.drive) * robot.params.odometry.speed_factor
+    }
+
+    /// One physics step under `command`.
+    fn step(&mut self) -> Result<Vec<Collision>, PlantError> {
+        let t0 = Instant::now();
+        let robot = &self.robot;
+        let ep = self.episode.as_mut().expect("reset first");
+        let dt = robot.params.physics.dt;
+        let drive_params = &robot.params.drive;
+        let u =
+            (ep.command.speed / robot.params.odometry.speed_factor).clamp(0.0, drive::max_thread_speed(drive_params));
+        // Joint servos.
+        for (k, (j, &h)) in robot.model.junctions.iter().zip(&ep.scene.junctions).enumerate() {
+            let joint = ep.scene.physics.impulse_joints.get_mut(h, false).expect("joint exists");
+            if let Some(a) = j.yaw {
+                let q = (-ep.command.bend[k] * a.sign as f64) as f32;
+                joint.data.set_motor_position(
+                    JointAxis::AngZ,
+                    q.clamp(a.limits[0], a.limits[1]),
+                    robot.params.motors.stiffness as f32,
+                    robot.params.motors.damping as f32,
+                );
+            }
+            if let Some(a) = j.pitch {
+                let q = (ep.lift[k] * a.sign as f64) as f32;
+                joint.data.set_motor_position(
+                    JointAxis::AngY,
+                    q.clamp(a.limits[0], a.limits[1]),
+                    robot.params.motors.stiffness as f32,
+                    robot.params.motors.damping as f32,
+                );
+            }
+        }
+        // Screw drive on every segment touching the ground.
+        let ground = ep.scene.ground;
+        for b in &ep.scene.bodies {
+            let touching = b.colliders.iter().any(|&c| {
+                ep.scene
+                    .physics
+                    .narrow_phase
+                    .contact_pair(ground, c)
+                    .is_some_and(|p| p.has_any_active_contact())
+            });
+            let rb = &mut ep.scene.physics.bodies[b.body];
+            rb.reset_forces(false);
+            if touching {
+                let axis = rb.rotation() * Vector::X;
+                let f = drive::screw_force(drive_params, ep.terrain, u, axis, rb.linvel(), rb.mass(), dt as f32);
+                rb.add_force(f, true);
+            }
+        }
+        ep.scene.physics.step();
+        // Proprioception.
+        let head = &ep.scene.physics.bodies[ep.scene.bodies[0].body];
+        let yaw_rate = head.angvel().z as f64;
+        let readings = vec![u; ep.scene.bodies.len()];
+        let speed = ep.odometry.speed_reading(&readings, &mut ep.rng);
+        ep.odometry.step(dt, yaw_rate, speed, &mut ep.rng);
+        ep.time += dt;
+        // Observers.
+        let collisions = ep.monitor.new_contacts(&ep.scene, &ep.world, &self.link_names, ep.time);
+        ep.steps_since_clearance += 1;
+        if ep.steps_since_clearance >= robot.params.physics.clearance_every {
+            ep.steps_since_clearance = 0;
+            ep.monitor.measure_clearance(&ep.scene);
+        }
+        check_sane(&ep.scene, ep.time, 0.0)?;
+        self.stats.steps += 1;
+        self.stats.stepped_time += dt;
+        self.stats.wall_time += t0.elapsed().as_secs_f64();
+        if !collisions.is_empty() {
+            if let Some(log) = &mut self.log {
+                for c in &collisions {
+                    log.collision(c);
+                }
+            }
+        }
+        self.log_tick(false);
+        Ok(collisions)
+    }
+
+    fn log_tick(&mut self, force: bool) {
+        if self.log.is_none() {
+            return;
+        }
+        let (time, due) = {
+            let ep = self.ep();
+            (ep.time, force || ep.time + 1e-9 >= ep.next_log_time)
+        };
+        if !due {
+            return;
+        }
+        let snap = self.snapshot();
+        let poses = snap.poses;
+        let est = self.estimate();
+        let est_heading = self.estimated_heading();
+        let truth = self.truth();
+        let sensor_h = self.sensor_height();
+        let robot = self.robot.clone();
+        let names = self.link_names.clone();
+        let ep = self.episode.as_mut().unwrap();
+        ep.next_log_time = time + 1.0 / robot.params.physics.log_rate;
+        if let Some(log) = &mut self.log {
+            log.robot(time, &robot, &names, &poses);
+            log.estimate(time, est, est_heading, truth, sensor_h);
+        }
+    }
+
+    /// Steps `n` times with pitch targets ramped from `from` to `to`, speed zero.
+    fn ramp_lift(&mut self, n: usize, from: &[f64], to: &[f64]) -> Result<Vec<Collision>, PlantError> {
+        let mut hits = Vec::new();
+        for k in 1..=n {
+            let s = k as f64 / n as f64;
+            let ep = self.episode.as_mut().unwrap();
+            for (i, l) in ep.lift.iter_mut().enumerate() {
+                let a = from.get(i).copied().unwrap_or(0.0);
+                let b = to.get(i).copied().unwrap_or(0.0);
+                *l = a + (b - a) * s;
+            }
+            let d = ep.odometry.distance;
+            ep.command = ep.controller.hold(d);
+            hits.extend(self.step()?);
+        }
+        Ok(hits)
+    }
+}
+
+impl Plant for FullBodyPlant {
+    fn name(&self) -> &'static str {
+        "full-body"
+    }
+
+    fn reset(&mut self, world: &World, seed: u64) -> Result<(), PlantError> {
+        let robot = self.robot.clone();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let to_goal = world.goal - world.start;
+        let heading = to_goal.y.atan2(to_goal.x);
+        let place = placement(&robot, world.start, heading);
+        let scene = build_scene(world, &robot, place);
+        // The body must start clear of every obstacle (the world only checks the point).
+        let mut monitor = ContactMonitor::new();
+        monitor.measure_clearance(&scene);
+        let clearance = monitor.take_clearance();
+        if clearance <= 0.0 {
+            return Err(PlantError::InvalidStart(format!(
+                "the body laid out behind the start {:?} (heading {:.1}° towards the goal) overlaps an obstacle",
+                [world.start.x, world.start.y],
+                heading.to_degrees()
+            )));
+        }
+        let terrain = 1.0 + robot.params.drive.efficiency_spread * rng.sample::<f64, _>(StandardNormal);
+        let odometry = Odometry::new(robot.params.odometry.clone(), world.start, heading, &mut rng);
+        let limits = robot
+            .model
+            .junctions
+            .iter()
+            .map(|j| j.yaw.map_or(0.0, |a| a.limits[0].abs().min(a.limits[1].abs()) as f64))
+            .collect();
+        let controller = TrackingController::new(
+            robot.params.controller.clone(),
+            self.spacing,
+            limits,
+            Self::top_odometry_speed(&robot),
+        );
+        let n = robot.model.junctions.len();
+        self.stats = PhysicsStats::default();
+        self.episode = Some(Episode {
+            world: world.clone(),
+            scene,
+            odometry,
+            controller,
+            monitor,
+            rng,
+            terrain,
+            time: 0.0,
+            lift: vec![0.0; n],
+            command: Command {
+                speed: 0.0,
+                bend: vec![0.0; n],
+            },
+            steps_since_clearance: 0,
+            next_log_time: 0.0,
+            pending: Vec::new(),
+        });
+        if let Some(log) = &mut self.log {
+            log.world(world, seed);
+        }
+        // Let the body settle onto the ground before the first plan.
+        let settle = (0.5 / robot.params.physics.dt).ceil() as usize;
+        let zero = vec![0.0; n];
+        let hits = self.ramp_lift(settle, &zero, &zero)?;
+        let ep = self.episode.as_mut().unwrap();
+        ep.pending = hits;
+        ep.time = 0.0;
+        ep.next_log_time = 0.0;
+        let truth = self.truth();
+        let heading = self.true_heading();
+        let ep = self.episode.as_mut().unwrap();
+        ep.odometry.reset(truth, heading);
+        ep.monitor.take_clearance();
+        self.log_tick(true);
+        Ok(())
+    }
+
+    fn observe_plan(&mut self, plan: &Plan, world: &World) {
+        let ep = self.episode.as_mut().expect("reset first");
+        let mut points = vec![plan.start.position];
+        for s in &plan.steps {
+            match s {
+                Step::Move { to, .. } => points.push(*to),
+                Step::Scan => break,
+            }
+        }
+        ep.controller.set_path(points);
+        let time = ep.time;
+        if let Some(log) = &mut self.log {
+            log.plan(time, plan, world);
+        }
+    }
+
+    fn execute_move(&mut self, to: Vec2, duration: f64) -> Result<MoveResult, PlantError> {
+        let dt = self.robot.params.physics.dt;
+        let n = (duration / dt).round().max(1.0) as usize;
+        {
+            let ep = self.episode.as_mut().expect("reset first");
+            let from = ep.odometry.position;
+            ep.controller.set_target(from, to);
+        }
+        let mut collisions = std::mem::take(&mut self.episode.as_mut().unwrap().pending);
+        for k in 0..n {
+            let ep = self.episode.as_mut().unwrap();
+            let time_left = (n - k) as f64 * dt;
+            let (p, h, d) = (ep.odometry.position, ep.odometry.heading, ep.odometry.distance);
+            ep.command = ep.controller.command(p, h, time_left, d);
+            collisions.extend(self.step()?);
+        }
+        let ep = self.episode.as_mut().unwrap();
+        ep.monitor.measure_clearance(&ep.scene);
+        Ok(MoveResult {
+            collisions,
+            min_clearance: ep.monitor.take_clearance(),
+        })
+    }
+
+    fn execute_scan(&mut self, duration: f64) -> Result<Vec2, PlantError> {
+        let robot = self.robot.clone();
+        let dt = robot.params.physics.dt;
+        let sp = &robot.params.scan;
+        let raise = sp.raise_time.min(duration / 2.0);
+        let n_raise = (raise / dt).round() as usize;
+        let zero = vec![0.0; robot.model.junctions.len()];
+        let up = sp.raise_angles.clone();
+        let mut hits = self.ramp_lift(n_raise, &zero, &up)?;
+        let hold = (duration - 2.0 * n_raise as f64 * dt).max(0.0);
+        if sp.simulate_hold {
+            let n_hold = (hold / dt).round() as usize;
+            hits.extend(self.ramp_lift(n_hold, &up, &up)?);
+        } else {
+            let ep = self.episode.as_mut().unwrap();
+            ep.time += hold;
+            ep.next_log_time = ep.time;
+        }
+        // The fix: truth plus scan noise, position and heading.
+        let truth = self.truth();
+        let heading = self.true_heading();
+        let ep = self.episode.as_mut().unwrap();
+        let nx: f64 = ep.rng.sample(StandardNormal);
+        let ny: f64 = ep.rng.sample(StandardNormal);
+        let nh: f64 = ep.rng.sample(StandardNormal);
+        let measured = truth + Vec2::new(nx, ny) * sp.position_sigma;
+        ep.odometry.reset(measured, heading + nh * sp.heading_sigma);
+        ep.controller.clear_path();
+        let time = ep.time;
+        if let Some(log) = &mut self.log {
+            log.scan(time, measured, truth);
+        }
+        hits.extend(self.ramp_lift(n_raise, &up, &zero)?);
+        // Contacts while scanning are reported with the next Move.
+        self.episode.as_mut().unwrap().pending.extend(hits);
+        Ok(self.estimate())
+    }
+
+    fn estimate(&self) -> Vec2 {
+        self.ep().odometry.position
+    }
+
+    fn truth(&self) -> Vec2 {
+        let ep = self.ep();
+        let p = ep.scene.physics.bodies[ep.scene.bodies[0].body].translation();
+        Vec2::new(p.x as f64, p.y as f64)
+    }
+
+    fn physics_stats(&self) -> Option<PhysicsStats> {
+        Some(self.stats)
+    }
+}
+
+#[cfg(test)]
+mod tests;

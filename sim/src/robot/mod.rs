@@ -1,0 +1,115 @@
+//! A robot: its URDF model and its parameter file, loaded and validated together.
+
+pub mod error;
+pub mod model;
+pub mod params;
+
+use std::path::{Path, PathBuf};
+
+use bliss_planner::PlannerConfig;
+
+pub use error::{RobotError, RobotErrorKind};
+pub use model::{BodyModel, BodyShape, JointAxisModel, JunctionModel, RobotModel, ShapeKind};
+pub use params::RobotParams;
+
+/// The default robot file, relative to the repository root.
+pub const DEFAULT_ROBOT: &str = "robots/eels.toml";
+
+/// A loaded robot.
+#[derive(Debug, Clone)]
+pub struct Robot {
+    pub name: String,
+    pub params: RobotParams,
+    pub model: RobotModel,
+    /// The parameter file it was loaded from (or `<memory>`).
+    pub source: PathBuf,
+}
+
+impl Robot {
+    /// Reads `robots/<name>.toml` and the URDF it names (relative to the TOML file).
+    pub fn load(path: impl AsRef<Path>) -> Result<Robot, RobotError> {
+        let path = path.as_ref();
+        let label = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| RobotError {
+            path: label.clone(),
+            kind: RobotErrorKind::Io(e.to_string()),
+        })?;
+        let params: RobotParams = toml::from_str(&text).map_err(|e| RobotError {
+            path: label.clone(),
+            kind: RobotErrorKind::Toml(e.to_string().trim_end().to_string()),
+        })?;
+        let dir = path.parent().unwrap_or(Path::new("."));
+        Self::from_params(params, dir, path)
+    }
+
+    /// Builds a robot from parameters; the URDF path is resolved against `dir`.
+    pub fn from_params(params: RobotParams, dir: &Path, source: &Path) -> Result<Robot, RobotError> {
+        params.validate().map_err(|kind| RobotError {
+            path: source.display().to_string(),
+            kind,
+        })?;
+        let urdf = dir.join(&params.urdf);
+        let model = RobotModel::load(&urdf, params.scale, &params.sensor_link)?;
+        Self::check_scan(&params, &model).map_err(|kind| RobotError {
+            path: source.display().to_string(),
+            kind,
+        })?;
+        Ok(Robot {
+            name: params.name.clone().unwrap_or_else(|| model.name.clone()),
+            params,
+            model,
+            source: source.to_path_buf(),
+        })
+    }
+
+    fn check_scan(params: &RobotParams, model: &RobotModel) -> Result<(), RobotErrorKind> {
+        if params.scan.raise_angles.len() > model.junctions.len() {
+            return Err(RobotErrorKind::Param {
+                field: "scan.raise_angles",
+                value: format!("{} angles", params.scan.raise_angles.len()),
+                reason: "more angles than the robot has junctions",
+            });
+        }
+        for (i, &a) in params.scan.raise_angles.iter().enumerate() {
+            let Some(p) = model.junctions[i].pitch else {
+                return Err(RobotErrorKind::Param {
+                    field: "scan.raise_angles",
+                    value: a.to_string(),
+                    reason: "a junction that raises the head has no pitch joint",
+                });
+            };
+            let q = a as f32 * p.sign;
+            if q < p.limits[0] || q > p.limits[1] {
+                return Err(RobotErrorKind::Param {
+                    field: "scan.raise_angles",
+                    value: a.to_string(),
+                    reason: "outside the pitch joint's limits",
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Half-width of the body's footprint, m.
+    pub fn body_radius(&self) -> f64 {
+        self.model.body_radius() as f64
+    }
+
+    /// The planner settings for this robot, from a world's settings: the robot's cruise
+    /// speed (the step time is scaled so one step covers the same distance), the body
+    /// radius plus the tracking margin added to the inflation, and the robot's uncertainty
+    /// model.
+    pub fn planner_config(&self, base: &PlannerConfig) -> PlannerConfig {
+        let mut cfg = base.clone();
+        let v = self.params.controller.cruise_speed;
+        cfg.step_time = base.step_time * base.max_speed / v;
+        cfg.max_speed = v;
+        cfg.inflation = base.inflation + self.body_radius() + self.params.controller.tracking_margin;
+        cfg.uncertainty.sigma_scan = self.params.planner.sigma_scan;
+        cfg.uncertainty.sigma_rate = self.params.planner.sigma_rate;
+        cfg
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,359 @@
+//! The robot parameter file (`robots/<name>.toml`): which URDF, at what scale, and the
+//! drive, motor, odometry, scan, controller and physics parameters that URDF cannot hold.
+//!
+//! Every field is optional; the defaults below are the documented values for the
+//! half-scale EELS of `robots/eels.toml` (see robots/README.md for where they come from).
+//! Units SI; robot frame x forward (towards the head), z up.
+
+use serde::{Deserialize, Serialize};
+
+use super::error::RobotErrorKind;
+
+/// Everything about the robot that is not in its URDF.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RobotParams {
+    /// Name in reports. Default: the URDF's robot name.
+    pub name: Option<String>,
+    /// URDF file, relative to the parameter file. Default `eels.urdf`.
+    pub urdf: String,
+    /// Geometric scale applied to the URDF: lengths × s, masses × s³, inertias × s⁵,
+    /// joint efforts × s⁴. Default 0.5 (EELS 1.0 is 4.4 m; the paper's maps are 10 m).
+    pub scale: f64,
+    /// URDF link whose frame is the scan sensor. Default `scan_sensor`.
+    pub sensor_link: String,
+    pub drive: DriveParams,
+    pub motors: MotorParams,
+    pub odometry: OdometryParams,
+    pub scan: ScanParams,
+    pub controller: ControllerParams,
+    pub planner: PlannerModel,
+    pub physics: PhysicsParams,
+}
+
+impl Default for RobotParams {
+    fn default() -> Self {
+        Self {
+            name: None,
+            urdf: "eels.urdf".into(),
+            scale: 0.5,
+            sensor_link: "scan_sensor".into(),
+            drive: DriveParams::default(),
+            motors: MotorParams::default(),
+            odometry: OdometryParams::default(),
+            scan: ScanParams::default(),
+            controller: ControllerParams::default(),
+            planner: PlannerModel::default(),
+            physics: PhysicsParams::default(),
+        }
+    }
+}
+
+/// Screw drive of one segment (the model is in `full_body::drive`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DriveParams {
+    /// Thread lead: axial travel per screw revolution without slip, m. Default 0.06.
+    pub lead: f64,
+    /// Largest screw rate, rad/s. Default 50 (≈ 0.48 m/s of thread speed).
+    pub max_screw_rate: f64,
+    /// Fraction of the thread speed the screw carries into the ground on nominal ice.
+    /// Default 0.9.
+    pub efficiency: f64,
+    /// Relative spread of the efficiency between episodes (unknown terrain), 1σ.
+    /// Default 0.05.
+    pub efficiency_spread: f64,
+    /// Axial traction gain: N per m/s of slip, per segment. Default 25.
+    pub axial_gain: f64,
+    /// Lateral resistance gain: N per m/s of sideways motion, per segment. Default 45.
+    pub lateral_gain: f64,
+    /// A segment drives only when it is within this distance of the ground, m.
+    /// Default 0.01.
+    pub contact_tolerance: f64,
+}
+
+impl Default for DriveParams {
+    fn default() -> Self {
+        Self {
+            lead: 0.06,
+            max_screw_rate: 50.0,
+            efficiency: 0.9,
+            efficiency_spread: 0.05,
+            axial_gain: 25.0,
+            lateral_gain: 45.0,
+            contact_tolerance: 0.01,
+        }
+    }
+}
+
+/// Joint position servos (rapier acceleration-based motors).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MotorParams {
+    /// Position gain, 1/s². Default 400.
+    pub stiffness: f64,
+    /// Velocity gain, 1/s. Default 40.
+    pub damping: f64,
+}
+
+impl Default for MotorParams {
+    fn default() -> Self {
+        Self {
+            stiffness: 400.0,
+            damping: 40.0,
+        }
+    }
+}
+
+/// Proprioceptive odometry: screw speeds × lead for speed, a yaw gyro for heading.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OdometryParams {
+    /// Speed the odometry believes per m/s of thread speed (its slip calibration on
+    /// nominal ice). Default 0.72 (measured: see robots/README.md).
+    pub speed_factor: f64,
+    /// Gyro white noise, rad/s/√Hz. Default 0.0003 (≈ 1°/√h, a MEMS gyro).
+    pub gyro_noise: f64,
+    /// Gyro bias, drawn once per episode, 1σ, rad/s. Default 0.0005 (≈ 100°/h, not re-estimated in motion).
+    pub gyro_bias: f64,
+    /// Relative white noise on each screw-rate reading, 1σ. Default 0.02.
+    pub speed_noise: f64,
+}
+
+impl Default for OdometryParams {
+    fn default() -> Self {
+        Self {
+            speed_factor: 0.72,
+            gyro_noise: 0.0003,
+            gyro_bias: 0.0005,
+            speed_noise: 0.02,
+        }
+    }
+}
+
+/// The scan manoeuvre and its measurement.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ScanParams {
+    /// Pitch angle of the junctions behind the head while scanning, head first, rad
+    /// (positive lifts the head). Default [0.5, 0.3].
+    pub raise_angles: Vec<f64>,
+    /// Time to raise (and again to lower) the head, s. Default 2.
+    pub raise_time: f64,
+    /// Position error of the scan fix, 1σ per axis, m. Default 0.02.
+    pub position_sigma: f64,
+    /// Heading error of the scan fix, 1σ, rad. Default 0.01.
+    pub heading_sigma: f64,
+    /// Step the physics through the whole hold instead of only raise and lower. The robot
+    /// stands still under its servos while it holds, so this costs time and changes
+    /// nothing measurable. Default false.
+    pub simulate_hold: bool,
+}
+
+impl Default for ScanParams {
+    fn default() -> Self {
+        Self {
+            raise_angles: vec![0.5, 0.3],
+            raise_time: 2.0,
+            position_sigma: 0.02,
+            heading_sigma: 0.01,
+            simulate_hold: false,
+        }
+    }
+}
+
+/// Short-range tracking controller.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ControllerParams {
+    /// Pure-pursuit look-ahead along the plan, m. Default 0.4.
+    pub lookahead: f64,
+    /// Cruise speed the planner may assume, m/s. Default 0.25.
+    pub cruise_speed: f64,
+    /// Extra clearance the planner keeps for tracking error and the body's sweep, m
+    /// (added to the body radius). Default 0.05.
+    pub tracking_margin: f64,
+}
+
+impl Default for ControllerParams {
+    fn default() -> Self {
+        Self {
+            lookahead: 0.4,
+            cruise_speed: 0.25,
+            tracking_margin: 0.05,
+        }
+    }
+}
+
+/// The uncertainty model the planner uses for this robot: σ(t) = sigma_scan + sigma_rate·t.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlannerModel {
+    /// σ right after a scan, m. Default 0.02 (the scan fix).
+    pub sigma_scan: f64,
+    /// Growth of σ per second of blind motion, m/s. Default 0.015 (a first estimate; `sim calibrate` fits it).
+    pub sigma_rate: f64,
+}
+
+impl Default for PlannerModel {
+    fn default() -> Self {
+        Self {
+            sigma_scan: 0.02,
+            sigma_rate: 0.015,
+        }
+    }
+}
+
+/// rapier3d integration settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PhysicsParams {
+    /// Time step, s. Default 0.01.
+    pub dt: f64,
+    /// Solver iterations per step. Default 4.
+    pub solver_iterations: usize,
+    /// Minimum body-to-obstacle clearance is evaluated every this many steps. Default 5.
+    pub clearance_every: usize,
+    /// MCAP pose messages per second. Default 20.
+    pub log_rate: f64,
+}
+
+impl Default for PhysicsParams {
+    fn default() -> Self {
+        Self {
+            dt: 0.01,
+            solver_iterations: 4,
+            clearance_every: 5,
+            log_rate: 20.0,
+        }
+    }
+}
+
+impl RobotParams {
+    /// Checks every parameter's range.
+    pub fn validate(&self) -> Result<(), RobotErrorKind> {
+        fn check(field: &'static str, v: f64, ok: bool, reason: &'static str) -> Result<(), RobotErrorKind> {
+            if v.is_finite() && ok {
+                Ok(())
+            } else {
+                Err(RobotErrorKind::Param {
+                    field,
+                    value: v.to_string(),
+                    reason,
+                })
+            }
+        }
+        let pos = "must be > 0";
+        let nonneg = "must be >= 0";
+        let d = &self.drive;
+        check("scale", self.scale, self.scale > 0.0, pos)?;
+        check("drive.lead", d.lead, d.lead > 0.0, pos)?;
+        check("drive.max_screw_rate", d.max_screw_rate, d.max_screw_rate > 0.0, pos)?;
+        check(
+            "drive.efficiency",
+            d.efficiency,
+            d.efficiency > 0.0 && d.efficiency <= 1.0,
+            "must be in (0, 1]",
+        )?;
+        check(
+            "drive.efficiency_spread",
+            d.efficiency_spread,
+            (0.0..0.5).contains(&d.efficiency_spread),
+            "must be in [0, 0.5)",
+        )?;
+        check("drive.axial_gain", d.axial_gain, d.axial_gain > 0.0, pos)?;
+        check("drive.lateral_gain", d.lateral_gain, d.lateral_gain >= 0.0, nonneg)?;
+        check(
+            "drive.contact_tolerance",
+            d.contact_tolerance,
+            d.contact_tolerance >= 0.0,
+            nonneg,
+        )?;
+        check(
+            "motors.stiffness",
+            self.motors.stiffness,
+            self.motors.stiffness > 0.0,
+            pos,
+        )?;
+        check(
+            "motors.damping",
+            self.motors.damping,
+            self.motors.damping >= 0.0,
+            nonneg,
+        )?;
+        let o = &self.odometry;
+        check("odometry.speed_factor", o.speed_factor, o.speed_factor > 0.0, pos)?;
+        check("odometry.gyro_noise", o.gyro_noise, o.gyro_noise >= 0.0, nonneg)?;
+        check("odometry.gyro_bias", o.gyro_bias, o.gyro_bias >= 0.0, nonneg)?;
+        check("odometry.speed_noise", o.speed_noise, o.speed_noise >= 0.0, nonneg)?;
+        let s = &self.scan;
+        for &a in &s.raise_angles {
+            check(
+                "scan.raise_angles",
+                a,
+                a.abs() < std::f64::consts::FRAC_PI_2,
+                "must be within ±π/2 rad",
+            )?;
+        }
+        check("scan.raise_time", s.raise_time, s.raise_time > 0.0, pos)?;
+        check("scan.position_sigma", s.position_sigma, s.position_sigma >= 0.0, nonneg)?;
+        check("scan.heading_sigma", s.heading_sigma, s.heading_sigma >= 0.0, nonneg)?;
+        let c = &self.controller;
+        check("controller.lookahead", c.lookahead, c.lookahead > 0.0, pos)?;
+        check("controller.cruise_speed", c.cruise_speed, c.cruise_speed > 0.0, pos)?;
+        check(
+            "controller.tracking_margin",
+            c.tracking_margin,
+            c.tracking_margin >= 0.0,
+            nonneg,
+        )?;
+        let top_speed = d.max_screw_rate * d.lead / std::f64::consts::TAU * d.efficiency * o.speed_factor;
+        check(
+            "controller.cruise_speed",
+            c.cruise_speed,
+            c.cruise_speed < top_speed,
+            "must be below the drive's top speed (max_screw_rate × lead / 2π × efficiency × speed_factor)",
+        )?;
+        let p = &self.planner;
+        check("planner.sigma_scan", p.sigma_scan, p.sigma_scan > 0.0, pos)?;
+        check("planner.sigma_rate", p.sigma_rate, p.sigma_rate > 0.0, pos)?;
+        let ph = &self.physics;
+        check(
+            "physics.dt",
+            ph.dt,
+            ph.dt > 0.0 && ph.dt <= 0.05,
+            "must be in (0, 0.05] s",
+        )?;
+        if ph.solver_iterations == 0 || ph.clearance_every == 0 {
+            return Err(RobotErrorKind::Param {
+                field: "physics.solver_iterations / physics.clearance_every",
+                value: "0".into(),
+                reason: "must be >= 1",
+            });
+        }
+        check("physics.log_rate", ph.log_rate, ph.log_rate > 0.0, pos)?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid() {
+        RobotParams::default().validate().unwrap();
+    }
+
+    #[test]
+    fn out_of_range_parameters_name_their_field() {
+        let mut p = RobotParams::default();
+        p.drive.efficiency = 1.5;
+        let e = p.validate().unwrap_err().to_string();
+        assert!(e.contains("drive.efficiency"), "{e}");
+        let mut p = RobotParams::default();
+        p.controller.cruise_speed = 5.0;
+        let e = p.validate().unwrap_err().to_string();
+        assert!(e.contains("top speed"), "{e}");
+    }
+}

@@ -1,0 +1,168 @@
+use std::path::Path;
+
+use super::*;
+
+fn robots_dir() -> &'static Path {
+    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../robots"))
+}
+
+#[test]
+fn shipped_eels_loads_as_ten_segments_with_nine_universal_junctions() {
+    let robot = Robot::load(robots_dir().join("eels.toml")).unwrap();
+    let m = &robot.model;
+    assert_eq!(m.bodies.len(), 10);
+    assert_eq!(m.junctions.len(), 9);
+    assert!(m.junctions.iter().all(|j| j.yaw.is_some() && j.pitch.is_some()));
+    let s = robot.params.scale as f32;
+    // 10 × 9.5 kg + 9 × 0.5 kg at full scale, × s³.
+    assert!((m.total_mass() - 99.5 * s.powi(3)).abs() < 1e-3, "{}", m.total_mass());
+    // 4.4 m at full scale.
+    assert!((m.length() - 4.4 * s).abs() < 1e-3, "{}", m.length());
+    assert!((m.body_radius() - 0.11 * s).abs() < 1e-5);
+    // The junction frames agree: parent and child see the same point at zero angles.
+    for j in &m.junctions {
+        let a = m.bodies[j.parent].pose * j.frame_in_parent;
+        let b = m.bodies[j.child].pose * j.frame_in_child;
+        assert!((a.translation - b.translation).length() < 1e-5);
+        assert!(a.rotation.angle_between(b.rotation) < 1e-4);
+    }
+    // The sensor sits on the head's front end, above its axis.
+    assert_eq!(m.sensor.0, 0);
+    assert!(m.sensor.1.translation.x > 0.0 && m.sensor.1.translation.z > 0.0);
+}
+
+#[test]
+fn planner_config_uses_the_robot() {
+    let robot = Robot::load(robots_dir().join("eels.toml")).unwrap();
+    let base = bliss_planner::PlannerConfig::default();
+    let cfg = robot.planner_config(&base);
+    assert_eq!(cfg.max_speed, robot.params.controller.cruise_speed);
+    assert!((cfg.max_speed * cfg.step_time - base.max_speed * base.step_time).abs() < 1e-12);
+    assert!(cfg.inflation > robot.body_radius());
+    cfg.validate().unwrap();
+}
+
+const GOOD: &str = r#"<robot name="two">
+  <link name="a"><inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial>
+    <collision><geometry><cylinder radius="0.05" length="0.2"/></geometry></collision></link>
+  <link name="m"/>
+  <link name="b"><inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>
+  <link name="scan_sensor"/>
+  <joint name="y" type="revolute"><parent link="a"/><child link="m"/><origin xyz="-0.15 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-0.5" upper="0.5" effort="10" velocity="1"/></joint>
+  <joint name="p" type="revolute"><parent link="m"/><child link="b"/><axis xyz="0 1 0"/>
+    <limit lower="-0.5" upper="0.5" effort="10" velocity="1"/></joint>
+  <joint name="s" type="fixed"><parent link="a"/><child link="scan_sensor"/></joint>
+</robot>"#;
+
+fn load(text: &str) -> Result<RobotModel, RobotErrorKind> {
+    RobotModel::from_urdf_str(text, 1.0, "scan_sensor")
+}
+
+#[test]
+fn minimal_two_body_snake_loads() {
+    let m = load(GOOD).unwrap();
+    assert_eq!(m.bodies.len(), 2);
+    assert_eq!(m.junctions.len(), 1);
+    assert_eq!(m.junctions[0].yaw.unwrap().name, "y");
+    assert_eq!(m.junctions[0].pitch.unwrap().name, "p");
+}
+
+#[test]
+fn unknown_parent_or_child_link() {
+    let e = load(&GOOD.replace(r#"<parent link="m"/>"#, r#"<parent link="ghost"/>"#)).unwrap_err();
+    assert!(
+        matches!(&e, RobotErrorKind::UnknownLink { role: "parent", link, .. } if link == "ghost"),
+        "{e}"
+    );
+    let e = load(&GOOD.replace(r#"<child link="b"/>"#, r#"<child link="nowhere"/>"#)).unwrap_err();
+    assert!(matches!(&e, RobotErrorKind::UnknownLink { role: "child", .. }), "{e}");
+}
+
+#[test]
+fn cycle_is_rejected() {
+    // a -> m -> b, plus b -> a: every link is a child.
+    let text = GOOD.replace(
+        "</robot>",
+        r#"<joint name="back" type="fixed"><parent link="b"/><child link="a"/></joint></robot>"#,
+    );
+    assert_eq!(load(&text).unwrap_err(), RobotErrorKind::Cycle);
+}
+
+#[test]
+fn unsupported_joint_type() {
+    let e = load(&GOOD.replace(r#"name="p" type="revolute""#, r#"name="p" type="prismatic""#)).unwrap_err();
+    assert!(
+        matches!(&e, RobotErrorKind::UnsupportedJoint { joint, kind } if joint == "p" && kind == "prismatic"),
+        "{e}"
+    );
+    assert!(e.to_string().contains("supported: revolute, fixed"));
+}
+
+#[test]
+fn link_without_mass() {
+    let text = GOOD.replace(
+        r#"<link name="b"><inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>"#,
+        r#"<link name="b"/>"#,
+    );
+    assert_eq!(load(&text).unwrap_err(), RobotErrorKind::Massless { link: "b".into() });
+}
+
+#[test]
+fn malformed_xml_and_missing_file() {
+    assert!(matches!(
+        load("<robot name='x'><link"),
+        Err(RobotErrorKind::UrdfParse(_))
+    ));
+    let e = RobotModel::load(Path::new("/nonexistent/eels.urdf"), 1.0, "s").unwrap_err();
+    assert!(matches!(e.kind, RobotErrorKind::Io(_)));
+    assert!(
+        e.to_string().starts_with("/nonexistent/eels.urdf: cannot read file"),
+        "{e}"
+    );
+}
+
+#[test]
+fn other_structural_errors() {
+    let e = load(&GOOD.replace(r#"<axis xyz="0 1 0"/>"#, r#"<axis xyz="1 0 0"/>"#)).unwrap_err();
+    assert!(matches!(e, RobotErrorKind::BadJoint { .. }), "{e}");
+    let e = load(&GOOD.replace(
+        r#"lower="-0.5" upper="0.5" effort="10" velocity="1"/></joint>
+  <joint name="p""#,
+        r#"lower="0.5" upper="-0.5" effort="10" velocity="1"/></joint>
+  <joint name="p""#,
+    ))
+    .unwrap_err();
+    assert!(e.to_string().contains("lower < upper"), "{e}");
+    let e = RobotModel::from_urdf_str(GOOD, 1.0, "camera").unwrap_err();
+    assert_eq!(e, RobotErrorKind::UnknownSensor("camera".into()));
+    let e = load(&GOOD.replace(
+        r#"<cylinder radius="0.05" length="0.2"/>"#,
+        r#"<mesh filename="a.stl"/>"#,
+    ))
+    .unwrap_err();
+    assert!(e.to_string().contains("mesh"), "{e}");
+}
+
+#[test]
+fn bad_parameter_file() {
+    let dir = std::env::temp_dir().join(format!("bliss-robot-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("r.toml");
+    std::fs::write(&p, "scale = 0.5\nwheels = 4\n").unwrap();
+    let e = Robot::load(&p).unwrap_err();
+    assert!(
+        matches!(e.kind, RobotErrorKind::Toml(_)) && e.to_string().contains("wheels"),
+        "{e}"
+    );
+    std::fs::write(&p, "scale = -1\n").unwrap();
+    let e = Robot::load(&p).unwrap_err();
+    assert!(e.to_string().contains("scale"), "{e}");
+    std::fs::write(&p, "urdf = \"missing.urdf\"\n").unwrap();
+    let e = Robot::load(&p).unwrap_err();
+    assert!(
+        e.path.ends_with("missing.urdf") && matches!(e.kind, RobotErrorKind::Io(_)),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -92,6 +92,13 @@ pub fn placement(robot: &Robot, head: Vec2, yaw: f64) -> Pose {
     )
 }
 
+/// Servo stiffness (N m/rad) and damping (N m s/rad) of a joint with `effort` (N m).
+pub fn servo_gains(robot: &Robot, effort: f32) -> (f32, f32) {
+    let m = &robot.params.motors;
+    let k = effort / m.saturation_angle as f32;
+    (k, k * m.damping_time as f32)
+}
+
 /// Builds the scene with the robot's head frame at `place`.
 pub fn build_scene(world: &World, robot: &Robot, place: Pose) -> Scene {
     let params = &robot.params.physics;
@@ -179,13 +186,10 @@ pub fn build_scene(world: &World, robot: &Robot, place: Pose) -> Scene {
                 .build();
             for (axis, model) in [(JointAxis::AngZ, j.yaw), (JointAxis::AngY, j.pitch)] {
                 if let Some(m) = model {
+                    let (stiffness, damping) = servo_gains(robot, m.effort);
                     joint.set_limits(axis, m.limits);
-                    joint.set_motor_position(
-                        axis,
-                        0.0,
-                        robot.params.motors.stiffness as f32,
-                        robot.params.motors.damping as f32,
-                    );
+                    joint.set_motor_model(axis, MotorModel::ForceBased);
+                    joint.set_motor_position(axis, 0.0, stiffness, damping);
                     joint.set_motor_max_force(axis, m.effort);
                 }
             }

@@ -86,6 +86,9 @@ impl TrackingController {
 
     /// The current waypoint, if any.
     pub fn waypoint(&self) -> Option<Vec2> {
+        if self.target == 0 {
+            return None;
+        }
         self.path.get(self.target).copied()
     }
 
@@ -131,7 +134,16 @@ impl TrackingController {
         let Some(to) = self.waypoint() else {
             return self.hold(distance);
         };
-        let remaining = (to - p).norm();
+        // Distance still to go along the current leg (zero once the waypoint is passed: the
+        // snake cannot back up, and the next step's waypoint is ahead).
+        let from = self.path[self.target - 1];
+        let leg = to - from;
+        let remaining = if leg.norm() > 1e-9 {
+            (to - p).dot(leg) / leg.norm()
+        } else {
+            (to - p).norm()
+        }
+        .max(0.0);
         let carrot = self.carrot(p, heading);
         let d = carrot - p;
         let alpha = wrap(d.y.atan2(d.x) - heading);

@@ -69,6 +69,20 @@ pub struct FullBodyPlant {
     log: Option<McapLog>,
 }
 
+/// A junction frame's yaw axis (z), pitch axis (y) and the level left direction of its
+/// forward (x) axis, all in the world.
+fn junction_axes(frame: &Pose) -> (Vector, Vector, Vector) {
+    let fwd = frame.rotation * Vector::X;
+    let level = Vector::new(fwd.x, fwd.y, 0.0);
+    let level = if level.length() > 1e-6 {
+        level.normalize()
+    } else {
+        Vector::X
+    };
+    let left = Vector::Z.cross(level);
+    (frame.rotation * Vector::Z, frame.rotation * Vector::Y, left)
+}
+
 fn yaw_of(rot: Rotation) -> f64 {
     let x = rot * Vector::X;
     (x.y as f64).atan2(x.x as f64)
@@ -163,13 +177,14 @@ impl FullBodyPlant {
             .map(|j| {
                 let fp = bodies[ep.scene.bodies[j.parent].body].position() * j.frame_in_parent;
                 let fc = bodies[ep.scene.bodies[j.child].body].position() * j.frame_in_child;
-                // Child frame's x axis in the parent junction frame.
+                // Child frame's x axis in the parent junction frame: the joint angles.
                 let x = (fp.rotation.inverse() * fc.rotation) * Vector::X;
-                let yaw = (x.y as f64).atan2(x.x as f64);
-                let pitch = (-(x.z as f64)).atan2(((x.x * x.x + x.y * x.y) as f64).sqrt());
-                let bend = j.yaw.map_or(0.0, |a| -yaw * a.sign as f64);
-                let lift = j.pitch.map_or(0.0, |a| pitch * a.sign as f64);
-                (bend, lift)
+                let q_yaw = (x.y as f64).atan2(x.x as f64);
+                let q_pitch = (-(x.z as f64)).atan2(((x.x * x.x + x.y * x.y) as f64).sqrt());
+                let (z_axis, y_axis, left) = junction_axes(&fp);
+                // The rotation vector in the world, back to bend (about up) and lift.
+                let w = z_axis * q_yaw as f32 + y_axis * q_pitch as f32;
+                (-(w.z as f64), w.dot(left) as f64)
             })
             .collect()
     }
@@ -190,23 +205,22 @@ impl FullBodyPlant {
         // Joint servos.
         for (k, (j, &h)) in robot.model.junctions.iter().zip(&ep.scene.junctions).enumerate() {
             let joint = ep.scene.physics.impulse_joints.get_mut(h, false).expect("joint exists");
-            if let Some(a) = j.yaw {
-                let q = (-ep.command.bend[k] * a.sign as f64) as f32;
-                joint.data.set_motor_position(
-                    JointAxis::AngZ,
-                    q.clamp(a.limits[0], a.limits[1]),
-                    robot.params.motors.stiffness as f32,
-                    robot.params.motors.damping as f32,
-                );
-            }
-            if let Some(a) = j.pitch {
-                let q = (ep.lift[k] * a.sign as f64) as f32;
-                joint.data.set_motor_position(
-                    JointAxis::AngY,
-                    q.clamp(a.limits[0], a.limits[1]),
-                    robot.params.motors.stiffness as f32,
-                    robot.params.motors.damping as f32,
-                );
+            // Bend (about the world's up) and lift (about the level left axis) as a rotation
+            // vector, projected on the joint's axes: correct whatever the body's roll (a
+            // snake on ice rolls; each segment's accelerometer gives the gravity direction).
+            let fp = ep.scene.physics.bodies[ep.scene.bodies[j.parent].body].position() * j.frame_in_parent;
+            let (z_axis, y_axis, left) = junction_axes(&fp);
+            let w = Vector::Z * (-ep.command.bend[k] as f32) + left * ep.lift[k] as f32;
+            let targets = [
+                (JointAxis::AngZ, j.yaw, w.dot(z_axis)),
+                (JointAxis::AngY, j.pitch, w.dot(y_axis)),
+            ];
+            for (axis, model, angle) in targets {
+                if let Some(a) = model {
+                    let q = angle.clamp(a.limits[0], a.limits[1]);
+                    let (stiffness, damping) = build::servo_gains(robot, a.effort);
+                    joint.data.set_motor_position(axis, q, stiffness, damping);
+                }
             }
         }
         // Screw drive on every segment touching the ground.
@@ -227,10 +241,14 @@ impl FullBodyPlant {
                 rb.add_force(f, true);
             }
         }
+        let head_yaw_before = yaw_of(*ep.scene.physics.bodies[ep.scene.bodies[0].body].rotation());
         ep.scene.physics.step();
-        // Proprioception.
-        let head = &ep.scene.physics.bodies[ep.scene.bodies[0].body];
-        let yaw_rate = head.angvel().z as f64;
+        // Proprioception. The gyro senses the head's actual rotation over the step (the
+        // solver's position corrections included, which its end-of-step velocity misses).
+        let head_yaw_after = yaw_of(*ep.scene.physics.bodies[ep.scene.bodies[0].body].rotation());
+        let turned = (head_yaw_after - head_yaw_before + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+            - std::f64::consts::PI;
+        let yaw_rate = turned / dt;
         let readings = vec![u; ep.scene.bodies.len()];
         let speed = ep.odometry.speed_reading(&readings, &mut ep.rng);
         ep.odometry.step(dt, yaw_rate, speed, &mut ep.rng);

@@ -52,13 +52,14 @@ impl ContactMonitor {
                 now.push((bi, oi));
                 if !self.touching.contains(&(bi, oi)) {
                     let o = &colliders[oh];
-                    let point = query::contact(c.position(), c.shape(), o.position(), o.shape(), 0.01)
-                        .ok()
-                        .flatten()
-                        .map(|k| Vec2::new(k.point1.x as f64, k.point1.y as f64))
-                        .unwrap_or_else(|| {
-                            Vec2::new(c.position().translation.x as f64, c.position().translation.y as f64)
-                        });
+                    let point = match query::contact(c.position(), c.shape(), o.position(), o.shape(), 0.05) {
+                        Ok(Some(k)) => Vec2::new(k.point2.x as f64, k.point2.y as f64),
+                        // Separated again by more than the query margin: the link's centre.
+                        _ => {
+                            let t = c.position().translation;
+                            Vec2::new(t.x as f64, t.y as f64)
+                        }
+                    };
                     events.push(Collision {
                         time,
                         link: link_names[bi].clone(),

@@ -10,39 +10,166 @@ pub(crate) fn eels() -> Arc<Robot> {
     Arc::new(Robot::load(p).unwrap())
 }
 
-pub(crate) fn open_world(start: [f64; 2], goal: [f64; 2]) -> World {
+fn world_with(start: [f64; 2], goal: [f64; 2], obstacles: &str) -> World {
     let text = format!(
-        "name = \"open\"\nstart = {start:?}\ngoal = {goal:?}\nbounds = {{ min = [-20.0, -20.0], max = [20.0, 20.0] }}\n"
+        "name = \"test\"\nstart = {start:?}\ngoal = {goal:?}\nbounds = {{ min = [-20.0, -20.0], max = [20.0, 20.0] }}\n{obstacles}"
     );
     World::from_toml_str(&text, "<test>").unwrap()
 }
 
+fn open_world() -> World {
+    world_with([0.0, 0.0], [10.0, 0.0], "")
+}
+
+/// Drives the straight line along x at the cruise speed for `moves` steps of `t` seconds.
+fn drive_straight(plant: &mut FullBodyPlant, moves: usize, t: f64) -> Vec<MoveResult> {
+    let v = plant.robot().params.controller.cruise_speed;
+    let x0 = plant.estimate().x;
+    (1..=moves)
+        .map(|k| plant.execute_move(Vec2::new(x0 + v * t * k as f64, 0.0), t).unwrap())
+        .collect()
+}
+
 #[test]
-fn drives_straight_at_about_the_cruise_speed() {
-    let robot = eels();
-    let mut plant = FullBodyPlant::new(robot.clone());
-    let world = open_world([0.0, 0.0], [10.0, 0.0]);
-    plant.reset(&world, 1).unwrap();
-    let t = 2.0;
-    let v = robot.params.controller.cruise_speed;
-    let mut moved = 0.0;
-    for k in 1..=10 {
-        let to = Vec2::new(v * t * k as f64, 0.0);
-        plant.execute_move(to, t).unwrap();
-        moved = plant.truth().x;
-        eprintln!(
-            "t {:>4.1} truth ({:.3}, {:.3}) est ({:.3}, {:.3}) heading {:.3} z_sensor {:.3}",
-            t * k as f64,
-            plant.truth().x,
-            plant.truth().y,
-            plant.estimate().x,
-            plant.estimate().y,
-            plant.true_heading(),
-            plant.sensor_height()
+fn drives_straight_at_the_cruise_speed_in_the_estimate_and_close_to_it_in_truth() {
+    let mut plant = FullBodyPlant::new(eels());
+    plant.reset(&open_world(), 1).unwrap();
+    let v = plant.robot().params.controller.cruise_speed;
+    drive_straight(&mut plant, 10, 2.0);
+    // The controller keeps the schedule in its own estimate...
+    assert!((plant.estimate().x - 20.0 * v).abs() < 0.05, "{:?}", plant.estimate());
+    // ...and the truth is within the odometry's error (terrain spread 5 %, slip).
+    let true_speed = plant.truth().x / 20.0;
+    assert!((true_speed / v - 1.0).abs() < 0.2, "true speed {true_speed}");
+    let s = plant.physics_stats().unwrap();
+    assert_eq!(s.steps, 2050, "0.5 s settling + 20 s of driving at dt = 0.01 s");
+}
+
+#[test]
+fn follows_a_corner_and_the_body_follows_the_head() {
+    let mut plant = FullBodyPlant::new(eels());
+    plant.reset(&open_world(), 2).unwrap();
+    let v = plant.robot().params.controller.cruise_speed;
+    // 2 m along x, then 2 m along y, as a plan the controller can see.
+    let mut pts = vec![Vec2::new(0.0, 0.0)];
+    for k in 1..=4 {
+        pts.push(Vec2::new(0.5 * k as f64, 0.0));
+    }
+    for k in 1..=4 {
+        pts.push(Vec2::new(2.0, 0.5 * k as f64));
+    }
+    plant.episode.as_mut().unwrap().controller.set_path(pts.clone());
+    let t = 0.5 / v;
+    for &p in &pts[1..] {
+        plant.execute_move(p, t).unwrap();
+    }
+    // Settle on the last waypoint.
+    plant.execute_move(pts[8], 4.0).unwrap();
+    let est = plant.estimate();
+    assert!((est - pts[8]).norm() < 0.15, "estimate {est:?}");
+    assert!(
+        plant.estimated_heading() > 1.0,
+        "turned left: {}",
+        plant.estimated_heading()
+    );
+    // Every segment lies near the path (the leg x = 2 or the corner), not cutting across.
+    for p in plant.snapshot().poses {
+        let (x, y) = (p.translation.x as f64, p.translation.y as f64);
+        let off_leg = (x - 2.0).abs();
+        let off_first = y.abs();
+        assert!(
+            off_leg.min(off_first) < 0.35,
+            "segment at ({x:.2}, {y:.2}) is off the path"
         );
     }
-    let speed = moved / (10.0 * t);
-    assert!(speed > 0.8 * v && speed < 1.2 * v, "speed {speed}");
-    let s = plant.physics_stats().unwrap();
-    eprintln!("steps {} rtf {:.0}", s.steps, s.real_time_factor());
+}
+
+#[test]
+fn drift_grows_while_blind_and_a_scan_resets_it_after_raising_the_head() {
+    let mut plant = FullBodyPlant::new(eels());
+    plant.reset(&open_world(), 3).unwrap();
+    let start_error = (plant.estimate() - plant.truth()).norm();
+    assert!(start_error < 1e-9, "starts localised");
+    drive_straight(&mut plant, 15, 2.0);
+    let blind_error = (plant.estimate() - plant.truth()).norm();
+    assert!(blind_error > 0.05, "30 s blind leaves the truth: {blind_error}");
+    // Scan with the hold simulated, watching the sensor height.
+    let rest = plant.sensor_height();
+    let n = (plant.robot().params.scan.raise_time / plant.robot().params.physics.dt) as usize;
+    let up = plant.robot().params.scan.raise_angles.clone();
+    let zero = vec![0.0; plant.robot().model.junctions.len()];
+    plant.ramp_lift(n, &zero, &up).unwrap();
+    let raised = plant.sensor_height();
+    assert!(raised > rest + 0.05, "head raised: {rest:.3} -> {raised:.3}");
+    let lifts = plant.encoders();
+    // The servos give under the front's weight, so the angle reached is below the target.
+    assert!(lifts[0].1 > 0.5 * up[0], "pitch encoder reads the raise: {lifts:?}");
+    plant.ramp_lift(n, &up, &zero).unwrap();
+    let measured = plant.execute_scan(10.0).unwrap();
+    let after = (measured - plant.truth()).norm();
+    let sigma = plant.robot().params.scan.position_sigma;
+    assert!(after < 5.0 * sigma, "scan fix error {after} vs σ {sigma}");
+    assert!((plant.estimate() - measured).norm() < 1e-9);
+}
+
+fn trajectory(seed: u64) -> Vec<u32> {
+    let mut plant = FullBodyPlant::new(eels());
+    plant.reset(&open_world(), seed).unwrap();
+    drive_straight(&mut plant, 5, 2.0);
+    plant.execute_scan(6.0).unwrap();
+    drive_straight(&mut plant, 3, 2.0);
+    let mut bits: Vec<u32> = plant
+        .snapshot()
+        .poses
+        .iter()
+        .flat_map(|p| {
+            [
+                p.translation.x,
+                p.translation.y,
+                p.translation.z,
+                p.rotation.x,
+                p.rotation.w,
+            ]
+            .map(f32::to_bits)
+        })
+        .collect();
+    bits.push(plant.estimate().x.to_bits() as u32);
+    bits
+}
+
+#[test]
+fn same_seed_gives_a_bit_identical_trajectory() {
+    assert_eq!(trajectory(7), trajectory(7));
+    assert_ne!(trajectory(7), trajectory(8));
+}
+
+#[test]
+fn driving_into_a_wall_reports_body_collisions() {
+    let wall = "[[obstacles]]\nname = \"wall\"\nvertices = [[1.2, -3.0], [1.5, -3.0], [1.5, 3.0], [1.2, 3.0]]\n";
+    let world = world_with([0.0, 0.0], [3.0, 0.0], wall);
+    let mut plant = FullBodyPlant::new(eels());
+    plant.reset(&world, 4).unwrap();
+    let results = drive_straight(&mut plant, 6, 2.0);
+    let hits: Vec<_> = results.iter().flat_map(|r| r.collisions.iter()).collect();
+    assert!(!hits.is_empty(), "the head hits the wall");
+    assert_eq!(hits[0].link, "seg_0", "the head touches first");
+    assert_eq!(hits[0].obstacle, "wall");
+    assert!(
+        (hits[0].point.x - 1.2).abs() < 0.05,
+        "contact on the wall's face: {:?}",
+        hits[0].point
+    );
+    assert!(results.iter().any(|r| r.min_clearance <= 1e-3));
+    // Before the wall the clearance is positive and shrinking.
+    assert!(results[0].min_clearance > 0.3);
+}
+
+#[test]
+fn a_body_laid_out_into_an_obstacle_is_an_invalid_start() {
+    // The start point is free, but the tail (1.1 m behind, heading to the goal) is not.
+    let block = "[[obstacles]]\nname = \"behind\"\nvertices = [[-1.0, -0.3], [-0.5, -0.3], [-0.5, 0.3], [-1.0, 0.3]]\n";
+    let world = world_with([0.0, 0.0], [5.0, 0.0], block);
+    let mut plant = FullBodyPlant::new(eels());
+    let e = plant.reset(&world, 1).unwrap_err();
+    assert!(matches!(e, PlantError::InvalidStart(_)), "{e}");
 }

@@ -86,21 +86,23 @@ impl Default for DriveParams {
     }
 }
 
-/// Joint position servos (rapier acceleration-based motors).
+/// Joint position servos (rapier force-based motors, torque capped at the URDF effort).
+/// The gains follow from the effort, so they scale with the robot: stiffness =
+/// effort / saturation_angle (N m/rad), damping = stiffness × damping_time (N m s/rad).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MotorParams {
-    /// Position gain, 1/s². Default 400.
-    pub stiffness: f64,
-    /// Velocity gain, 1/s. Default 40.
-    pub damping: f64,
+    /// Position error at which a servo reaches its effort limit, rad. Default 0.1.
+    pub saturation_angle: f64,
+    /// Damping over stiffness, s. Default 0.05.
+    pub damping_time: f64,
 }
 
 impl Default for MotorParams {
     fn default() -> Self {
         Self {
-            stiffness: 400.0,
-            damping: 40.0,
+            saturation_angle: 0.1,
+            damping_time: 0.05,
         }
     }
 }
@@ -110,7 +112,7 @@ impl Default for MotorParams {
 #[serde(default, deny_unknown_fields)]
 pub struct OdometryParams {
     /// Speed the odometry believes per m/s of thread speed (its slip calibration on
-    /// nominal ice). Default 0.72 (measured: see robots/README.md).
+    /// nominal ice). Default 0.78 (measured: see robots/README.md).
     pub speed_factor: f64,
     /// Gyro white noise, rad/s/√Hz. Default 0.0003 (≈ 1°/√h, a MEMS gyro).
     pub gyro_noise: f64,
@@ -123,7 +125,7 @@ pub struct OdometryParams {
 impl Default for OdometryParams {
     fn default() -> Self {
         Self {
-            speed_factor: 0.72,
+            speed_factor: 0.78,
             gyro_noise: 0.0003,
             gyro_bias: 0.0005,
             speed_noise: 0.02,
@@ -210,7 +212,7 @@ impl Default for PlannerModel {
 pub struct PhysicsParams {
     /// Time step, s. Default 0.01.
     pub dt: f64,
-    /// Solver iterations per step. Default 4.
+    /// Solver iterations (TGS substeps) per step. Default 2.
     pub solver_iterations: usize,
     /// Minimum body-to-obstacle clearance is evaluated every this many steps. Default 5.
     pub clearance_every: usize,
@@ -222,7 +224,7 @@ impl Default for PhysicsParams {
     fn default() -> Self {
         Self {
             dt: 0.01,
-            solver_iterations: 4,
+            solver_iterations: 2,
             clearance_every: 5,
             log_rate: 20.0,
         }
@@ -269,18 +271,14 @@ impl RobotParams {
             d.contact_tolerance >= 0.0,
             nonneg,
         )?;
+        let m = &self.motors;
         check(
-            "motors.stiffness",
-            self.motors.stiffness,
-            self.motors.stiffness > 0.0,
+            "motors.saturation_angle",
+            m.saturation_angle,
+            m.saturation_angle > 0.0,
             pos,
         )?;
-        check(
-            "motors.damping",
-            self.motors.damping,
-            self.motors.damping >= 0.0,
-            nonneg,
-        )?;
+        check("motors.damping_time", m.damping_time, m.damping_time >= 0.0, nonneg)?;
         let o = &self.odometry;
         check("odometry.speed_factor", o.speed_factor, o.speed_factor > 0.0, pos)?;
         check("odometry.gyro_noise", o.gyro_noise, o.gyro_noise >= 0.0, nonneg)?;

@@ -16,8 +16,8 @@ fn shipped_eels_loads_as_ten_segments_with_nine_universal_junctions() {
     let s = robot.params.scale as f32;
     // 10 × 9.5 kg + 9 × 0.5 kg at full scale, × s³.
     assert!((m.total_mass() - 99.5 * s.powi(3)).abs() < 1e-3, "{}", m.total_mass());
-    // 4.4 m at full scale.
-    assert!((m.length() - 4.4 * s).abs() < 1e-3, "{}", m.length());
+    // 10 × 0.36 m cylinders and 9 × 0.08 m junction gaps at full scale.
+    assert!((m.length() - 4.32 * s).abs() < 1e-3, "{}", m.length());
     assert!((m.body_radius() - 0.11 * s).abs() < 1e-5);
     // The junction frames agree: parent and child see the same point at zero angles.
     for j in &m.junctions {

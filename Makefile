@@ -2,7 +2,7 @@
 # libclang for HiGHS) when they are missing, and use the release profile only, so HiGHS
 # and rapier are compiled once for runs and tests alike.
 
-WORLD ?= worlds/standard.toml
+WORLD ?= worlds/narrow.toml
 ARGS ?=
 
 .PHONY: run test prerequisites
@@ -10,7 +10,7 @@ ARGS ?=
 prerequisites:
 	@./scripts/prerequisites.sh
 
-## make run [WORLD=worlds/narrow.toml] [ARGS="--runs 25"]: one episode on a bundled world
+## make run [WORLD=worlds/standard.toml] [ARGS="--runs 25"]: one full-body episode on a bundled world
 run: prerequisites
 	cargo run --release --bin sim -- $(WORLD) $(ARGS)
 

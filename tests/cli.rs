@@ -128,3 +128,37 @@ fn batch_prints_table_two_columns_and_writes_csv() {
     let lines = std::fs::read_to_string(&csv).unwrap();
     assert_eq!(lines.lines().count(), 4, "header + one line per run");
 }
+
+#[test]
+fn mcap_is_for_single_full_body_episodes() {
+    let o = sim(&["worlds/standard.toml", "--runs", "2", "--mcap", "/tmp/x.mcap"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("--mcap logs a single full-body episode"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn robot_planner_gives_the_point_mass_the_full_body_plans() {
+    let o = sim(&[
+        "worlds/standard.toml",
+        "--plant",
+        "point-mass",
+        "--robot-planner",
+        "--seed",
+        "4",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    // The robot's 0.25 m/s cruise speed makes every step 2 s: ET is a multiple of 2 s
+    // plus 100 s per scan, and the run takes tens of steps, not the 0.5 s world steps.
+    let et: f64 = out
+        .lines()
+        .find(|l| l.starts_with("ET"))
+        .and_then(|l| l.split_whitespace().nth(1))
+        .and_then(|v| v.parse().ok())
+        .unwrap();
+    assert!(et > 140.0 && (et % 2.0).abs() < 1e-9, "{out}");
+}

@@ -384,7 +384,10 @@ impl Plant for FullBodyPlant {
         // Let the body settle onto the ground before the first plan.
         let settle = (0.5 / robot.params.physics.dt).ceil() as usize;
         let zero = vec![0.0; n];
-        let hits = self.ramp_lift(settle, &zero, &zero)?;
+        let log = self.log.take();
+        let settled = self.ramp_lift(settle, &zero, &zero);
+        self.log = log;
+        let hits = settled?;
         let ep = self.episode.as_mut().unwrap();
         ep.pending = hits;
         ep.time = 0.0;

@@ -80,6 +80,7 @@ pub fn log(t: f64, level: u8, name: &str, message: String) -> Value {
 fn defs() -> Value {
     json!({
         "Time": {"type": "object", "properties": {"sec": {"type": "integer", "minimum": 0}, "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999}}},
+        "Duration": {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999}}},
         "Vector3": {"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}}},
         "Quaternion": {"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}, "w": {"type": "number"}}},
         "Pose": {"type": "object", "properties": {"position": {"$ref": "#/$defs/Vector3"}, "orientation": {"$ref": "#/$defs/Quaternion"}}},
@@ -145,7 +146,7 @@ pub fn scene_update_schema() -> String {
         "timestamp": {"$ref": "#/$defs/Time"},
         "frame_id": {"type": "string"},
         "id": {"type": "string"},
-        "lifetime": {"$ref": "#/$defs/Time"},
+        "lifetime": {"$ref": "#/$defs/Duration"},
         "frame_locked": {"type": "boolean"},
         "metadata": {"type": "array", "items": {"type": "object", "properties": {"key": {"type": "string"}, "value": {"type": "string"}}}},
         "arrows": pose_color(json!({"shaft_length": {"type": "number"}, "shaft_diameter": {"type": "number"}, "head_length": {"type": "number"}, "head_diameter": {"type": "number"}})),

@@ -147,6 +147,11 @@ pub struct RunArgs {
     /// Robot parameter file (TOML naming its URDF) for the full-body plant.
     #[arg(long, default_value = "robots/eels.toml")]
     pub robot: PathBuf,
+    /// With --plant point-mass: plan with the robot's settings too (cruise speed, step
+    /// time, inflation, σ model), so both plants run the same plans; the point mass then
+    /// drifts by the robot's σ model.
+    #[arg(long)]
+    pub robot_planner: bool,
     /// MCAP log of the episode (Foxglove opens it); single full-body episodes only (one
     /// world, one planner, --runs 1). Default: out/<world>-seed<SEED>.mcap.
     #[arg(long)]
@@ -160,6 +165,10 @@ pub struct RunArgs {
     /// Batch seed; run i uses a seed derived from it (printed per run in CSV/JSON).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Replay one episode with exactly this episode seed (as printed per run in the CSV,
+    /// JSON and failure lines); implies --runs 1.
+    #[arg(long, conflicts_with_all = ["runs", "seed"])]
+    pub replay: Option<u64>,
     /// Risk tolerance Δc in (0, 1) (overrides the world file).
     #[arg(long)]
     pub risk: Option<f64>,

@@ -98,8 +98,13 @@ fn run_command(a: RunArgs) -> Result<()> {
         PlantKind::FullBody => Some(Arc::new(Robot::load(&a.robot)?)),
         PlantKind::PointMass => None,
     };
+    let planning_robot = match (&robot, a.robot_planner) {
+        (Some(r), _) => Some(r.clone()),
+        (None, true) => Some(Arc::new(Robot::load(&a.robot)?)),
+        (None, false) => None,
+    };
     let mut worlds: Vec<World> = a.worlds.iter().map(|p| load_world(p, &a)).collect::<Result<_>>()?;
-    if let Some(robot) = &robot {
+    if let Some(robot) = &planning_robot {
         for w in &mut worlds {
             let cfg = robot.planner_config(&w.planner);
             *w = w
@@ -144,7 +149,7 @@ fn run_command(a: RunArgs) -> Result<()> {
         if let Some(robot) = &robot {
             let world = &worlds[0];
             let planner = planner_of(a.planner[0]);
-            let seed = run_seed(a.seed, 0);
+            let seed = a.replay.unwrap_or_else(|| run_seed(a.seed, 0));
             let mut plant = FullBodyPlant::new(robot.clone());
             let path = (!a.no_mcap).then(|| {
                 a.mcap
@@ -199,15 +204,24 @@ fn run_command(a: RunArgs) -> Result<()> {
             let planner = planner_of(kind);
             let label = format!("{} / {}", world.name, planner.name());
             let bar = (!a.quiet && !single).then(|| progress_bar(a.runs as u64, &label));
-            let runs = run_batch(
-                world,
-                planner.as_ref(),
-                &make_plant,
-                a.runs,
-                a.seed,
-                &settings,
-                bar.as_ref(),
-            );
+            let runs = match a.replay {
+                Some(seed) => vec![run_episode(
+                    world,
+                    planner.as_ref(),
+                    make_plant().as_mut(),
+                    seed,
+                    &settings,
+                )],
+                None => run_batch(
+                    world,
+                    planner.as_ref(),
+                    &make_plant,
+                    a.runs,
+                    a.seed,
+                    &settings,
+                    bar.as_ref(),
+                ),
+            };
             if let Some(b) = bar {
                 b.finish_and_clear();
             }

@@ -1,0 +1,286 @@
+//! The full-body plant in closed loop with the MILP: episodes through the `sim` binary and
+//! the library, the MCAP log read back, reproducibility, stability, and robot-file errors.
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+use bliss_planner::{MilpPlanner, World};
+use bliss_sim::robot::Robot;
+use bliss_sim::{run_batch, run_episode, EpisodeEnd, EpisodeSettings, FullBodyPlant, Plant, RunOutcome};
+
+fn robot() -> Arc<Robot> {
+    Arc::new(Robot::load(common::root().join("robots/eels.toml")).unwrap())
+}
+
+fn world_for(name: &str, robot: &Robot) -> World {
+    let w = World::load(common::world_path(name)).unwrap();
+    let cfg = robot.planner_config(&w.planner);
+    w.with_planner(cfg).unwrap()
+}
+
+fn stderr(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// The outcome without wall-clock fields.
+fn deterministic_part(r: &RunOutcome) -> String {
+    let mut v = serde_json::to_value(r).unwrap();
+    v["compute_time"] = serde_json::Value::Null;
+    v["physics"]["wall_time"] = serde_json::Value::Null;
+    for p in v["plan_log"].as_array_mut().unwrap() {
+        p["stats"]["wall_time"] = serde_json::Value::Null;
+    }
+    v.to_string()
+}
+
+#[test]
+fn full_body_episode_on_standard_reaches_the_goal_stably_and_reproducibly() {
+    let robot = robot();
+    let w = world_for("standard", &robot);
+    let settings = EpisodeSettings {
+        record_trace: true,
+        ..Default::default()
+    };
+    let run = |seed| {
+        let mut plant = FullBodyPlant::new(robot.clone());
+        run_episode(&w, &MilpPlanner, &mut plant, seed, &settings)
+    };
+    let a = run(11);
+    assert_eq!(a.end, EpisodeEnd::Reached, "{:?}", a.end);
+    assert!(a.success && a.collisions.is_empty());
+    assert!(
+        a.final_goal_error < 1.0,
+        "true head within a metre of the goal: {}",
+        a.final_goal_error
+    );
+    let p = a.physics.expect("physics stats");
+    assert!(p.steps > 1000 && p.stepped_time > 10.0 && p.wall_time > 0.0);
+    // The estimate drifted from the truth while blind, and scans brought it back.
+    assert!(a.max_drift > 0.02, "drift {}", a.max_drift);
+    let scans: Vec<_> = a.trace.iter().filter(|t| t.scan && t.time > 0.0).collect();
+    assert!(!scans.is_empty());
+    for s in scans {
+        assert!((s.truth - s.estimate).norm() < 0.2, "scan fix at t = {}", s.time);
+    }
+    // Same seed, same episode, bit for bit (trace included).
+    let b = run(11);
+    assert_eq!(deterministic_part(&a), deterministic_part(&b));
+}
+
+#[test]
+fn full_body_batch_is_identical_with_one_and_two_threads() {
+    let robot = robot();
+    let w = world_for("entrapped", &robot);
+    let r2 = robot.clone();
+    let make = move || -> Box<dyn Plant> { Box::new(FullBodyPlant::new(r2.clone())) };
+    let settings = EpisodeSettings::default();
+    let pool = |n| rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap();
+    let one = pool(1).install(|| run_batch(&w, &MilpPlanner, &make, 2, 5, &settings, None));
+    let two = pool(2).install(|| run_batch(&w, &MilpPlanner, &make, 2, 5, &settings, None));
+    let strip = |v: &[RunOutcome]| v.iter().map(deterministic_part).collect::<Vec<_>>();
+    assert_eq!(strip(&one), strip(&two));
+}
+
+#[test]
+fn sim_runs_one_full_body_episode_by_default_and_its_mcap_reads_back() {
+    let dir = common::scratch("fb-mcap");
+    let path = dir.join("episode.mcap");
+    let o = common::sim(&["worlds/standard.toml", "--seed", "2", "--mcap", path.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    for key in [
+        "reached goal",
+        "collisions",
+        "ET ",
+        "CT ",
+        "max drift",
+        "× real time",
+        "MCAP log",
+    ] {
+        assert!(out.contains(key), "summary shows {key}: {out}");
+    }
+    let scans: u64 = out
+        .lines()
+        .find(|l| l.starts_with("ET"))
+        .and_then(|l| l.split(", ").nth(1))
+        .and_then(|s| s.split_whitespace().next())
+        .and_then(|n| n.parse().ok())
+        .expect("ET line names the scans");
+    let plans: u64 = out
+        .lines()
+        .find(|l| l.starts_with("CT"))
+        .and_then(|l| l.split("over ").nth(1))
+        .and_then(|s| s.split_whitespace().next())
+        .and_then(|n| n.parse().ok())
+        .expect("CT line names the planning calls");
+
+    let bytes = std::fs::read(&path).unwrap();
+    let mut counts: BTreeMap<String, u64> = BTreeMap::new();
+    let mut schemas: BTreeMap<String, (String, String, String)> = BTreeMap::new();
+    let mut last_time = 0;
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let schema = m.channel.schema.as_ref().expect("every channel has a schema");
+        schemas.insert(
+            m.channel.topic.clone(),
+            (
+                schema.name.clone(),
+                schema.encoding.clone(),
+                m.channel.message_encoding.clone(),
+            ),
+        );
+        // Every message is JSON; its schema is JSON too.
+        let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        serde_json::from_slice::<serde_json::Value>(&schema.data).unwrap();
+        if m.channel.topic == "/tf" {
+            assert_eq!(v["transforms"].as_array().unwrap().len(), 10, "one transform per link");
+            assert!(m.log_time >= last_time, "poses in time order");
+            last_time = m.log_time;
+        }
+        *counts.entry(m.channel.topic.clone()).or_default() += 1;
+    }
+    let expect = [
+        ("/tf", "foxglove.FrameTransforms"),
+        ("/robot", "foxglove.SceneUpdate"),
+        ("/estimate", "foxglove.PoseInFrame"),
+        ("/truth", "foxglove.PoseInFrame"),
+        ("/drift", "bliss.Drift"),
+        ("/world", "foxglove.SceneUpdate"),
+        ("/plan", "foxglove.SceneUpdate"),
+        ("/scans", "foxglove.SceneUpdate"),
+        ("/log", "foxglove.Log"),
+    ];
+    for (topic, schema) in expect {
+        let (name, enc, msg_enc) = &schemas[topic];
+        assert_eq!(
+            (name.as_str(), enc.as_str(), msg_enc.as_str()),
+            (schema, "jsonschema", "json"),
+            "{topic}"
+        );
+    }
+    assert_eq!(counts["/world"], 1);
+    assert_eq!(counts["/plan"], plans);
+    assert_eq!(counts["/scans"], scans);
+    assert_eq!(counts["/tf"], counts["/robot"]);
+    assert_eq!(counts["/tf"], counts["/estimate"]);
+    // 20 Hz over the stepped time of an episode of more than a minute of driving.
+    assert!(counts["/tf"] > 20 * 50, "{counts:?}");
+    assert_eq!(
+        counts.get("/collisions").copied().unwrap_or(0),
+        0,
+        "a collision-free episode"
+    );
+}
+
+#[test]
+fn stability_command_reports_each_episode() {
+    let o = common::sim(&["stability", "worlds/entrapped.toml", "--episodes", "1"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("1 episodes, 0 unstable"), "{out}");
+}
+
+#[test]
+fn physics_bench_prints_its_table() {
+    let o = common::sim(&["physics-bench", "--seconds", "5", "--repeats", "1"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("× real time") && out.contains("median"), "{out}");
+}
+
+const SEGMENT: &str = r#"<inertial><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>
+    <collision><origin rpy="0 1.5708 0"/><geometry><cylinder radius="0.05" length="0.2"/></geometry></collision>"#;
+
+fn urdf(joint_type: &str, parent: &str, extra: &str) -> String {
+    format!(
+        r#"<robot name="t">
+  <link name="a">{SEGMENT}</link>
+  <link name="m"/>
+  <link name="b">{SEGMENT}</link>
+  <link name="scan_sensor"/>
+  <joint name="yaw_1" type="{joint_type}"><parent link="{parent}"/><child link="m"/><origin xyz="-0.12 0 0"/><axis xyz="0 0 1"/><limit lower="-0.5" upper="0.5" effort="10" velocity="1"/></joint>
+  <joint name="pitch_1" type="revolute"><parent link="m"/><child link="b"/><origin xyz="0 0 0"/><axis xyz="0 1 0"/><limit lower="-0.5" upper="0.5" effort="10" velocity="1"/></joint>
+  <joint name="s" type="fixed"><parent link="a"/><child link="scan_sensor"/></joint>
+  {extra}
+</robot>"#
+    )
+}
+
+#[test]
+fn bad_robot_files_give_clear_errors_not_panics() {
+    let dir = common::scratch("bad-robots");
+    let good = urdf("revolute", "a", "");
+    let massless = good.replacen(&format!(r#"<link name="b">{SEGMENT}</link>"#), r#"<link name="b"/>"#, 1);
+    let cases: Vec<(&str, String, &str, &str)> = vec![
+        (
+            "missing-urdf",
+            String::new(),
+            "urdf = \"nowhere.urdf\"\nraise = 1\n",
+            "unknown field",
+        ),
+        (
+            "missing-file",
+            String::new(),
+            "urdf = \"nowhere.urdf\"\n",
+            "cannot read file",
+        ),
+        ("broken-xml", "<robot name='x'><link".into(), "", "malformed URDF"),
+        (
+            "unknown-parent",
+            urdf("revolute", "ghost", ""),
+            "",
+            "unknown parent link 'ghost'",
+        ),
+        (
+            "cycle",
+            urdf(
+                "revolute",
+                "a",
+                r#"<joint name="loop" type="fixed"><parent link="b"/><child link="a"/></joint>"#,
+            ),
+            "",
+            "cycle",
+        ),
+        ("unsupported-joint", urdf("prismatic", "a", ""), "", "type prismatic"),
+        ("massless", massless, "", "link 'b' has no mass"),
+        (
+            "bad-param",
+            good.clone(),
+            "[drive]\nefficiency = 2.0\n",
+            "drive.efficiency",
+        ),
+    ];
+    for (name, urdf_text, toml_extra, expected) in cases {
+        let urdf_path = dir.join(format!("{name}.urdf"));
+        if !urdf_text.is_empty() {
+            std::fs::write(&urdf_path, &urdf_text).unwrap();
+        }
+        let toml_path = dir.join(format!("{name}.toml"));
+        let toml_text = if toml_extra.starts_with("urdf") {
+            toml_extra.to_string()
+        } else {
+            format!("urdf = \"{name}.urdf\"\nscan.raise_angles = [0.3]\n{toml_extra}")
+        };
+        std::fs::write(&toml_path, toml_text).unwrap();
+        let o = common::sim(&[
+            "worlds/standard.toml",
+            "--no-mcap",
+            "--robot",
+            toml_path.to_str().unwrap(),
+        ]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{name}: {err}");
+        assert!(err.contains(expected), "{name}: expected '{expected}' in: {err}");
+        assert!(!err.contains("panicked"), "{name}: {err}");
+    }
+    // The good two-segment robot loads.
+    std::fs::write(dir.join("good.urdf"), good).unwrap();
+    std::fs::write(
+        dir.join("good.toml"),
+        "urdf = \"good.urdf\"\nscan.raise_angles = [0.3]\n",
+    )
+    .unwrap();
+    assert!(Robot::load(dir.join("good.toml")).is_ok());
+}

@@ -101,20 +101,17 @@ fn sim_runs_one_full_body_episode_by_default_and_its_mcap_reads_back() {
     ] {
         assert!(out.contains(key), "summary shows {key}: {out}");
     }
-    let scans: u64 = out
-        .lines()
-        .find(|l| l.starts_with("ET"))
-        .and_then(|l| l.split(", ").nth(1))
-        .and_then(|s| s.split_whitespace().next())
-        .and_then(|n| n.parse().ok())
-        .expect("ET line names the scans");
-    let plans: u64 = out
-        .lines()
-        .find(|l| l.starts_with("CT"))
-        .and_then(|l| l.split("over ").nth(1))
-        .and_then(|s| s.split_whitespace().next())
-        .and_then(|n| n.parse().ok())
-        .expect("CT line names the planning calls");
+    // "ET 166.00 s (33 moves, 1 scans)" and "CT 0.712 s over 2 planning calls".
+    let number_after = |line: &str, marker: &str| -> u64 {
+        out.lines()
+            .find(|l| l.starts_with(line))
+            .and_then(|l| l.split(marker).nth(1))
+            .and_then(|s| s.split_whitespace().next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("no number after '{marker}' on the {line} line: {out}"))
+    };
+    let scans = number_after("ET", ", ");
+    let plans = number_after("CT", "over ");
 
     let bytes = std::fs::read(&path).unwrap();
     let mut counts: BTreeMap<String, u64> = BTreeMap::new();

@@ -233,7 +233,7 @@ mod tests {
         ])
         .unwrap();
         let p = shortest_path(
-            &[block.clone()],
+            std::slice::from_ref(&block),
             &bounds(),
             Vec2::new(0.0, 0.0),
             Vec2::new(10.0, 10.0),

@@ -346,13 +346,17 @@ fn build_model(urdf: &urdf_rs::Robot, scale: f64, sensor_link: &str) -> Result<R
     let mut bodies_in_chain = vec![body_of[root]];
     let mut merged_into: Vec<Option<usize>> = vec![None; body_links.len()]; // intermediate -> child body
     let mut current = body_of[root];
-    loop {
-        let moving: Vec<usize> = joints
+    // The revolute joints whose parent link belongs to `body`.
+    let moving_children = |body: usize| -> Vec<usize> {
+        joints
             .iter()
             .enumerate()
-            .filter(|(_, uj)| body_of[uj.parent] == current && uj.j.joint_type == JointType::Revolute)
+            .filter(|(_, uj)| body_of[uj.parent] == body && uj.j.joint_type == JointType::Revolute)
             .map(|(k, _)| k)
-            .collect();
+            .collect()
+    };
+    loop {
+        let moving = moving_children(current);
         if moving.is_empty() {
             break;
         }
@@ -364,12 +368,7 @@ fn build_model(urdf: &urdf_rs::Robot, scale: f64, sensor_link: &str) -> Result<R
         }
         let first = &joints[moving[0]];
         let mid = body_of[first.child];
-        let next: Vec<usize> = joints
-            .iter()
-            .enumerate()
-            .filter(|(_, uj)| body_of[uj.parent] == mid && uj.j.joint_type == JointType::Revolute)
-            .map(|(k, _)| k)
-            .collect();
+        let next = moving_children(mid);
         let mergeable = next.len() == 1 && shapes[mid].is_empty();
         let (axes, child_body, t2) = if mergeable {
             let second = &joints[next[0]];
@@ -397,7 +396,7 @@ fn build_model(urdf: &urdf_rs::Robot, scale: f64, sensor_link: &str) -> Result<R
         let joint_frame_in_root = link_pose[first.child].unwrap();
         for (n, j) in axes.iter().enumerate() {
             let a = Vector::new(j.axis.xyz.0[0] as f32, j.axis.xyz.0[1] as f32, j.axis.xyz.0[2] as f32);
-            if !(a.length() > 1e-6) || !a.is_finite() {
+            if !a.is_finite() || a.length() <= 1e-6 {
                 return Err(RobotErrorKind::BadJoint {
                     joint: j.name.clone(),
                     reason: "axis must be a non-zero vector".into(),
@@ -518,7 +517,7 @@ fn build_model(urdf: &urdf_rs::Robot, scale: f64, sensor_link: &str) -> Result<R
     let mut new_index = vec![usize::MAX; body_links.len()];
     for &b in &bodies_in_chain {
         let l = body_links[b];
-        if !(mass[b].mass() > 0.0) {
+        if mass[b].mass() <= 0.0 || mass[b].mass().is_nan() {
             return Err(RobotErrorKind::Massless {
                 link: urdf.links[l].name.clone(),
             });

@@ -70,9 +70,9 @@ fn load_world(path: &Path, a: &RunArgs) -> Result<World> {
     if let Some(t) = a.threads {
         cfg.solver.threads = t;
     }
-    Ok(world
+    world
         .with_planner(cfg)
-        .with_context(|| format!("{}: command-line overrides", path.display()))?)
+        .with_context(|| format!("{}: command-line overrides", path.display()))
 }
 
 fn write_output(path: &Path, text: &str) -> Result<()> {

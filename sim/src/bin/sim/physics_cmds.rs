@@ -35,8 +35,8 @@ pub fn stability_command(a: StabilityArgs) -> Result<()> {
             let w = World::load(p)?;
             let mut cfg = robot.planner_config(&w.planner);
             cfg.solver.time_limit = a.time_limit;
-            Ok(w.with_planner(cfg)
-                .with_context(|| format!("{} with robot {}", p.display(), robot.name))?)
+            w.with_planner(cfg)
+                .with_context(|| format!("{} with robot {}", p.display(), robot.name))
         })
         .collect::<Result<_>>()?;
     let planner = planner_of(PlannerKind::Milp);

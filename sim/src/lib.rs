@@ -6,15 +6,20 @@
 
 pub mod batch;
 pub mod bench;
+pub mod calibrate;
 pub mod episode;
 pub mod full_body;
 pub mod physics_bench;
 pub mod plant;
+pub mod plots;
 pub mod point_mass;
 pub mod recording;
 pub mod report;
 pub mod robot;
+pub mod stats;
 pub mod summary;
+pub mod sweep;
+pub mod tune;
 
 pub use batch::{run_batch, run_seed};
 pub use episode::{run_episode, EpisodeEnd, EpisodeSettings, RunOutcome};

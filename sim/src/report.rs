@@ -34,22 +34,68 @@ pub fn table(rows: &[Summary]) -> String {
     s
 }
 
-/// CSV of the summaries (one line per row, a header first).
-pub fn summaries_csv(rows: &[Summary]) -> String {
-    let mut s = String::from(
-        "world,planner,plant,risk,runs,success_rate,collided_runs,failed_runs,et_mean,et_sd,ct_mean,ct_sd,scans_mean,drift_mean\n",
+/// The evaluation table: collision rate with its 95 % Wilson interval, then SR, ET, CT.
+pub fn eval_table(rows: &[Summary]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<12} {:<10} {:<10} {:<8} {:>5} {:>4} {:>20} {:>6} {:>4} {:>18} {:>16} {:>12} {:>12}",
+        "world",
+        "planner",
+        "plant",
+        "Δc sem",
+        "Δc",
+        "runs",
+        "collision % [95% CI]",
+        "SR %",
+        "fail",
+        "ET [s]",
+        "CT [s]",
+        "scans",
+        "drift [m]"
     );
     for r in rows {
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{:<12} {:<10} {:<10} {:<8} {:>5} {:>4} {:>20} {:>6.1} {:>4} {:>18.2} {:>16.3} {:>12.2} {:>12.2}",
             r.world,
             r.planner,
             r.plant,
+            r.risk_semantics,
+            r.risk,
+            r.runs,
+            r.collision_rate.to_string(),
+            r.success_rate,
+            r.failed_runs,
+            r.execution_time,
+            r.compute_time,
+            r.scans,
+            r.max_drift
+        );
+    }
+    s
+}
+
+/// CSV of the summaries (one line per row, a header first).
+pub fn summaries_csv(rows: &[Summary]) -> String {
+    let mut s = String::from(
+        "world,planner,plant,risk_semantics,risk,runs,success_rate,collided_runs,collision_rate,collision_lo95,collision_hi95,failed_runs,et_mean,et_sd,ct_mean,ct_sd,scans_mean,drift_mean\n",
+    );
+    for r in rows {
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            r.world,
+            r.planner,
+            r.plant,
+            r.risk_semantics,
             r.risk,
             r.runs,
             r.success_rate,
             r.collided_runs,
+            r.collision_rate.rate,
+            r.collision_rate.lower,
+            r.collision_rate.upper,
             r.failed_runs,
             r.execution_time.mean,
             r.execution_time.sd,

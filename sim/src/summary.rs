@@ -1,8 +1,10 @@
 //! Statistics over a batch: the paper's Table II columns (SR, ET, CT) and more.
 
+use bliss_planner::PlannerConfig;
 use serde::Serialize;
 
 use crate::episode::{EpisodeEnd, RunOutcome};
+use crate::stats::Proportion;
 
 /// Mean and sample standard deviation.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -50,12 +52,18 @@ pub struct Summary {
     pub world: String,
     pub planner: String,
     pub plant: String,
+    /// Δc.
     pub risk: f64,
+    /// How Δc was split (`per-step` or `episode`).
+    pub risk_semantics: String,
     pub runs: usize,
     /// Success rate: reached the goal without collision, %.
     pub success_rate: f64,
     /// Runs with at least one collision.
     pub collided_runs: usize,
+    /// Collision rate over the runs that ran to an end (reached or collided) or collided
+    /// on the way, with its 95 % Wilson interval.
+    pub collision_rate: Proportion,
     /// Runs whose planner returned no plan, or whose plan was rejected, or that errored.
     pub failed_runs: usize,
     /// Execution time over successful runs, s.
@@ -69,24 +77,33 @@ pub struct Summary {
 }
 
 impl Summary {
-    pub fn new(world: &str, planner: &str, plant: &str, risk: f64, runs: &[RunOutcome]) -> Self {
+    /// Summarises `runs` of `planner` on `world` with `plant`, planned with `cfg`.
+    pub fn new(world: &str, planner: &str, plant: &str, cfg: &PlannerConfig, runs: &[RunOutcome]) -> Self {
         let ok: Vec<&RunOutcome> = runs.iter().filter(|r| r.success).collect();
         let failed = runs
             .iter()
             .filter(|r| !matches!(r.end, EpisodeEnd::Reached | EpisodeEnd::Collided))
             .count();
+        let collided = runs.iter().filter(|r| !r.collisions.is_empty()).count();
+        // Runs that say something about collisions: ran to an end, or collided on the way.
+        let judged = runs
+            .iter()
+            .filter(|r| matches!(r.end, EpisodeEnd::Reached | EpisodeEnd::Collided) || !r.collisions.is_empty())
+            .count();
         Self {
             world: world.into(),
             planner: planner.into(),
             plant: plant.into(),
-            risk,
+            risk: cfg.risk,
+            risk_semantics: cfg.risk_semantics.to_string(),
             runs: runs.len(),
             success_rate: if runs.is_empty() {
                 f64::NAN
             } else {
                 100.0 * ok.len() as f64 / runs.len() as f64
             },
-            collided_runs: runs.iter().filter(|r| !r.collisions.is_empty()).count(),
+            collided_runs: collided,
+            collision_rate: Proportion::new(collided, judged, 0.95),
             failed_runs: failed,
             execution_time: MeanSd::of(ok.iter().map(|r| r.execution_time)),
             compute_time: MeanSd::of(ok.iter().map(|r| r.compute_time)),

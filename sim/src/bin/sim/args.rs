@@ -30,6 +30,17 @@ pub enum Command {
         #[command(subcommand)]
         kind: WorldCommand,
     },
+    /// Monte Carlo evaluation: N episodes per world (in parallel, one recorded seed per run),
+    /// collision rate with its 95 % Wilson interval, SR, ET, CT, scans, drift, throughput;
+    /// with --gate, fail when the collision rate is significantly above the target.
+    Eval(EvalArgs),
+    /// Sweep Δc × worlds × plants × risk semantics: table, CSV, JSON and plots (SVG, PNG).
+    Sweep(SweepArgs),
+    /// Fit the planner's σ(t) to the full-body odometry drift (blind legs on open ground);
+    /// --write puts it into the robot file.
+    Calibrate(CalibrateArgs),
+    /// Find the largest Δc whose full-body collision rate meets a target with confidence.
+    Tune(TuneArgs),
     /// Benchmark MILP solve time against the number of obstacles and the horizon.
     Bench(BenchArgs),
     /// Benchmark the full-body physics: simulated seconds per wall second on one core.
@@ -37,6 +48,129 @@ pub enum Command {
     /// Run full-body episodes and check the physics stayed sane (no NaN, explosion or
     /// sinking); prints one line per episode and fails if any went unstable.
     Stability(StabilityArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    #[command(flatten)]
+    pub run: RunArgs,
+    #[command(flatten)]
+    pub gate: GateArgs,
+}
+
+#[derive(Debug, Clone, Args)]
+pub struct GateArgs {
+    /// Exit non-zero when a world's collision rate is significantly above the target (its
+    /// one-sided lower confidence bound exceeds it). Meaningful with --risk-semantics
+    /// episode, where Δc bounds the whole episode's risk.
+    #[arg(long)]
+    pub gate: bool,
+    /// Collision-rate target for the gate (default: the world's Δc).
+    #[arg(long)]
+    pub target: Option<f64>,
+    /// Confidence of the gate's bound.
+    #[arg(long, default_value_t = 0.95)]
+    pub confidence: f64,
+}
+
+#[derive(Debug, Args)]
+pub struct SweepArgs {
+    /// World files.
+    #[arg(value_name = "WORLD", required = true)]
+    pub worlds: Vec<PathBuf>,
+    /// Δc values.
+    #[arg(long, value_delimiter = ',', default_values_t = bliss_sim::sweep::DEFAULT_RISKS)]
+    pub risks: Vec<f64>,
+    /// Plants, side by side (both plan with the robot's settings).
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [PlantKind::PointMass, PlantKind::FullBody])]
+    pub plants: Vec<PlantKind>,
+    /// Risk semantics (per-step, episode).
+    #[arg(long, value_delimiter = ',', value_parser = parse_semantics, default_value = "per-step,episode")]
+    pub semantics: Vec<RiskSemantics>,
+    /// Episodes per cell.
+    #[arg(long, default_value_t = 20)]
+    pub runs: usize,
+    /// Batch seed (the same seeds in every cell).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Robot parameter file.
+    #[arg(long, default_value = "robots/eels.toml")]
+    pub robot: PathBuf,
+    /// Solver time limit per planning call, s (overrides the worlds).
+    #[arg(long)]
+    pub time_limit: Option<f64>,
+    /// Output directory: sweep.csv, sweep.json and the plots.
+    #[arg(long, default_value = "out/sweep")]
+    pub out: PathBuf,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+}
+
+#[derive(Debug, Args)]
+pub struct CalibrateArgs {
+    /// Robot parameter file.
+    #[arg(long, default_value = "robots/eels.toml")]
+    pub robot: PathBuf,
+    /// Blind legs (each with its own terrain, gyro bias and seed).
+    #[arg(long, default_value_t = 40)]
+    pub legs: usize,
+    /// Blind time per leg, s.
+    #[arg(long, default_value_t = 80.0)]
+    pub leg_time: f64,
+    /// Heading change between waypoints, 1σ, rad (0 drives straight, where slip errors
+    /// add up along one axis; large values spread them over both).
+    #[arg(long, default_value_t = 0.1)]
+    pub turn_sigma: f64,
+    /// Seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Write the fitted σ_scan and σ_rate into the robot file's [planner] table.
+    #[arg(long)]
+    pub write: bool,
+    /// Also write the result as JSON here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+}
+
+#[derive(Debug, Args)]
+pub struct TuneArgs {
+    /// World files (tuned one by one).
+    #[arg(value_name = "WORLD", required = true)]
+    pub worlds: Vec<PathBuf>,
+    /// Target full-body collision rate (episodes with any contact), in (0, 1).
+    #[arg(long, default_value_t = 0.05)]
+    pub target: f64,
+    /// Confidence that the true rate is at or below the target.
+    #[arg(long, default_value_t = 0.9)]
+    pub confidence: f64,
+    /// Episodes per evaluated Δc.
+    #[arg(long, default_value_t = 40)]
+    pub runs: usize,
+    /// Candidate Δc values.
+    #[arg(long, value_delimiter = ',', default_values_t = bliss_sim::tune::DEFAULT_CANDIDATES)]
+    pub candidates: Vec<f64>,
+    /// Risk semantics of the tuned Δc.
+    #[arg(long, value_parser = parse_semantics, default_value = "episode")]
+    pub risk_semantics: RiskSemantics,
+    /// Robot parameter file.
+    #[arg(long, default_value = "robots/eels.toml")]
+    pub robot: PathBuf,
+    /// Batch seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Solver time limit per planning call, s (overrides the worlds).
+    #[arg(long)]
+    pub time_limit: Option<f64>,
+    /// Also write the result as JSON here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
 }
 
 #[derive(Debug, Args)]

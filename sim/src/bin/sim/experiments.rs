@@ -1,0 +1,189 @@
+//! `sim sweep`, `sim calibrate` and `sim tune`.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use anyhow::{bail, Context, Result};
+use bliss_planner::World;
+use bliss_sim::batch::progress_bar;
+use bliss_sim::calibrate::{calibration_table, run_calibration, write_planner_model, CalibrationSpec};
+use bliss_sim::plots::sweep_plots;
+use bliss_sim::report::{eval_table, summaries_csv};
+use bliss_sim::robot::Robot;
+use bliss_sim::sweep::{run_sweep, SweepPlant, SweepSpec};
+use bliss_sim::tune::{episodes_needed, tune_risk, TuneSpec};
+use bliss_sim::EpisodeSettings;
+
+use crate::args::{CalibrateArgs, PlantKind, SweepArgs, TuneArgs};
+
+fn set_jobs(jobs: Option<usize>) -> Result<()> {
+    if let Some(j) = jobs {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(j.max(1))
+            .build_global()
+            .context("thread pool")?;
+    }
+    Ok(())
+}
+
+fn load_worlds(paths: &[std::path::PathBuf], time_limit: Option<f64>) -> Result<Vec<World>> {
+    paths
+        .iter()
+        .map(|p| {
+            let w = World::load(p)?;
+            let mut cfg = w.planner.clone();
+            if let Some(t) = time_limit {
+                cfg.solver.time_limit = t;
+            }
+            w.with_planner(cfg)
+                .with_context(|| format!("{}: --time-limit", p.display()))
+        })
+        .collect()
+}
+
+fn check_unit_interval(name: &str, v: f64) -> Result<()> {
+    if !(v > 0.0 && v < 1.0) {
+        bail!("{name} must be in (0, 1), got {v}");
+    }
+    Ok(())
+}
+
+pub fn sweep_command(a: SweepArgs) -> Result<()> {
+    if a.runs == 0 || a.risks.is_empty() || a.plants.is_empty() || a.semantics.is_empty() {
+        bail!("--runs, --risks, --plants and --semantics must not be empty");
+    }
+    for &r in &a.risks {
+        check_unit_interval("every --risks value", r)?;
+    }
+    set_jobs(a.jobs)?;
+    let robot = Arc::new(Robot::load(&a.robot)?);
+    let worlds = load_worlds(&a.worlds, a.time_limit)?;
+    let spec = SweepSpec {
+        risks: a.risks.clone(),
+        semantics: a.semantics.clone(),
+        plants: a
+            .plants
+            .iter()
+            .map(|p| match p {
+                PlantKind::PointMass => SweepPlant::PointMass,
+                PlantKind::FullBody => SweepPlant::FullBody,
+            })
+            .collect(),
+        runs: a.runs,
+        seed: a.seed,
+    };
+    let bar = progress_bar(spec.episodes(worlds.len()), "sweep");
+    let rows = run_sweep(&worlds, robot, &spec, &EpisodeSettings::default(), Some(&bar), |s| {
+        bar.println(format!(
+            "{} {} {} Δc {}: collisions {}",
+            s.world, s.plant, s.risk_semantics, s.risk, s.collision_rate
+        ))
+    })?;
+    bar.finish_and_clear();
+    print!("{}", eval_table(&rows));
+    std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
+    let csv = a.out.join("sweep.csv");
+    std::fs::write(&csv, summaries_csv(&rows)).with_context(|| format!("cannot write {}", csv.display()))?;
+    let json = a.out.join("sweep.json");
+    std::fs::write(&json, serde_json::to_string_pretty(&rows)?).with_context(|| format!("cannot write {}", json.display()))?;
+    let plots = sweep_plots(&rows, &a.out)?;
+    println!("wrote {}, {} and {} plots in {}", csv.display(), json.display(), plots.len(), a.out.display());
+    Ok(())
+}
+
+pub fn calibrate_command(a: CalibrateArgs) -> Result<()> {
+    if a.legs == 0 || !(a.leg_time > 0.0) || !(a.turn_sigma >= 0.0) {
+        bail!("--legs must be >= 1, --leg-time > 0 and --turn-sigma >= 0");
+    }
+    set_jobs(a.jobs)?;
+    let robot = Arc::new(Robot::load(&a.robot)?);
+    let spec = CalibrationSpec {
+        legs: a.legs,
+        leg_time: a.leg_time,
+        turn_sigma: a.turn_sigma,
+        seed: a.seed,
+    };
+    eprintln!(
+        "calibrating {}: {} blind legs of {} s (heading random walk {} rad per step)",
+        robot.name, spec.legs, spec.leg_time, spec.turn_sigma
+    );
+    let c = run_calibration(robot.clone(), &spec)?;
+    print!("{}", calibration_table(&c));
+    println!(
+        "robot file has σ(t) = {} m + {} m/s · t",
+        robot.params.planner.sigma_scan, robot.params.planner.sigma_rate
+    );
+    if let Some(p) = &a.json {
+        std::fs::write(p, serde_json::to_string_pretty(&c)?).with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    if a.write {
+        write_planner_model(Path::new(&a.robot), c.sigma_scan, c.sigma_rate)?;
+        println!("wrote the fit into [planner] of {}", a.robot.display());
+    }
+    Ok(())
+}
+
+pub fn tune_command(a: TuneArgs) -> Result<()> {
+    check_unit_interval("--target", a.target)?;
+    check_unit_interval("--confidence", a.confidence)?;
+    for &r in &a.candidates {
+        check_unit_interval("every --candidates value", r)?;
+    }
+    if a.runs == 0 || a.candidates.is_empty() {
+        bail!("--runs must be >= 1 and --candidates must not be empty");
+    }
+    set_jobs(a.jobs)?;
+    let robot = Arc::new(Robot::load(&a.robot)?);
+    let worlds = load_worlds(&a.worlds, a.time_limit)?;
+    let need = episodes_needed(a.target, a.confidence);
+    if a.runs < need {
+        eprintln!(
+            "note: with {} runs even 0 collisions cannot show a rate ≤ {} at {:.0} % confidence (needs ≥ {need} runs)",
+            a.runs,
+            a.target,
+            100.0 * a.confidence
+        );
+    }
+    let spec = TuneSpec {
+        target: a.target,
+        confidence: a.confidence,
+        runs: a.runs,
+        candidates: a.candidates.clone(),
+        semantics: a.risk_semantics,
+        seed: a.seed,
+    };
+    let mut results = Vec::new();
+    for w in &worlds {
+        let bar = progress_bar(0, &format!("tune {}", w.name));
+        bar.set_length((spec.runs * (spec.candidates.len() as f64).log2().ceil() as usize + spec.runs) as u64);
+        let r = tune_risk(w, robot.clone(), &spec, &EpisodeSettings::default(), Some(&bar))?;
+        bar.finish_and_clear();
+        println!(
+            "{}: target collision rate ≤ {:.1} % at {:.0} % confidence, {} semantics, {} runs per Δc",
+            r.world,
+            100.0 * a.target,
+            100.0 * a.confidence,
+            a.risk_semantics,
+            a.runs
+        );
+        println!("     Δc  collisions % [95% CI]  upper bound %  meets");
+        for p in &r.points {
+            println!(
+                "{:>7} {:>22} {:>14.1}  {}",
+                p.risk,
+                p.summary.collision_rate.to_string(),
+                100.0 * p.upper_bound,
+                if p.meets_target { "yes" } else { "no" }
+            );
+        }
+        match r.chosen {
+            Some(c) => println!("=> use Δc = {c} on {} (largest candidate that meets the target)", r.world),
+            None => println!("=> no candidate meets the target on {} with {} runs", r.world, a.runs),
+        }
+        results.push(r);
+    }
+    if let Some(p) = &a.json {
+        std::fs::write(p, serde_json::to_string_pretty(&results)?).with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    Ok(())
+}

@@ -1,0 +1,349 @@
+//! Episodes and batches: `sim WORLD…` (one episode or the Table II columns) and `sim eval`
+//! (collision rates with intervals, throughput, and the CI gate).
+
+use std::io::Write;
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use bliss_planner::{Belief, MilpPlanner, World};
+use bliss_sim::batch::progress_bar;
+use bliss_sim::recording::McapLog;
+use bliss_sim::report::{eval_table, runs_csv, summaries_csv, table, RUNS_CSV_HEADER};
+use bliss_sim::robot::Robot;
+use bliss_sim::stats::Proportion;
+use bliss_sim::{
+    run_batch, run_episode, run_seed, EpisodeSettings, FullBodyPlant, Plant, PointMassParams, PointMassPlant,
+    RunOutcome, Summary,
+};
+
+use crate::args::{GateArgs, PlantKind, RunArgs};
+use crate::planner_of;
+
+/// What to print after the batches.
+pub enum Mode {
+    /// One episode's details, or the Table II columns.
+    Table,
+    /// The evaluation table, throughput, and the gate if asked for.
+    Eval(GateArgs),
+}
+
+/// Loads a world and applies the command-line overrides.
+fn load_world(path: &Path, a: &RunArgs) -> Result<World> {
+    let world = World::load(path)?;
+    let mut cfg = world.planner.clone();
+    if let Some(r) = a.risk {
+        cfg.risk = r;
+    }
+    if let Some(s) = a.risk_semantics {
+        cfg.risk_semantics = s;
+    }
+    if a.horizon.is_some() {
+        cfg.horizon = a.horizon;
+    }
+    if let Some(i) = a.inflation {
+        cfg.inflation = i;
+    }
+    if let Some(t) = a.time_limit {
+        cfg.solver.time_limit = t;
+    }
+    if let Some(g) = a.mip_gap {
+        cfg.solver.mip_gap = g;
+    }
+    if let Some(t) = a.threads {
+        cfg.solver.threads = t;
+    }
+    world
+        .with_planner(cfg)
+        .with_context(|| format!("{}: command-line overrides", path.display()))
+}
+
+fn write_output(path: &Path, text: &str) -> Result<()> {
+    if path == Path::new("-") {
+        std::io::stdout().write_all(text.as_bytes())?;
+        Ok(())
+    } else {
+        std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
+    }
+}
+
+pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
+    if a.worlds.is_empty() {
+        bail!("no world file given (try `sim worlds/standard.toml`, or `sim --help`)");
+    }
+    if a.runs == 0 {
+        bail!("--runs must be at least 1");
+    }
+    if !(a.noise_scale.is_finite() && a.noise_scale >= 0.0) {
+        bail!("--noise-scale must be a finite number >= 0, got {}", a.noise_scale);
+    }
+    let robot = match a.plant {
+        PlantKind::FullBody => Some(Arc::new(Robot::load(&a.robot)?)),
+        PlantKind::PointMass => None,
+    };
+    let planning_robot = match (&robot, a.robot_planner) {
+        (Some(r), _) => Some(r.clone()),
+        (None, true) => Some(Arc::new(Robot::load(&a.robot)?)),
+        (None, false) => None,
+    };
+    let mut worlds: Vec<World> = a.worlds.iter().map(|p| load_world(p, &a)).collect::<Result<_>>()?;
+    if let Some(robot) = &planning_robot {
+        for w in &mut worlds {
+            let cfg = robot.planner_config(&w.planner);
+            *w = w
+                .with_planner(cfg)
+                .with_context(|| format!("world '{}' with robot '{}'", w.name, robot.name))?;
+        }
+    }
+    if let Some(path) = &a.export_model {
+        let w = &worlds[0];
+        MilpPlanner.export_model(w, &Belief::scanned_at(w.start), path)?;
+        println!("wrote the MILP for {} from its start to {}", w.name, path.display());
+        return Ok(());
+    }
+    if let Some(j) = a.jobs {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(j.max(1))
+            .build_global()
+            .context("thread pool")?;
+    }
+    let settings = EpisodeSettings::default();
+    let started = Instant::now();
+    let params = PointMassParams {
+        noise_scale: a.noise_scale,
+        ..Default::default()
+    };
+    let plant_kind = a.plant;
+    let robot_for_plants = robot.clone();
+    let make_plant = move || -> Box<dyn Plant> {
+        match plant_kind {
+            PlantKind::FullBody => Box::new(FullBodyPlant::new(robot_for_plants.clone().expect("robot loaded"))),
+            PlantKind::PointMass => Box::new(PointMassPlant::new(params)),
+        }
+    };
+    let plant_name = match a.plant {
+        PlantKind::FullBody => "full-body",
+        PlantKind::PointMass => "point-mass",
+    };
+    let single = worlds.len() == 1 && a.planner.len() == 1 && a.runs == 1;
+    if a.mcap.is_some() && !(single && robot.is_some()) {
+        bail!("--mcap logs a single full-body episode: one world, one planner, --runs 1, --plant full-body");
+    }
+    if single {
+        if let Some(robot) = &robot {
+            let world = &worlds[0];
+            let planner = planner_of(a.planner[0]);
+            let seed = a.replay.unwrap_or_else(|| run_seed(a.seed, 0));
+            let mut plant = FullBodyPlant::new(robot.clone());
+            let path = (!a.no_mcap).then(|| {
+                a.mcap
+                    .clone()
+                    .unwrap_or_else(|| Path::new("out").join(format!("{}-seed{}.mcap", world.name, a.seed)))
+            });
+            if let Some(p) = &path {
+                plant = plant.with_log(McapLog::create(p)?);
+            }
+            let wall = std::time::Instant::now();
+            let run = run_episode(world, planner.as_ref(), &mut plant, seed, &settings);
+            let wall = wall.elapsed().as_secs_f64();
+            print_episode(world, &run);
+            if let Some(p) = &run.physics {
+                println!(
+                    "physics        {} steps, {:.1} s stepped in {:.2} s: {:.0}× real time (episode wall {:.2} s)",
+                    p.steps,
+                    p.stepped_time,
+                    p.wall_time,
+                    p.real_time_factor(),
+                    wall
+                );
+            }
+            if let Some(log) = plant.take_log() {
+                let summary = log.finish()?;
+                let total: u64 = summary.counts.values().sum();
+                println!(
+                    "MCAP log       {} ({} messages; open it in Foxglove: File > Open local file)",
+                    summary.path.display(),
+                    total
+                );
+            }
+            return write_reports(
+                &a,
+                &[Summary::new(
+                    &world.name,
+                    planner.name(),
+                    plant_name,
+                    &world.planner,
+                    std::slice::from_ref(&run),
+                )],
+                &[(world.name.clone(), planner.name().to_string(), vec![run])],
+                plant_name,
+            );
+        }
+    }
+
+    let mut summaries = Vec::new();
+    let mut all_runs: Vec<(String, String, Vec<RunOutcome>)> = Vec::new();
+    for world in &worlds {
+        for &kind in &a.planner {
+            let planner = planner_of(kind);
+            let label = format!("{} / {}", world.name, planner.name());
+            let bar = (!a.quiet && !single).then(|| progress_bar(a.runs as u64, &label));
+            let runs = match a.replay {
+                Some(seed) => vec![run_episode(
+                    world,
+                    planner.as_ref(),
+                    make_plant().as_mut(),
+                    seed,
+                    &settings,
+                )],
+                None => run_batch(
+                    world,
+                    planner.as_ref(),
+                    &make_plant,
+                    a.runs,
+                    a.seed,
+                    &settings,
+                    bar.as_ref(),
+                ),
+            };
+            if let Some(b) = bar {
+                b.finish_and_clear();
+            }
+            for r in runs.iter().filter(|r| !r.success) {
+                eprintln!("{label}: run seed {} ended {:?}", r.seed, r.end);
+            }
+            summaries.push(Summary::new(
+                &world.name,
+                planner.name(),
+                plant_name,
+                &world.planner,
+                &runs,
+            ));
+            all_runs.push((world.name.clone(), planner.name().to_string(), runs));
+        }
+    }
+
+    let wall = started.elapsed().as_secs_f64();
+    let episodes: usize = all_runs.iter().map(|(_, _, r)| r.len()).sum();
+    match &mode {
+        Mode::Table if single => print_episode(&worlds[0], &all_runs[0].2[0]),
+        Mode::Table => print!("{}", table(&summaries)),
+        Mode::Eval(_) => {
+            print!("{}", eval_table(&summaries));
+            println!(
+                "{episodes} episodes in {wall:.1} s wall on {} threads: {:.2} episodes/s (planning included)",
+                rayon::current_num_threads(),
+                episodes as f64 / wall.max(1e-9)
+            );
+        }
+    }
+    write_reports(&a, &summaries, &all_runs, plant_name)?;
+    if let Mode::Eval(g) = &mode {
+        if g.gate {
+            gate(&summaries, g)?;
+        }
+    }
+    Ok(())
+}
+
+/// Fails when a row's collision rate is significantly above its target: the one-sided
+/// lower confidence bound of the rate exceeds the target (by default the row's Δc).
+fn gate(summaries: &[Summary], g: &GateArgs) -> Result<()> {
+    let mut failed = Vec::new();
+    for s in summaries {
+        let target = g.target.unwrap_or(s.risk);
+        let p = &s.collision_rate;
+        let lower = Proportion::lower_bound(p.events, p.trials, g.confidence);
+        let verdict = if lower > target { "FAIL" } else { "pass" };
+        println!(
+            "gate {verdict}: {} / {} / {}: {} of {} episodes collided ({:.1} %); {:.0} % lower bound {:.1} % vs target {:.1} %",
+            s.world,
+            s.planner,
+            s.plant,
+            p.events,
+            p.trials,
+            100.0 * p.rate,
+            100.0 * g.confidence,
+            100.0 * lower,
+            100.0 * target
+        );
+        if lower > target {
+            failed.push(s.world.clone());
+        }
+    }
+    if !failed.is_empty() {
+        bail!(
+            "collision-rate gate failed on {}: significantly above the target",
+            failed.join(", ")
+        );
+    }
+    Ok(())
+}
+
+type Batches = [(String, String, Vec<RunOutcome>)];
+
+fn write_reports(a: &RunArgs, summaries: &[Summary], all_runs: &Batches, plant_name: &str) -> Result<()> {
+    if let Some(path) = &a.csv {
+        let mut text = String::from(RUNS_CSV_HEADER);
+        for (w, p, runs) in all_runs {
+            text.push_str(&runs_csv(w, p, plant_name, runs));
+        }
+        write_output(path, &text)?;
+    }
+    if let Some(path) = &a.json {
+        let runs: Vec<_> = all_runs
+            .iter()
+            .map(|(w, p, r)| serde_json::json!({"world": w, "planner": p, "plant": plant_name, "runs": r}))
+            .collect();
+        let doc =
+            serde_json::json!({"summaries": summaries, "batches": runs, "summaries_csv": summaries_csv(summaries)});
+        write_output(path, &serde_json::to_string_pretty(&doc)?)?;
+    }
+    Ok(())
+}
+
+fn print_episode(world: &World, r: &RunOutcome) {
+    println!("world          {}", world.name);
+    println!("outcome        {:?}", r.end);
+    println!("success        {}", r.success);
+    println!("collisions     {}", r.collisions.len());
+    for c in &r.collisions {
+        println!(
+            "  t = {:.1} s  {} hit '{}' at ({:.2}, {:.2})",
+            c.time, c.link, c.obstacle, c.point.x, c.point.y
+        );
+    }
+    println!(
+        "ET             {:.2} s ({} moves, {} scans)",
+        r.execution_time, r.moves, r.scans
+    );
+    println!("CT             {:.3} s over {} planning calls", r.compute_time, r.plans);
+    for (i, p) in r.plan_log.iter().enumerate() {
+        println!(
+            "  plan {}: {} in {:.3} s, N = {}, {} binaries, {} rows, objective {:.2} s ({} moves, {} scans)",
+            i + 1,
+            p.status,
+            p.stats.wall_time,
+            p.stats.horizon,
+            p.stats.binaries,
+            p.stats.rows,
+            p.objective,
+            p.moves,
+            p.scans
+        );
+    }
+    println!(
+        "reached goal   {}",
+        if r.end == bliss_sim::EpisodeEnd::Reached {
+            "yes"
+        } else {
+            "no"
+        }
+    );
+    println!("max drift      {:.3} m", r.max_drift);
+    println!("min clearance  {:.3} m (true body to obstacles)", r.min_clearance);
+    println!("goal error     {:.3} m (true position)", r.final_goal_error);
+    println!("seed           {}", r.seed);
+}
+

@@ -1,0 +1,235 @@
+//! Drift calibration: drive the full-body snake blind along random paths, measure the
+//! odometry error against time since the last scan, and fit the planner's uncertainty
+//! model σ(t) = σ_scan + σ_rate·t (the MILP's model) to it.
+//!
+//! σ at time t is the RMS error along the worse of the two axes of the robot's estimated
+//! frame (along-track and cross-track), so the chance constraint holds for an obstacle edge
+//! of any orientation. Every leg starts with a real scan (the fix has its noise) and drives
+//! for `leg_time` seconds with a heading that random-walks between waypoints.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use bliss_planner::{Vec2, World};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::batch::run_seed;
+use crate::full_body::FullBodyPlant;
+use crate::plant::{Plant, PlantError};
+use crate::robot::{Robot, RobotError, RobotErrorKind};
+
+/// How to calibrate.
+#[derive(Debug, Clone, Serialize)]
+pub struct CalibrationSpec {
+    /// Blind legs (each one episode with its own terrain, gyro bias and seed).
+    pub legs: usize,
+    /// Blind time per leg, s.
+    pub leg_time: f64,
+    /// Heading change between waypoints, 1σ, rad.
+    pub turn_sigma: f64,
+    pub seed: u64,
+}
+
+impl Default for CalibrationSpec {
+    fn default() -> Self {
+        Self {
+            legs: 40,
+            leg_time: 80.0,
+            turn_sigma: 0.1,
+            seed: 0,
+        }
+    }
+}
+
+/// The error statistics at one time since the scan.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct CalibrationBin {
+    /// Time since the scan, s.
+    pub time: f64,
+    pub samples: usize,
+    /// RMS error along the estimated heading, m.
+    pub along: f64,
+    /// RMS error across it, m.
+    pub cross: f64,
+    /// max(along, cross), the σ the fit uses, m.
+    pub sigma: f64,
+    /// The fitted model at this time, m.
+    pub fitted: f64,
+}
+
+/// A calibration result.
+#[derive(Debug, Clone, Serialize)]
+pub struct Calibration {
+    pub spec: CalibrationSpec,
+    pub bins: Vec<CalibrationBin>,
+    /// σ right after a scan, m.
+    pub sigma_scan: f64,
+    /// Growth of σ per second blind, m/s.
+    pub sigma_rate: f64,
+    /// Largest |measured − fitted| over the bins, m.
+    pub max_residual: f64,
+}
+
+/// Least-squares line through (t, σ) with a non-negative intercept.
+pub fn fit_line(points: &[(f64, f64)]) -> (f64, f64) {
+    let n = points.len() as f64;
+    let (st, ss) = points.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
+    let (mt, ms) = (st / n, ss / n);
+    let var: f64 = points.iter().map(|p| (p.0 - mt).powi(2)).sum();
+    let cov: f64 = points.iter().map(|p| (p.0 - mt) * (p.1 - ms)).sum();
+    let slope = if var > 0.0 { cov / var } else { 0.0 };
+    let intercept = ms - slope * mt;
+    if intercept >= 0.0 {
+        (intercept, slope)
+    } else {
+        // Through the origin instead.
+        let stt: f64 = points.iter().map(|p| p.0 * p.0).sum();
+        let sts: f64 = points.iter().map(|p| p.0 * p.1).sum();
+        (0.0, if stt > 0.0 { sts / stt } else { 0.0 })
+    }
+}
+
+fn open_world() -> World {
+    let text = "name = \"calibration\"\nstart = [0.0, 0.0]\ngoal = [1.0, 0.0]\nbounds = { min = [-200.0, -200.0], max = [200.0, 200.0] }\n";
+    World::from_toml_str(text, "<calibration>").expect("valid calibration world")
+}
+
+/// (time since scan, along error, cross error) after every step of one leg.
+fn drive_leg(robot: &Arc<Robot>, seed: u64, spec: &CalibrationSpec) -> Result<Vec<(f64, f64, f64)>, PlantError> {
+    let world = open_world();
+    let cfg = robot.planner_config(&world.planner);
+    let step_time = cfg.step_time;
+    let step_len = cfg.max_speed * step_time;
+    let mut plant = FullBodyPlant::new(robot.clone());
+    plant.reset(&world, seed)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_CA11);
+    plant.execute_scan(2.0 * robot.params.scan.raise_time + 1.0)?;
+    let mut heading = plant.estimated_heading();
+    let mut target = plant.estimate();
+    let steps = (spec.leg_time / step_time).round() as usize;
+    let mut out = Vec::with_capacity(steps + 1);
+    let record = |plant: &FullBodyPlant, t: f64, out: &mut Vec<(f64, f64, f64)>| {
+        let e = plant.estimate() - plant.truth();
+        let h = plant.estimated_heading();
+        let along = e.x * h.cos() + e.y * h.sin();
+        let cross = -e.x * h.sin() + e.y * h.cos();
+        out.push((t, along, cross));
+    };
+    record(&plant, 0.0, &mut out);
+    for k in 1..=steps {
+        heading += spec.turn_sigma * rng.sample::<f64, _>(StandardNormal);
+        target = target + Vec2::new(heading.cos(), heading.sin()) * step_len;
+        plant.execute_move(target, step_time)?;
+        record(&plant, k as f64 * step_time, &mut out);
+    }
+    Ok(out)
+}
+
+/// Runs the calibration legs in parallel (results independent of the thread count).
+pub fn run_calibration(robot: Arc<Robot>, spec: &CalibrationSpec) -> Result<Calibration, PlantError> {
+    let legs: Vec<Vec<(f64, f64, f64)>> = (0..spec.legs)
+        .into_par_iter()
+        .map(|i| drive_leg(&robot, run_seed(spec.seed, i as u64), spec))
+        .collect::<Result<_, _>>()?;
+    let n_bins = legs.iter().map(|l| l.len()).min().unwrap_or(0);
+    let mut bins = Vec::with_capacity(n_bins);
+    for b in 0..n_bins {
+        let samples: Vec<(f64, f64, f64)> = legs.iter().map(|l| l[b]).collect();
+        let n = samples.len() as f64;
+        let along = (samples.iter().map(|s| s.1 * s.1).sum::<f64>() / n).sqrt();
+        let cross = (samples.iter().map(|s| s.2 * s.2).sum::<f64>() / n).sqrt();
+        bins.push(CalibrationBin {
+            time: samples[0].0,
+            samples: samples.len(),
+            along,
+            cross,
+            sigma: along.max(cross),
+            fitted: f64::NAN,
+        });
+    }
+    let points: Vec<(f64, f64)> = bins.iter().map(|b| (b.time, b.sigma)).collect();
+    let (sigma_scan, sigma_rate) = fit_line(&points);
+    let mut max_residual: f64 = 0.0;
+    for b in &mut bins {
+        b.fitted = sigma_scan + sigma_rate * b.time;
+        max_residual = max_residual.max((b.sigma - b.fitted).abs());
+    }
+    Ok(Calibration {
+        spec: spec.clone(),
+        bins,
+        sigma_scan,
+        sigma_rate,
+        max_residual,
+    })
+}
+
+/// Writes the fitted model into the robot parameter file's `[planner]` table, keeping the
+/// rest of the file (comments included) as it is.
+pub fn write_planner_model(path: &Path, sigma_scan: f64, sigma_rate: f64) -> Result<(), RobotError> {
+    let err = |kind| RobotError {
+        path: path.display().to_string(),
+        kind,
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| err(RobotErrorKind::Io(e.to_string())))?;
+    let mut doc: toml_edit::DocumentMut = text
+        .parse()
+        .map_err(|e: toml_edit::TomlError| err(RobotErrorKind::Toml(e.to_string())))?;
+    let round = |v: f64| (v * 1e5).round() / 1e5;
+    if !doc.contains_table("planner") {
+        doc["planner"] = toml_edit::table();
+    }
+    doc["planner"]["sigma_scan"] = toml_edit::value(round(sigma_scan));
+    doc["planner"]["sigma_rate"] = toml_edit::value(round(sigma_rate));
+    std::fs::write(path, doc.to_string()).map_err(|e| err(RobotErrorKind::Io(e.to_string())))
+}
+
+/// The calibration as a text table.
+pub fn calibration_table(c: &Calibration) -> String {
+    let mut s = String::from("   t [s]  legs  along [m]  cross [m]  σ [m]  fit [m]\n");
+    for b in &c.bins {
+        s.push_str(&format!(
+            "{:>8.1} {:>5} {:>10.3} {:>10.3} {:>6.3} {:>8.3}\n",
+            b.time, b.samples, b.along, b.cross, b.sigma, b.fitted
+        ));
+    }
+    s.push_str(&format!(
+        "fit: σ(t) = {:.4} m + {:.5} m/s · t (largest residual {:.3} m)\n",
+        c.sigma_scan, c.sigma_rate, c.max_residual
+    ));
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn line_fit_recovers_a_line_and_keeps_the_intercept_non_negative() {
+        let pts: Vec<(f64, f64)> = (0..10).map(|k| (k as f64, 0.02 + 0.01 * k as f64)).collect();
+        let (a, b) = fit_line(&pts);
+        assert!((a - 0.02).abs() < 1e-12 && (b - 0.01).abs() < 1e-12);
+        let pts = [(1.0, 0.0), (2.0, 0.5), (3.0, 1.0)];
+        let (a, b) = fit_line(&pts);
+        assert_eq!(a, 0.0);
+        assert!(b > 0.0);
+    }
+
+    #[test]
+    fn writing_the_model_keeps_comments_and_other_keys() {
+        let dir = std::env::temp_dir().join(format!("bliss-calib-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("r.toml");
+        std::fs::write(&p, "# my robot\nscale = 0.5\n\n[planner]\nsigma_scan = 0.1 # old\n").unwrap();
+        write_planner_model(&p, 0.0312, 0.012346).unwrap();
+        let text = std::fs::read_to_string(&p).unwrap();
+        assert!(text.starts_with("# my robot\nscale = 0.5"), "{text}");
+        let v: toml::Value = toml::from_str(&text).unwrap();
+        assert_eq!(v["planner"]["sigma_scan"].as_float(), Some(0.0312));
+        assert_eq!(v["planner"]["sigma_rate"].as_float(), Some(0.01235));
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}

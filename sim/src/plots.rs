@@ -85,7 +85,10 @@ fn distinct<'a>(rows: &'a [Summary], key: impl Fn(&'a Summary) -> &'a str) -> Ve
 fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, rows: &[Summary], q: Quantity) -> Result<(), String> {
     let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
     root.fill(&WHITE).map_err(e)?;
-    let title = format!("{} against Δc (MILP; lines: plants; bars: 95 % CI or ± 1 sd)", q.file_stem());
+    let title = format!(
+        "{} against Δc (MILP; lines: plants; bars: 95 % CI or ± 1 sd)",
+        q.file_stem()
+    );
     let root = root.titled(&title, ("sans-serif", 22)).map_err(e)?;
     let worlds = distinct(rows, |r| r.world.as_str());
     let semantics = distinct(rows, |r| r.risk_semantics.as_str());
@@ -97,7 +100,10 @@ fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, rows: &[Summary], q: Q
     for (wi, world) in worlds.iter().enumerate() {
         for (si, sem) in semantics.iter().enumerate() {
             let area = &panels[wi * semantics.len() + si];
-            let cell: Vec<&Summary> = rows.iter().filter(|r| r.world == *world && r.risk_semantics == *sem).collect();
+            let cell: Vec<&Summary> = rows
+                .iter()
+                .filter(|r| r.world == *world && r.risk_semantics == *sem)
+                .collect();
             let values: Vec<(f64, f64, f64)> = cell.iter().map(|r| q.value(r)).filter(|v| v.0.is_finite()).collect();
             let mut y_hi = values.iter().map(|v| v.2).fold(0.0, f64::max);
             if q == Quantity::CollisionRate {
@@ -146,7 +152,10 @@ fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, rows: &[Summary], q: Q
                     .label(*plant)
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
                 chart
-                    .draw_series(pts.iter().map(|&(x, v)| ErrorBar::new_vertical(x, v.1.max(0.0), v.0, v.2, c, 6)))
+                    .draw_series(
+                        pts.iter()
+                            .map(|&(x, v)| ErrorBar::new_vertical(x, v.1.max(0.0), v.0, v.2, c, 6)),
+                    )
                     .map_err(e)?;
                 chart
                     .draw_series(pts.iter().map(|&(x, v)| Circle::new((x, v.0), 3, c.filled())))

@@ -38,7 +38,11 @@ impl Proportion {
         Self {
             events,
             trials,
-            rate: if trials == 0 { f64::NAN } else { events as f64 / trials as f64 },
+            rate: if trials == 0 {
+                f64::NAN
+            } else {
+                events as f64 / trials as f64
+            },
             confidence,
             lower,
             upper,
@@ -76,7 +80,10 @@ mod tests {
     fn wilson_matches_published_values() {
         // Newcombe (1998), table I: 81/263 → 0.2553 .. 0.3662 at 95 %.
         let p = Proportion::new(81, 263, 0.95);
-        assert!((p.lower - 0.2553).abs() < 5e-4 && (p.upper - 0.3662).abs() < 5e-4, "{p:?}");
+        assert!(
+            (p.lower - 0.2553).abs() < 5e-4 && (p.upper - 0.3662).abs() < 5e-4,
+            "{p:?}"
+        );
         // 0 of 10: [0, 0.2775].
         let p = Proportion::new(0, 10, 0.95);
         assert_eq!(p.lower, 0.0);

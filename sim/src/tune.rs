@@ -122,7 +122,9 @@ pub fn bisect_largest(candidates: &[f64], mut meets: impl FnMut(f64) -> bool) ->
 
 /// The smallest number of collision-free episodes whose upper bound meets `target`.
 pub fn episodes_needed(target: f64, confidence: f64) -> usize {
-    (1..100_000).find(|&n| Proportion::upper_bound(0, n, confidence) <= target).unwrap_or(100_000)
+    (1..100_000)
+        .find(|&n| Proportion::upper_bound(0, n, confidence) <= target)
+        .unwrap_or(100_000)
 }
 
 #[cfg(test)]

@@ -85,9 +85,16 @@ pub fn sweep_command(a: SweepArgs) -> Result<()> {
     let csv = a.out.join("sweep.csv");
     std::fs::write(&csv, summaries_csv(&rows)).with_context(|| format!("cannot write {}", csv.display()))?;
     let json = a.out.join("sweep.json");
-    std::fs::write(&json, serde_json::to_string_pretty(&rows)?).with_context(|| format!("cannot write {}", json.display()))?;
+    std::fs::write(&json, serde_json::to_string_pretty(&rows)?)
+        .with_context(|| format!("cannot write {}", json.display()))?;
     let plots = sweep_plots(&rows, &a.out)?;
-    println!("wrote {}, {} and {} plots in {}", csv.display(), json.display(), plots.len(), a.out.display());
+    println!(
+        "wrote {}, {} and {} plots in {}",
+        csv.display(),
+        json.display(),
+        plots.len(),
+        a.out.display()
+    );
     Ok(())
 }
 
@@ -114,7 +121,8 @@ pub fn calibrate_command(a: CalibrateArgs) -> Result<()> {
         robot.params.planner.sigma_scan, robot.params.planner.sigma_rate
     );
     if let Some(p) = &a.json {
-        std::fs::write(p, serde_json::to_string_pretty(&c)?).with_context(|| format!("cannot write {}", p.display()))?;
+        std::fs::write(p, serde_json::to_string_pretty(&c)?)
+            .with_context(|| format!("cannot write {}", p.display()))?;
     }
     if a.write {
         write_planner_model(Path::new(&a.robot), c.sigma_scan, c.sigma_rate)?;
@@ -177,13 +185,17 @@ pub fn tune_command(a: TuneArgs) -> Result<()> {
             );
         }
         match r.chosen {
-            Some(c) => println!("=> use Δc = {c} on {} (largest candidate that meets the target)", r.world),
+            Some(c) => println!(
+                "=> use Δc = {c} on {} (largest candidate that meets the target)",
+                r.world
+            ),
             None => println!("=> no candidate meets the target on {} with {} runs", r.world, a.runs),
         }
         results.push(r);
     }
     if let Some(p) = &a.json {
-        std::fs::write(p, serde_json::to_string_pretty(&results)?).with_context(|| format!("cannot write {}", p.display()))?;
+        std::fs::write(p, serde_json::to_string_pretty(&results)?)
+            .with_context(|| format!("cannot write {}", p.display()))?;
     }
     Ok(())
 }

@@ -346,4 +346,3 @@ fn print_episode(world: &World, r: &RunOutcome) {
     println!("goal error     {:.3} m (true position)", r.final_goal_error);
     println!("seed           {}", r.seed);
 }
-

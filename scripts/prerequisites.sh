@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs what building bliss needs and a fresh machine may lack: cmake and libclang
-# (bindgen) for the bundled HiGHS solver. Idempotent: does nothing when both are present.
+# (bindgen) for the bundled HiGHS solver, fontconfig and a font for the PNG plots.
+# Idempotent: does nothing when all are present.
 set -euo pipefail
 
 need=()
@@ -8,6 +9,13 @@ command -v cmake >/dev/null 2>&1 || need+=(cmake)
 # bindgen needs libclang itself (libclang-cpp, which some images carry, is not enough).
 if ! dpkg -s libclang-dev >/dev/null 2>&1; then
   need+=(libclang-dev)
+fi
+# plotters finds fonts through fontconfig (built against it, so the -dev package).
+if ! dpkg -s libfontconfig1-dev >/dev/null 2>&1; then
+  need+=(libfontconfig1-dev pkg-config)
+fi
+if ! dpkg -s fonts-dejavu-core >/dev/null 2>&1; then
+  need+=(fonts-dejavu-core)
 fi
 if [ ${#need[@]} -eq 0 ]; then
   exit 0

@@ -131,3 +131,16 @@ fn optimistic_model_shows_up_as_collisions() {
     assert!(runs.iter().any(|r| !r.collisions.is_empty()));
     assert!(runs.iter().all(|r| r.collisions.is_empty() || !r.success));
 }
+
+#[test]
+fn pomdp_episode_reaches_the_goal_on_an_empty_world() {
+    let w = World::from_toml_str(
+        "name = \"empty\"\nstart = [0.0, 0.0]\ngoal = [6.0, 4.0]\nbounds = { min = [-1.0, -1.0], max = [7.0, 5.0] }\n",
+        "<test>",
+    )
+    .unwrap();
+    let r = episode(&w, &bliss_planner::PomdpPlanner, 3);
+    assert_eq!(r.end, bliss_sim::EpisodeEnd::Reached, "{:?}", r.end);
+    assert!(r.success && r.scans >= 1);
+    assert!(r.final_goal_error < 0.5);
+}

@@ -95,6 +95,50 @@ impl Default for TwoStageSettings {
     }
 }
 
+/// POMDP baseline (MCTS with double progressive widening over beliefs) settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PomdpSettings {
+    /// Simulations per planning call (the anytime search stops at this or the time limit).
+    /// Default 4000.
+    pub iterations: usize,
+    /// Wall-clock budget per planning call, s. Default 10.
+    pub time_limit: f64,
+    /// Tree depth in steps; below it the roadmap's cost-to-go is the value. Default 40.
+    pub depth: usize,
+    /// UCB exploration constant, s (costs are seconds). Default 50.
+    pub exploration: f64,
+    /// Action widening: a belief node with N visits may try ⌈k·N^α⌉ actions. Defaults
+    /// k = 2, α = 0.5.
+    pub action_k: f64,
+    pub action_alpha: f64,
+    /// State widening of a Scan's outcomes: ⌈k·n^α⌉ sampled post-scan beliefs per Scan
+    /// edge with n visits. Defaults k = 1, α = 0.3.
+    pub state_k: f64,
+    pub state_alpha: f64,
+    /// Cell size of the cost-to-go roadmap from the goal, m. Default 0.1.
+    pub roadmap_resolution: f64,
+    /// Seed of the search's random numbers (scan outcomes, tie breaks). Default 0.
+    pub seed: u64,
+}
+
+impl Default for PomdpSettings {
+    fn default() -> Self {
+        Self {
+            iterations: 4000,
+            time_limit: 10.0,
+            depth: 40,
+            exploration: 50.0,
+            action_k: 2.0,
+            action_alpha: 0.5,
+            state_k: 1.0,
+            state_alpha: 0.3,
+            roadmap_resolution: 0.1,
+            seed: 0,
+        }
+    }
+}
+
 /// All planning parameters. Defaults reproduce the paper's setting (Δc = 0.1, Move 0.5 s,
 /// Scan 100 s) on its 10 m maps.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -132,6 +176,8 @@ pub struct PlannerConfig {
     pub solver: SolverSettings,
     /// Two-stage baseline settings.
     pub two_stage: TwoStageSettings,
+    /// POMDP baseline settings.
+    pub pomdp: PomdpSettings,
 }
 
 impl Default for PlannerConfig {
@@ -152,6 +198,7 @@ impl Default for PlannerConfig {
             uncertainty: UncertaintyModel::default(),
             solver: SolverSettings::default(),
             two_stage: TwoStageSettings::default(),
+            pomdp: PomdpSettings::default(),
         }
     }
 }
@@ -207,6 +254,27 @@ impl PlannerConfig {
         range("solver.threads", s.threads as f64, s.threads >= 1, ">= 1")?;
         let g = self.two_stage.grid_resolution;
         range("two_stage.grid_resolution", g, g > 0.0, "> 0 m")?;
+        let m = &self.pomdp;
+        range("pomdp.iterations", m.iterations as f64, m.iterations >= 1, ">= 1")?;
+        range("pomdp.time_limit", m.time_limit, m.time_limit > 0.0, "> 0 s")?;
+        range("pomdp.depth", m.depth as f64, m.depth >= 1, ">= 1 step")?;
+        range("pomdp.exploration", m.exploration, m.exploration >= 0.0, ">= 0 s")?;
+        range("pomdp.action_k", m.action_k, m.action_k > 0.0, "> 0")?;
+        range(
+            "pomdp.action_alpha",
+            m.action_alpha,
+            (0.0..=1.0).contains(&m.action_alpha),
+            "in [0, 1]",
+        )?;
+        range("pomdp.state_k", m.state_k, m.state_k > 0.0, "> 0")?;
+        range(
+            "pomdp.state_alpha",
+            m.state_alpha,
+            (0.0..=1.0).contains(&m.state_alpha),
+            "in [0, 1]",
+        )?;
+        let rr = m.roadmap_resolution;
+        range("pomdp.roadmap_resolution", rr, rr > 0.0, "> 0 m")?;
         if let Some(h) = self.horizon {
             range("horizon", h as f64, h >= 1, ">= 1 step")?;
         }

@@ -163,6 +163,48 @@ impl Grid {
     }
 }
 
+impl Grid {
+    /// Path length from every cell to the cell of `goal` over 8-connected enterable cells
+    /// (Dijkstra; ∞ where unreachable). `enter(cell)` says whether a cell may be crossed;
+    /// the goal cell always may. Diagonal steps need both side cells enterable.
+    pub fn distance_field(&self, goal: Vec2, enter: impl Fn(usize) -> bool) -> Vec<f64> {
+        let g = self.cell_of(goal);
+        let n = self.cells();
+        let mut dist = vec![f64::INFINITY; n];
+        let mut heap = BinaryHeap::new();
+        dist[g] = (self.center(g) - goal).norm();
+        heap.push(Open { f: dist[g], cell: g });
+        while let Some(Open { f, cell }) = heap.pop() {
+            if f > dist[cell] {
+                continue;
+            }
+            let (ci, cj) = ((cell % self.nx) as i64, (cell / self.nx) as i64);
+            for (di, dj) in [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)] {
+                let (ni, nj) = (ci + di, cj + dj);
+                if ni < 0 || nj < 0 || ni >= self.nx as i64 || nj >= self.ny as i64 {
+                    continue;
+                }
+                let next = nj as usize * self.nx + ni as usize;
+                if !enter(next) {
+                    continue;
+                }
+                let diagonal = di != 0 && dj != 0;
+                if diagonal
+                    && !(enter(cj as usize * self.nx + ni as usize) && enter(nj as usize * self.nx + ci as usize))
+                {
+                    continue;
+                }
+                let d = f + if diagonal { std::f64::consts::SQRT_2 } else { 1.0 } * self.resolution;
+                if d < dist[next] {
+                    dist[next] = d;
+                    heap.push(Open { f: d, cell: next });
+                }
+            }
+        }
+        dist
+    }
+}
+
 /// Shortest path from `start` to `goal` avoiding `obstacles` (already grown by whatever
 /// margin the caller wants) inside `bounds`, or `None` when none exists at this
 /// `resolution`. The start and goal cells are always allowed, so a start that sits inside

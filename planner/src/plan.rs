@@ -119,6 +119,9 @@ pub struct SolveStats {
     pub rows: usize,
     /// Final relative MIP gap (0 when proven optimal; NaN when not applicable).
     pub gap: f64,
+    /// Search iterations (tree-search planners; 0 otherwise).
+    #[serde(default)]
+    pub iterations: usize,
 }
 
 /// What a planner returns.

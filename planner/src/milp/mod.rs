@@ -123,6 +123,7 @@ impl Planner for MilpPlanner {
             continuous: f.model.columns.len() - f.model.binaries(),
             rows: f.model.rows.len(),
             gap: f64::NAN,
+            iterations: 0,
         };
         if f.unreachable {
             stats.wall_time = t0.elapsed().as_secs_f64();

@@ -255,6 +255,9 @@ pub enum PlannerKind {
     Milp,
     /// A* path then greedy scan scheduling (the paper's first baseline).
     TwoStage,
+    /// MCTS with double progressive widening over beliefs, with a cost-to-go roadmap from
+    /// the goal (the paper's second baseline).
+    Pomdp,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]

@@ -7,7 +7,7 @@ mod run;
 
 use anyhow::{Context, Result};
 use bliss_planner::generator::{random_world, RandomWorldParams};
-use bliss_planner::{MilpPlanner, Planner, TwoStagePlanner, World};
+use bliss_planner::{MilpPlanner, Planner, PomdpPlanner, TwoStagePlanner, World};
 use bliss_sim::bench::{bench_table, run_bench};
 use clap::Parser;
 
@@ -36,6 +36,7 @@ pub(crate) fn planner_of(kind: PlannerKind) -> Box<dyn Planner> {
     match kind {
         PlannerKind::Milp => Box::new(MilpPlanner),
         PlannerKind::TwoStage => Box::new(TwoStagePlanner),
+        PlannerKind::Pomdp => Box::new(PomdpPlanner),
     }
 }
 

@@ -320,14 +320,17 @@ fn print_episode(world: &World, r: &RunOutcome) {
     );
     println!("CT             {:.3} s over {} planning calls", r.compute_time, r.plans);
     for (i, p) in r.plan_log.iter().enumerate() {
+        let size = if p.stats.iterations > 0 {
+            format!("{} search iterations", p.stats.iterations)
+        } else {
+            format!("{} binaries, {} rows", p.stats.binaries, p.stats.rows)
+        };
         println!(
-            "  plan {}: {} in {:.3} s, N = {}, {} binaries, {} rows, objective {:.2} s ({} moves, {} scans)",
+            "  plan {}: {} in {:.3} s, N = {}, {size}, objective {:.2} s ({} moves, {} scans)",
             i + 1,
             p.status,
             p.stats.wall_time,
             p.stats.horizon,
-            p.stats.binaries,
-            p.stats.rows,
             p.objective,
             p.moves,
             p.scans

@@ -96,6 +96,27 @@ impl Grid {
         j * self.nx + i
     }
 
+    /// The 8 neighbours of `cell` inside the grid: (neighbour, step length, and for a
+    /// diagonal step the two side cells it passes between).
+    fn neighbours(&self, cell: usize) -> impl Iterator<Item = (usize, f64, Option<(usize, usize)>)> + '_ {
+        let (ci, cj) = ((cell % self.nx) as i64, (cell / self.nx) as i64);
+        [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)]
+            .into_iter()
+            .filter_map(move |(di, dj)| {
+                let (ni, nj) = (ci + di, cj + dj);
+                if ni < 0 || nj < 0 || ni >= self.nx as i64 || nj >= self.ny as i64 {
+                    return None;
+                }
+                let next = nj as usize * self.nx + ni as usize;
+                if di != 0 && dj != 0 {
+                    let sides = (cj as usize * self.nx + ni as usize, nj as usize * self.nx + ci as usize);
+                    Some((next, std::f64::consts::SQRT_2 * self.resolution, Some(sides)))
+                } else {
+                    Some((next, self.resolution, None))
+                }
+            })
+    }
+
     /// 8-connected A* from the cell of `start` to the cell of `goal`. `enter(cell, cost)`
     /// says whether a cell may be entered with path length `cost` (the start cell is
     /// always allowed); a diagonal move also needs both side cells enterable. Returns the
@@ -119,21 +140,12 @@ impl Grid {
             if cell == g {
                 break;
             }
-            let (ci, cj) = ((cell % self.nx) as i64, (cell / self.nx) as i64);
-            for (di, dj) in [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)] {
-                let (ni, nj) = (ci + di, cj + dj);
-                if ni < 0 || nj < 0 || ni >= self.nx as i64 || nj >= self.ny as i64 {
-                    continue;
-                }
-                let next = nj as usize * self.nx + ni as usize;
-                let diagonal = di != 0 && dj != 0;
-                let cost = best[cell] + if diagonal { std::f64::consts::SQRT_2 } else { 1.0 } * self.resolution;
+            for (next, step, sides) in self.neighbours(cell) {
+                let cost = best[cell] + step;
                 if cost >= best[next] || !(next == g || enter(next, cost)) {
                     continue;
                 }
-                if diagonal {
-                    let side_a = cj as usize * self.nx + ni as usize;
-                    let side_b = nj as usize * self.nx + ci as usize;
+                if let Some((side_a, side_b)) = sides {
                     if !(enter(side_a, cost) && enter(side_b, cost)) {
                         continue;
                     }
@@ -178,23 +190,11 @@ impl Grid {
             if f > dist[cell] {
                 continue;
             }
-            let (ci, cj) = ((cell % self.nx) as i64, (cell / self.nx) as i64);
-            for (di, dj) in [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)] {
-                let (ni, nj) = (ci + di, cj + dj);
-                if ni < 0 || nj < 0 || ni >= self.nx as i64 || nj >= self.ny as i64 {
+            for (next, step, sides) in self.neighbours(cell) {
+                if !enter(next) || sides.is_some_and(|(a, b)| !(enter(a) && enter(b))) {
                     continue;
                 }
-                let next = nj as usize * self.nx + ni as usize;
-                if !enter(next) {
-                    continue;
-                }
-                let diagonal = di != 0 && dj != 0;
-                if diagonal
-                    && !(enter(cj as usize * self.nx + ni as usize) && enter(nj as usize * self.nx + ci as usize))
-                {
-                    continue;
-                }
-                let d = f + if diagonal { std::f64::consts::SQRT_2 } else { 1.0 } * self.resolution;
+                let d = f + step;
                 if d < dist[next] {
                     dist[next] = d;
                     heap.push(Open { f: d, cell: next });

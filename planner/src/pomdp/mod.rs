@@ -12,7 +12,8 @@
 //! - Anytime: stops at `pomdp.iterations` simulations or `pomdp.time_limit` seconds.
 //!
 //! The returned plan is the tree's most visited action sequence up to its first Scan (the
-//! episode re-plans from the scan's real outcome), completed from there to the goal set
+//! episode re-plans from the scan's real outcome) or until the tree has too few visits to
+//! trust, completed from there to the goal set
 //! along the roadmap (scans inserted where a step would break the chance constraint), so
 //! that it is a whole plan the verifier can check. A plan the verifier rejects is returned
 //! with status `no-solution`, never as a plan to execute.
@@ -31,6 +32,10 @@ use crate::world::World;
 
 use self::roadmap::Roadmap;
 use self::search::{Action, Search};
+
+/// The plan follows the tree while its best action has at least this many visits; below
+/// that the roadmap completion takes over.
+pub const TRUSTED_VISITS: u32 = 10;
 
 /// MCTS-DPW over beliefs with a roadmap value.
 #[derive(Debug, Clone, Copy, Default)]
@@ -79,9 +84,13 @@ fn extract_plan(search: &Search, world: &World, belief: &Belief, horizon: usize)
     let (mut mean, mut tau) = (belief.position, belief.time_since_scan);
     let mut id = 0;
     while !search.in_goal(mean, tau) && steps.len() < horizon {
-        let Some((action, child, _)) = search.best(id) else {
+        let Some((action, child, _, visits)) = search.best(id) else {
             break;
         };
+        if visits < TRUSTED_VISITS {
+            // Too few simulations below here to trust the tree's choice.
+            break;
+        }
         match action {
             Action::Move(d) => {
                 mean = mean + d;

@@ -269,16 +269,16 @@ impl<'a> Search<'a> {
         total
     }
 
-    /// The most visited action at node `id`, its child reached most often, and the action's
-    /// mean cost.
-    pub fn best(&self, id: usize) -> Option<(Action, usize, f64)> {
+    /// The most visited action at node `id`, its child reached most often, the action's
+    /// mean cost and its visits.
+    pub fn best(&self, id: usize) -> Option<(Action, usize, f64, u32)> {
         let edges = &self.nodes[id].edges;
         let e = edges
             .iter()
             .filter(|e| e.visits > 0)
             .max_by(|a, b| a.visits.cmp(&b.visits).then(b.total.total_cmp(&a.total)))?;
         let child = e.children.iter().max_by_key(|c| c.1).map(|c| c.0)?;
-        Some((e.action, child, e.total / e.visits as f64))
+        Some((e.action, child, e.total / e.visits as f64, e.visits))
     }
 
     pub fn belief(&self, id: usize) -> (Vec2, f64) {

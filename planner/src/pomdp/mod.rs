@@ -77,7 +77,8 @@ impl Planner for PomdpPlanner {
     }
 }
 
-/// The tree's best action sequence up to its first Scan, completed along the roadmap.
+/// The tree's best action sequence up to its first Scan, completed along the roadmap; if
+/// that cannot be completed within the horizon, the roadmap's plan from the root.
 fn extract_plan(search: &Search, world: &World, belief: &Belief, horizon: usize) -> Option<Plan> {
     let cfg = &world.planner;
     let mut steps = Vec::new();
@@ -110,13 +111,48 @@ fn extract_plan(search: &Search, world: &World, belief: &Belief, horizon: usize)
             }
         }
     }
-    // Completion along the roadmap: the feasible move that gets closest to the goal, a scan
-    // when no move makes progress safely (or in the goal's neighbourhood with σ too large).
+    let steps = complete(search, world, steps, mean, tau, horizon).or_else(|| {
+        complete(
+            search,
+            world,
+            Vec::new(),
+            belief.position,
+            belief.time_since_scan,
+            horizon,
+        )
+    })?;
+    let objective = steps
+        .iter()
+        .map(|s| match s {
+            Step::Move { .. } => cfg.step_time,
+            Step::Scan => cfg.scan_time,
+        })
+        .sum();
+    Some(Plan {
+        start: *belief,
+        steps,
+        horizon,
+        objective,
+    })
+}
+
+/// Extends `steps` (which end at `mean`, `tau`) into the goal set along the roadmap: each
+/// step the feasible move that brings the roadmap distance down the most, a scan when no
+/// move makes progress safely (or near the goal with σ still too large). `None` when stuck
+/// right after a scan or past the horizon.
+fn complete(
+    search: &Search,
+    world: &World,
+    mut steps: Vec<Step>,
+    mut mean: crate::geometry::Vec2,
+    mut tau: f64,
+    horizon: usize,
+) -> Option<Vec<Step>> {
+    let cfg = &world.planner;
     while !search.in_goal(mean, tau) {
         if steps.len() >= horizon {
             return None;
         }
-        // The feasible move that brings the roadmap distance down the most.
         let here = search.distance(mean);
         let best = search
             .moves(mean, tau)
@@ -140,19 +176,7 @@ fn extract_plan(search: &Search, world: &World, belief: &Belief, horizon: usize)
             _ => return None,
         }
     }
-    let objective = steps
-        .iter()
-        .map(|s| match s {
-            Step::Move { .. } => cfg.step_time,
-            Step::Scan => cfg.scan_time,
-        })
-        .sum();
-    Some(Plan {
-        start: *belief,
-        steps,
-        horizon,
-        objective,
-    })
+    Some(steps)
 }
 
 #[cfg(test)]

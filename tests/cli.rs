@@ -162,3 +162,13 @@ fn robot_planner_gives_the_point_mass_the_full_body_plans() {
         .unwrap();
     assert!(et > 140.0 && (et % 2.0).abs() < 1e-9, "{out}");
 }
+
+#[test]
+fn pomdp_planner_runs_from_the_command_line() {
+    let o = sim(&["worlds/entrapped.toml", "--plant", "point-mass", "--planner", "pomdp", "--seed", "2"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("search iterations") && out.contains("feasible"), "{out}");
+    let help = sim(&["--help"]);
+    assert!(String::from_utf8_lossy(&help.stdout).contains("pomdp"));
+}

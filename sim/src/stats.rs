@@ -86,7 +86,7 @@ mod tests {
         );
         // 0 of 10: [0, 0.2775].
         let p = Proportion::new(0, 10, 0.95);
-        assert_eq!(p.lower, 0.0);
+        assert!(p.lower.abs() < 1e-12);
         assert!((p.upper - 0.2775).abs() < 5e-4);
         assert_eq!(p.to_string(), "0.0 [0.0, 27.8]");
     }

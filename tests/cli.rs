@@ -165,7 +165,15 @@ fn robot_planner_gives_the_point_mass_the_full_body_plans() {
 
 #[test]
 fn pomdp_planner_runs_from_the_command_line() {
-    let o = sim(&["worlds/entrapped.toml", "--plant", "point-mass", "--planner", "pomdp", "--seed", "2"]);
+    let o = sim(&[
+        "worlds/entrapped.toml",
+        "--plant",
+        "point-mass",
+        "--planner",
+        "pomdp",
+        "--seed",
+        "2",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(out.contains("search iterations") && out.contains("feasible"), "{out}");

@@ -95,8 +95,8 @@ fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, rows: &[Summary], q: Q
     let plants = distinct(rows, |r| r.plant.as_str());
     let panels = root.split_evenly((worlds.len(), semantics.len()));
     let risks: Vec<f64> = rows.iter().map(|r| r.risk).collect();
-    let x_lo = risks.iter().copied().fold(f64::INFINITY, f64::min) * 0.8;
-    let x_hi = risks.iter().copied().fold(0.0, f64::max) * 1.25;
+    let x_lo = 0.0;
+    let x_hi = risks.iter().copied().fold(0.0, f64::max) * 1.1;
     for (wi, world) in worlds.iter().enumerate() {
         for (si, sem) in semantics.iter().enumerate() {
             let area = &panels[wi * semantics.len() + si];
@@ -115,22 +115,20 @@ fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, rows: &[Summary], q: Q
                 .margin(8)
                 .x_label_area_size(32)
                 .y_label_area_size(52)
-                .build_cartesian_2d((x_lo..x_hi).log_scale(), 0.0..y_hi)
+                .build_cartesian_2d(x_lo..x_hi, 0.0..y_hi)
                 .map_err(e)?;
             chart
                 .configure_mesh()
                 .x_desc("Δc")
                 .y_desc(q.axis())
                 .x_label_formatter(&|x| format!("{x:.2}"))
+                .x_labels(6)
+                .light_line_style(WHITE)
                 .draw()
                 .map_err(e)?;
             if q == Quantity::CollisionRate {
-                let diag: Vec<(f64, f64)> = (0..=40)
-                    .map(|k| {
-                        let x = x_lo * (x_hi / x_lo).powf(k as f64 / 40.0);
-                        (x, x.min(y_hi))
-                    })
-                    .collect();
+                let top = x_hi.min(y_hi);
+                let diag = vec![(0.0, 0.0), (top, top)];
                 chart
                     .draw_series(DashedLineSeries::new(diag, 5, 4, BLACK.stroke_width(1)))
                     .map_err(e)?

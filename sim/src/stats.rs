@@ -2,14 +2,20 @@
 //! interval (collision rates from a few dozen episodes need an interval, not just a rate).
 
 use bliss_planner::risk::normal_quantile;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
+
+/// Reads a number that JSON wrote as `null` (serde_json writes NaN so) back as NaN.
+pub fn nan_as_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
 
 /// Events out of trials, with a two-sided Wilson score interval.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Proportion {
     pub events: usize,
     pub trials: usize,
     /// events / trials (NaN without trials).
+    #[serde(deserialize_with = "nan_as_null")]
     pub rate: f64,
     /// Confidence of the interval, e.g. 0.95.
     pub confidence: f64,
@@ -97,6 +103,6 @@ mod tests {
         let up = Proportion::upper_bound(3, 50, 0.95);
         assert!(up < two.upper && up > two.rate);
         assert!(Proportion::lower_bound(3, 50, 0.95) > two.lower);
-        assert_eq!(Proportion::new(0, 0, 0.95).rate.is_nan(), true);
+        assert!(Proportion::new(0, 0, 0.95).rate.is_nan());
     }
 }

@@ -1,15 +1,17 @@
 //! Statistics over a batch: the paper's Table II columns (SR, ET, CT) and more.
 
 use bliss_planner::PlannerConfig;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::episode::{EpisodeEnd, RunOutcome};
-use crate::stats::Proportion;
+use crate::stats::{nan_as_null, Proportion};
 
 /// Mean and sample standard deviation.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MeanSd {
+    #[serde(deserialize_with = "nan_as_null")]
     pub mean: f64,
+    #[serde(deserialize_with = "nan_as_null")]
     pub sd: f64,
     pub n: usize,
 }
@@ -47,7 +49,7 @@ impl std::fmt::Display for MeanSd {
 }
 
 /// One row of the results table: a planner on a world with a plant.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     pub world: String,
     pub planner: String,
@@ -58,6 +60,7 @@ pub struct Summary {
     pub risk_semantics: String,
     pub runs: usize,
     /// Success rate: reached the goal without collision, %.
+    #[serde(deserialize_with = "nan_as_null")]
     pub success_rate: f64,
     /// Runs with at least one collision.
     pub collided_runs: usize,

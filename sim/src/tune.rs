@@ -140,7 +140,7 @@ mod tests {
                 calls += 1;
                 x <= threshold
             });
-            let want = c.iter().copied().filter(|&x| x <= threshold).last();
+            let want = c.iter().copied().rfind(|&x| x <= threshold);
             assert_eq!(got, want, "threshold {threshold}");
             assert!(calls <= 3, "{calls} evaluations for 7 candidates");
         }

@@ -76,8 +76,11 @@ pub struct GateArgs {
 #[derive(Debug, Args)]
 pub struct SweepArgs {
     /// World files.
-    #[arg(value_name = "WORLD", required = true)]
+    #[arg(value_name = "WORLD", required_unless_present = "from_json")]
     pub worlds: Vec<PathBuf>,
+    /// Re-draw the table and plots of a saved sweep (its sweep.json) instead of running one.
+    #[arg(long)]
+    pub from_json: Option<PathBuf>,
     /// Δc values.
     #[arg(long, value_delimiter = ',', default_values_t = bliss_sim::sweep::DEFAULT_RISKS)]
     pub risks: Vec<f64>,

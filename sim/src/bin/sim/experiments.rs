@@ -49,6 +49,15 @@ fn check_unit_interval(name: &str, v: f64) -> Result<()> {
 }
 
 pub fn sweep_command(a: SweepArgs) -> Result<()> {
+    if let Some(path) = &a.from_json {
+        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+        let rows: Vec<bliss_sim::Summary> =
+            serde_json::from_str(&text).with_context(|| format!("{}: not a sweep.json", path.display()))?;
+        print!("{}", eval_table(&rows));
+        let plots = sweep_plots(&rows, &a.out)?;
+        println!("wrote {} plots in {}", plots.len(), a.out.display());
+        return Ok(());
+    }
     if a.runs == 0 || a.risks.is_empty() || a.plants.is_empty() || a.semantics.is_empty() {
         bail!("--runs, --risks, --plants and --semantics must not be empty");
     }
@@ -74,10 +83,13 @@ pub fn sweep_command(a: SweepArgs) -> Result<()> {
     };
     let bar = progress_bar(spec.episodes(worlds.len()), "sweep");
     let rows = run_sweep(&worlds, robot, &spec, &EpisodeSettings::default(), Some(&bar), |s| {
-        bar.println(format!(
-            "{} {} {} Δc {}: collisions {}",
-            s.world, s.plant, s.risk_semantics, s.risk, s.collision_rate
-        ))
+        // Each finished cell, also when stderr is not a terminal (long unattended sweeps).
+        bar.suspend(|| {
+            eprintln!(
+                "{} {} {} Δc {}: collisions {}, ET {:.1}, CT {:.2}",
+                s.world, s.plant, s.risk_semantics, s.risk, s.collision_rate, s.execution_time, s.compute_time
+            )
+        })
     })?;
     bar.finish_and_clear();
     print!("{}", eval_table(&rows));
@@ -99,7 +111,7 @@ pub fn sweep_command(a: SweepArgs) -> Result<()> {
 }
 
 pub fn calibrate_command(a: CalibrateArgs) -> Result<()> {
-    if a.legs == 0 || !(a.leg_time > 0.0) || !(a.turn_sigma >= 0.0) {
+    if a.legs == 0 || a.leg_time.is_nan() || a.leg_time <= 0.0 || a.turn_sigma.is_nan() || a.turn_sigma < 0.0 {
         bail!("--legs must be >= 1, --leg-time > 0 and --turn-sigma >= 0");
     }
     set_jobs(a.jobs)?;

@@ -204,3 +204,25 @@ fn tune_reports_every_evaluated_candidate_and_its_choice() {
     assert_eq!(bad.status.code(), Some(1));
     assert!(stderr(&bad).contains("--target must be in (0, 1)"));
 }
+
+#[test]
+fn gate_options_out_of_range_are_errors_not_panics() {
+    for (flag, arg) in [("--confidence", "--confidence=1.5"), ("--target", "--target=-0.2")] {
+        let o = sim(&[
+            "eval",
+            "worlds/standard.toml",
+            "--plant",
+            "point-mass",
+            "--runs",
+            "1",
+            "--gate",
+            arg,
+        ]);
+        assert_eq!(o.status.code(), Some(1), "{arg}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains(flag) && !stderr(&o).contains("panicked"),
+            "{}",
+            stderr(&o)
+        );
+    }
+}

@@ -20,7 +20,8 @@ pub struct PhysicsBenchRow {
     /// Wall time of the whole episode part (physics, drive, controller, odometry, monitor), s.
     pub wall: f64,
     pub steps: u64,
-    /// Steps that ended with the body touching the wall.
+    /// Steps of the moves during which the body touched the wall (a move's steps count
+    /// whole when it touched at any time).
     pub contact_steps: u64,
 }
 
@@ -93,10 +94,10 @@ pub fn physics_bench_table(robot: &Robot, rows: &[PhysicsBenchRow]) -> String {
         robot.model.junctions.len(),
         robot.params.physics.dt
     );
-    s.push_str("repeat  simulated s    wall s   steps   µs/step  × real time  steps in wall contact\n");
+    s.push_str("repeat  simulated s    wall s   steps   µs/step  × real time  steps in moves touching the wall\n");
     for r in rows {
         s.push_str(&format!(
-            "{:>6} {:>12.1} {:>9.3} {:>7} {:>9.1} {:>12.0} {:>22}\n",
+            "{:>6} {:>12.1} {:>9.3} {:>7} {:>9.1} {:>12.0} {:>32}\n",
             r.repeat,
             r.simulated,
             r.wall,

@@ -249,8 +249,7 @@ impl FullBodyPlant {
         let turned = (head_yaw_after - head_yaw_before + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
             - std::f64::consts::PI;
         let yaw_rate = turned / dt;
-        let readings = vec![u; ep.scene.bodies.len()];
-        let speed = ep.odometry.speed_reading(&readings, &mut ep.rng);
+        let speed = ep.odometry.speed_reading(u, ep.scene.bodies.len(), &mut ep.rng);
         ep.odometry.step(dt, yaw_rate, speed, &mut ep.rng);
         ep.time += dt;
         // Observers.
@@ -276,30 +275,24 @@ impl FullBodyPlant {
     }
 
     fn log_tick(&mut self, force: bool) {
-        if self.log.is_none() {
+        let Some(mut log) = self.log.take() else {
             return;
-        }
-        let (time, due) = {
-            let ep = self.ep();
-            (ep.time, force || ep.time + 1e-9 >= ep.next_log_time)
         };
-        if !due {
-            return;
+        let ep = self.ep();
+        let time = ep.time;
+        if force || time + 1e-9 >= ep.next_log_time {
+            log.robot(time, &self.robot, &self.link_names, &self.snapshot().poses);
+            log.estimate(
+                time,
+                self.estimate(),
+                self.estimated_heading(),
+                self.truth(),
+                self.sensor_height(),
+            );
+            let next = time + 1.0 / self.robot.params.physics.log_rate;
+            self.episode.as_mut().unwrap().next_log_time = next;
         }
-        let snap = self.snapshot();
-        let poses = snap.poses;
-        let est = self.estimate();
-        let est_heading = self.estimated_heading();
-        let truth = self.truth();
-        let sensor_h = self.sensor_height();
-        let robot = self.robot.clone();
-        let names = self.link_names.clone();
-        let ep = self.episode.as_mut().unwrap();
-        ep.next_log_time = time + 1.0 / robot.params.physics.log_rate;
-        if let Some(log) = &mut self.log {
-            log.robot(time, &robot, &names, &poses);
-            log.estimate(time, est, est_heading, truth, sensor_h);
-        }
+        self.log = Some(log);
     }
 
     /// Steps `n` times with pitch targets ramped from `from` to `to`, speed zero.

@@ -1,6 +1,7 @@
 //! Proprioceptive odometry: dead reckoning of the head's reference point from the screws'
-//! rate readings (speed) and a yaw gyro on the head (heading), and the body's estimated
-//! shape from the joint encoders. It never sees rapier's true pose except through a scan.
+//! rate readings (speed) and a yaw gyro on the head (heading). It never sees rapier's true
+//! pose except through a scan. (The joint encoders are read by `FullBodyPlant::encoders`;
+//! the pose estimate does not use them.)
 //!
 //! Error sources, all real for a screw snake on ice: slip (the drive's true ground speed
 //! differs from `speed_factor × thread speed`, more so under load, in turns and in contact),
@@ -46,16 +47,16 @@ impl Odometry {
         self.heading = heading;
     }
 
-    /// Speed the odometry infers from the screws' thread speeds (one per segment), m/s.
-    pub fn speed_reading(&self, thread_speeds: &[f64], rng: &mut ChaCha8Rng) -> f64 {
-        if thread_speeds.is_empty() {
+    /// Speed the odometry infers from `screws` rate readings, all commanded to thread speed
+    /// `thread_speed` and each read with its own noise, m/s.
+    pub fn speed_reading(&self, thread_speed: f64, screws: usize, rng: &mut ChaCha8Rng) -> f64 {
+        if screws == 0 {
             return 0.0;
         }
-        let sum: f64 = thread_speeds
-            .iter()
-            .map(|u| u * (1.0 + self.params.speed_noise * rng.sample::<f64, _>(StandardNormal)))
+        let sum: f64 = (0..screws)
+            .map(|_| thread_speed * (1.0 + self.params.speed_noise * rng.sample::<f64, _>(StandardNormal)))
             .sum();
-        self.params.speed_factor * sum / thread_speeds.len() as f64
+        self.params.speed_factor * sum / screws as f64
     }
 
     /// Integrates one time step: `true_yaw_rate` is what the gyro senses (the head's yaw
@@ -92,7 +93,7 @@ mod tests {
         let rate = 0.5;
         let steps = (std::f64::consts::FRAC_PI_2 / rate / dt).round() as usize;
         for _ in 0..steps {
-            let v = o.speed_reading(&[0.5, 0.5], &mut rng);
+            let v = o.speed_reading(0.5, 2, &mut rng);
             o.step(dt, rate, v, &mut rng);
         }
         let turned = steps as f64 * rate * dt;

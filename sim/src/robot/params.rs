@@ -18,7 +18,7 @@ pub struct RobotParams {
     /// URDF file, relative to the parameter file. Default `eels.urdf`.
     pub urdf: String,
     /// Geometric scale applied to the URDF: lengths × s, masses × s³, inertias × s⁵,
-    /// joint efforts × s⁴. Default 0.5 (EELS 1.0 is 4.4 m; the paper's maps are 10 m).
+    /// joint efforts × s⁴. Default 0.5 (the URDF is 4.32 m long; the paper's maps are 10 m).
     pub scale: f64,
     /// URDF link whose frame is the scan sensor. Default `scan_sensor`.
     pub sensor_link: String,

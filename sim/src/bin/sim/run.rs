@@ -108,6 +108,14 @@ pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
             .build_global()
             .context("thread pool")?;
     }
+    if let Mode::Eval(g) = &mode {
+        if !(g.confidence > 0.0 && g.confidence < 1.0) {
+            bail!("--confidence must be in (0, 1), got {}", g.confidence);
+        }
+        if let Some(t) = g.target.filter(|t| !(0.0..=1.0).contains(t)) {
+            bail!("--target must be in [0, 1], got {t}");
+        }
+    }
     let settings = EpisodeSettings::default();
     let started = Instant::now();
     let params = PointMassParams {

@@ -58,25 +58,66 @@ impl UncertaintyModel {
     }
 }
 
+/// How the MILP planner searches its formulation (both are exact: same optimum).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum MilpAlgorithm {
+    /// One MILP per scan count S = S_min, S_min+1, … with Σ sₖ = S fixed, each on the
+    /// horizon that can still beat the best plan so far, until the next count's lower bound
+    /// (S·T_scan + the fewest moves) reaches the best plan. The scan count is what the LP
+    /// relaxation of the edge formulation cannot see; fixing it makes every stage's bound
+    /// tight.
+    #[default]
+    ScanStaged,
+    /// The edge formulation solved as one MILP (the formulation of issue 2), for
+    /// comparison.
+    Monolithic,
+}
+
+impl std::fmt::Display for MilpAlgorithm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            MilpAlgorithm::ScanStaged => "scan-staged",
+            MilpAlgorithm::Monolithic => "monolithic",
+        })
+    }
+}
+
 /// MILP solver (HiGHS) settings.
+///
+/// Results are decided by deterministic work limits (`node_limit`), never by the clock:
+/// the same inputs give the same plan on any machine. `time_limit` is only a safety net;
+/// when it fires the report says `time-limit`, and that result may depend on the machine.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SolverSettings {
-    /// Wall-clock limit per solve, s. Default 60. On expiry the best incumbent (if any) is
-    /// returned with status `TimeLimit`.
+    /// Wall-clock safety net per planning call, s. Default 60. On expiry the best plan so
+    /// far (if any) is returned with status `time-limit`.
     pub time_limit: f64,
+    /// Branch-and-bound nodes per MILP solve (HiGHS `mip_max_nodes`): the deterministic
+    /// work limit. Default 5000. On expiry the best plan so far (if any) is returned with
+    /// status `node-limit` and its proven gap.
+    pub node_limit: u64,
     /// Relative MIP gap at which the solve stops. Default 1e-4.
     pub mip_gap: f64,
     /// Solver threads. Default 1 (as fast as 2 on this problem, and deterministic).
     pub threads: u32,
+    /// Search strategy. Default `scan-staged`.
+    pub algorithm: MilpAlgorithm,
+    /// Scan-staged only: start at the scan count proven necessary by the grid relaxation
+    /// (`milp::relaxation`) instead of trying every smaller count. Default true.
+    pub scan_bound: bool,
 }
 
 impl Default for SolverSettings {
     fn default() -> Self {
         Self {
             time_limit: 60.0,
+            node_limit: 5_000,
             mip_gap: 1e-4,
             threads: 1,
+            algorithm: MilpAlgorithm::ScanStaged,
+            scan_bound: true,
         }
     }
 }
@@ -252,6 +293,7 @@ impl PlannerConfig {
             "in [0, 1)",
         )?;
         range("solver.threads", s.threads as f64, s.threads >= 1, ">= 1")?;
+        range("solver.node_limit", s.node_limit as f64, s.node_limit >= 1, ">= 1")?;
         let g = self.two_stage.grid_resolution;
         range("two_stage.grid_resolution", g, g > 0.0, "> 0 m")?;
         let m = &self.pomdp;

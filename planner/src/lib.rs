@@ -23,7 +23,7 @@ pub mod two_stage;
 pub mod verify;
 pub mod world;
 
-pub use config::{PlannerConfig, PomdpSettings, RiskSemantics, SolverSettings, UncertaintyModel};
+pub use config::{MilpAlgorithm, PlannerConfig, PomdpSettings, RiskSemantics, SolverSettings, UncertaintyModel};
 pub use error::{ConfigError, PlannerError, WorldError, WorldErrorKind};
 pub use geometry::{ConvexPolygon, Vec2};
 pub use milp::MilpPlanner;

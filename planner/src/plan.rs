@@ -79,7 +79,11 @@ pub enum PlanStatus {
     Optimal,
     /// Stopped at the configured relative MIP gap.
     WithinGap { gap: f64 },
-    /// Time limit hit; the best plan found so far, with its gap.
+    /// The deterministic work limit (branch-and-bound nodes) was reached; the best plan
+    /// found so far, with its proven relative gap. Machine-independent.
+    NodeLimit { gap: f64 },
+    /// The wall-clock safety net fired; the best plan found so far, with its gap. This
+    /// outcome can depend on the machine.
     TimeLimit { gap: f64 },
     /// A plan that meets every constraint, from a planner that makes no optimality claim.
     Feasible,
@@ -93,13 +97,18 @@ impl PlanStatus {
     pub fn has_plan(&self) -> bool {
         matches!(
             self,
-            PlanStatus::Optimal | PlanStatus::WithinGap { .. } | PlanStatus::TimeLimit { .. } | PlanStatus::Feasible
+            PlanStatus::Optimal
+                | PlanStatus::WithinGap { .. }
+                | PlanStatus::NodeLimit { .. }
+                | PlanStatus::TimeLimit { .. }
+                | PlanStatus::Feasible
         )
     }
     pub fn label(&self) -> &'static str {
         match self {
             PlanStatus::Optimal => "optimal",
             PlanStatus::WithinGap { .. } => "within-gap",
+            PlanStatus::NodeLimit { .. } => "node-limit",
             PlanStatus::TimeLimit { .. } => "time-limit",
             PlanStatus::Feasible => "feasible",
             PlanStatus::Infeasible => "infeasible",

@@ -105,9 +105,46 @@ pub fn min_scans(world: &World, belief: &Belief) -> usize {
     usize::from(cfg.uncertainty.sigma(belief.time_since_scan + moves * cfg.step_time) > cfg.goal_sigma + 1e-12)
 }
 
-/// Builds the MILP for planning from `belief` in `world` with horizon `n`.
+/// What the model requires of the number of scans Σ sₖ.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ScanCount {
+    /// Σ sₖ ≥ k (a valid cut: k = `min_scans`).
+    AtLeast(usize),
+    /// Σ sₖ = k (one stage of the scan-staged search).
+    Exactly(usize),
+}
+
+/// Builds the MILP for planning from `belief` in `world` with horizon `n` (risk allocated
+/// over `n` steps, at least `min_scans` scans).
 pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
+    build_stage(world, belief, n, n, ScanCount::AtLeast(min_scans(world, belief)), None)
+}
+
+/// Builds the MILP with horizon `n`, the risk allocated as for a plan of `risk_horizon`
+/// steps (so that shortening the horizon does not change κ), and the scan count `scans`.
+/// `tube`, when given, holds a box per step k = 0..=n that every feasible plan's mean
+/// stays in (`relaxation::tube_boxes`); it is intersected with the reachable boxes.
+pub fn build_stage(
+    world: &World,
+    belief: &Belief,
+    n: usize,
+    risk_horizon: usize,
+    scans: ScanCount,
+    tube: Option<&[(Vec2, Vec2)]>,
+) -> Formulation {
     let cfg = &world.planner;
+    let boxes: Vec<(Vec2, Vec2)> = (0..=n)
+        .map(|k| {
+            let (lo, hi) = reachable_box(world, belief.position, k, n, cfg);
+            match tube.and_then(|t| t.get(k)) {
+                Some(&(tlo, thi)) => (
+                    Vec2::new(lo.x.max(tlo.x), lo.y.max(tlo.y)),
+                    Vec2::new(hi.x.min(thi.x), hi.y.min(thi.y)),
+                ),
+                None => (lo, hi),
+            }
+        })
+        .collect();
     let dt = cfg.step_time;
     let model_u = cfg.uncertainty;
     let (sigma0, rate) = (model_u.sigma_scan, model_u.sigma_rate);
@@ -115,7 +152,7 @@ pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
     let tau0 = belief.time_since_scan;
     let tau_max = tau0 + (n + 1) as f64 * dt;
     let polygons: Vec<ConvexPolygon> = world.inflated_polygons();
-    let risk = RiskAllocation::new(cfg, polygons.len(), n);
+    let risk = RiskAllocation::new(cfg, polygons.len(), risk_horizon);
     let kappa = risk.kappa;
     let v = cfg.max_speed;
     let sides = cfg.speed_polygon_sides;
@@ -140,7 +177,7 @@ pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
     let mut abs_y = Vec::new();
     let mut unreachable = false;
     for k in 0..=n {
-        let (blo, bhi) = reachable_box(world, start, k, n, cfg);
+        let (blo, bhi) = boxes[k];
         unreachable |= blo.x > bhi.x || blo.y > bhi.y;
         layout.x.push(m.continuous(format!("x_{k}"), blo.x, bhi.x));
         layout.y.push(m.continuous(format!("y_{k}"), blo.y, bhi.y));
@@ -177,7 +214,7 @@ pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
     let goal = world.goal;
     for k in 0..=n {
         let (x, y, g) = (layout.x[k], layout.y[k], layout.outside_goal[k]);
-        let (blo, bhi) = reachable_box(world, start, k, n, cfg);
+        let (blo, bhi) = boxes[k];
         let max_l1 =
             (goal.x - blo.x).abs().max((bhi.x - goal.x).abs()) + (goal.y - blo.y).abs().max((bhi.y - goal.y).abs());
         let m_goal = (max_l1 - cfg.goal_tolerance).max(0.0);
@@ -235,13 +272,11 @@ pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
 
     // Scan-count cut: the LP relaxation would otherwise pay for the forced final scan
     // only fractionally.
-    let scans_needed = min_scans(world, belief);
-    if scans_needed > 0 {
-        m.ge(
-            "min_scans",
-            layout.scan.iter().map(|&s| (s, 1.0)).collect(),
-            scans_needed as f64,
-        );
+    let scan_terms: Vec<(Var, f64)> = layout.scan.iter().map(|&s| (s, 1.0)).collect();
+    match scans {
+        ScanCount::AtLeast(0) => {}
+        ScanCount::AtLeast(k) => m.ge("min_scans", scan_terms, k as f64),
+        ScanCount::Exactly(k) => m.equal("scan_count", scan_terms, k as f64),
     }
 
     // Distance-to-go cuts. Rₖ = number of Move steps from k on; every direction c gives
@@ -289,7 +324,7 @@ pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
                 continue;
             }
             let ends = [k, k + 1];
-            let boxes = ends.map(|j| reachable_box(world, start, j, n, cfg));
+            let boxes = ends.map(|j| boxes[j]);
             let tau_caps = ends.map(|j| (tau0 + j as f64 * dt).min(tau_max));
             // Big-M per edge and end: the most any reachable point can violate the edge.
             let big_m: Vec<[f64; 2]> = poly

@@ -22,7 +22,13 @@ pub struct SolveOutcome {
     pub values: Option<Vec<f64>>,
     pub objective: f64,
     pub gap: f64,
+    /// Proven lower bound on the optimum (−∞ when none; +∞ when infeasible).
+    pub dual_bound: f64,
+    /// Branch-and-bound nodes explored.
+    pub nodes: u64,
     pub wall_time: f64,
+    /// The wall-clock safety net ended the solve.
+    pub time_limited: bool,
 }
 
 /// Extra knobs a caller may set on top of [`SolverSettings`].
@@ -33,6 +39,9 @@ pub struct SolveOptions {
     pub absolute_gap: Option<f64>,
     /// A feasible assignment of every column to start from (a MIP start).
     pub start: Option<Vec<f64>>,
+    /// Wall-clock safety net for this solve, s (the caller's remaining budget); `None`
+    /// uses `SolverSettings::time_limit`.
+    pub time_limit: Option<f64>,
 }
 
 fn to_highs(model: &LinearModel) -> (RowProblem, Vec<highs::Col>) {
@@ -88,7 +97,8 @@ pub fn solve(
         m.set_option("log_to_console", true);
     }
     m.set_threads(NonZeroU32::new(settings.threads.max(1)).expect("threads >= 1"));
-    m.set_option("time_limit", settings.time_limit);
+    m.set_option("time_limit", options.time_limit.unwrap_or(settings.time_limit).max(1e-3));
+    m.set_option("mip_max_nodes", settings.node_limit.min(i32::MAX as u64) as i32);
     m.set_option("mip_rel_gap", settings.mip_gap);
     if let Some(abs) = options.absolute_gap {
         m.set_option("mip_abs_gap", abs);
@@ -99,17 +109,28 @@ pub fn solve(
         m.try_set_solution(Some(start), None, None, None)
             .map_err(|e| PlannerError::Solver(format!("MIP start: {e:?}")))?;
     }
-    let solved = m.try_solve().map_err(|e| PlannerError::Solver(format!("{e:?}")))?;
+    let solved = m
+        .try_solve()
+        .map_err(|e| PlannerError::Solver(format!("MIP solve: {e:?}")))?;
     let wall_time = t0.elapsed().as_secs_f64();
     let has_solution = solved.primal_solution_status() == HighsSolutionStatus::Feasible;
     let gap = if has_solution { solved.mip_gap() } else { f64::NAN };
+    let mut node_count: i64 = 0;
+    // SAFETY: live Highs instance owned by `solved`; NUL-terminated name; `node_count` is a
+    // valid out-pointer. mip_node_count is a 64-bit info value.
+    let rc = unsafe {
+        highs_sys::Highs_getInt64InfoValue(solved.as_ptr() as *mut _, c"mip_node_count".as_ptr(), &mut node_count)
+    };
+    let nodes = if rc == 0 { node_count.max(0) as u64 } else { 0 };
     let status = match solved.status() {
         HighsModelStatus::Optimal if gap <= 1e-9 => PlanStatus::Optimal,
         HighsModelStatus::Optimal => PlanStatus::WithinGap { gap },
         HighsModelStatus::Infeasible => PlanStatus::Infeasible,
+        // mip_max_nodes ends with "solution limit" in HiGHS.
+        HighsModelStatus::ReachedSolutionLimit | HighsModelStatus::ReachedIterationLimit if has_solution => {
+            PlanStatus::NodeLimit { gap }
+        }
         HighsModelStatus::ReachedTimeLimit
-        | HighsModelStatus::ReachedIterationLimit
-        | HighsModelStatus::ReachedSolutionLimit
         | HighsModelStatus::ReachedInterrupt
         | HighsModelStatus::ReachedMemoryLimit
             if has_solution =>
@@ -118,6 +139,15 @@ pub fn solve(
         }
         _ => PlanStatus::NoSolution,
     };
+    let dual_bound = match status {
+        PlanStatus::Infeasible => f64::INFINITY,
+        _ => solved
+            .double_info_value(c"mip_dual_bound")
+            .ok()
+            .filter(|b| b.is_finite())
+            .unwrap_or(f64::NEG_INFINITY),
+    };
+    let time_limited = matches!(solved.status(), HighsModelStatus::ReachedTimeLimit);
     let (values, objective) = if status.has_plan() {
         (Some(solved.get_solution().columns().to_vec()), solved.objective_value())
     } else {
@@ -128,8 +158,51 @@ pub fn solve(
         values,
         objective,
         gap,
+        dual_bound,
+        nodes,
         wall_time,
+        time_limited,
     })
+}
+
+/// Solves the LP that remains when every integer column is fixed to its value in
+/// `assignment`; returns the full solution, or `None` if that LP is infeasible. Used to
+/// turn a heuristic plan into a start that satisfies every row of the MILP.
+pub fn complete_fixed_integers(
+    model: &LinearModel,
+    assignment: &[f64],
+    settings: &SolverSettings,
+) -> Result<Option<Vec<f64>>, PlannerError> {
+    let mut fixed = model.clone();
+    for (c, &v) in fixed.columns.iter_mut().zip(assignment) {
+        if c.integer {
+            c.lower = v.round();
+            c.upper = v.round();
+            c.integer = false;
+        }
+    }
+    let (problem, _) = to_highs(&fixed);
+    let mut m = problem
+        .try_optimise(Sense::Minimise)
+        .map_err(|e| PlannerError::Solver(format!("{e:?}")))?;
+    m.make_quiet();
+    // The same thread count as the MIP solves: HiGHS's scheduler is global and refuses a
+    // different count once started.
+    m.set_threads(NonZeroU32::new(settings.threads.max(1)).expect("threads >= 1"));
+    m.set_option("random_seed", 0_i32);
+    let solved = m
+        .try_solve()
+        .map_err(|e| PlannerError::Solver(format!("LP with fixed integers: {e:?}")))?;
+    if solved.status() != HighsModelStatus::Optimal {
+        return Ok(None);
+    }
+    let mut values = solved.get_solution().columns().to_vec();
+    for (v, c) in values.iter_mut().zip(&model.columns) {
+        if c.integer {
+            *v = v.round();
+        }
+    }
+    Ok(Some(values))
 }
 
 /// Writes `model` to `path`; the format follows the extension (`.mps` or `.lp`).

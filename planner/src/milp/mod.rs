@@ -3,47 +3,44 @@
 pub mod formulation;
 pub mod highs_backend;
 pub mod model;
+pub mod relaxation;
+pub mod search;
+pub mod seed;
 
 use std::path::Path;
 use std::time::Instant;
 
 use crate::error::PlannerError;
-use crate::plan::{Belief, Plan, PlanReport, PlanStatus, SolveStats, Step};
+use crate::plan::{Belief, Plan, PlanReport, SolveStats};
 use crate::planner::{planning_horizon, Planner};
 use crate::world::World;
 
-use formulation::{build, min_scans, Formulation};
-use highs_backend::{solve, SolveOptions};
+use formulation::{build_stage, min_scans, Formulation, ScanCount};
+pub use search::{search, steps_to_beat, SearchOutcome};
 
 /// The paper's planner: a chance-constrained MILP over Move/Scan steps.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct MilpPlanner;
 
 impl MilpPlanner {
-    /// Builds the MILP this planner would solve from `belief` (for export or inspection),
-    /// with the heuristic plan that seeds it, if any.
+    /// Builds the monolithic MILP this planner would solve from `belief` (for export or
+    /// inspection), with the heuristic plan that seeds it, if any.
     ///
     /// The horizon is the automatic (or configured) one, shortened to the longest plan
-    /// that could still beat the heuristic's (which loses nothing: see `steps_to_beat`).
+    /// that could still beat the heuristic's when that plan is a feasible point of the
+    /// MILP (which loses nothing: see `steps_to_beat`). The risk is allocated over the
+    /// automatic horizon, so shortening does not change κ.
     pub fn formulate_with_start(&self, world: &World, belief: &Belief) -> (Formulation, Option<Plan>) {
         let cfg = &world.planner;
         let n_full = planning_horizon(world, belief);
-        // The cheaper of the single-scan heuristic and the two-stage plan (which scans
-        // wherever it must, so it also exists where every plan needs several scans).
-        let single = crate::heuristic::single_scan_plan(world, belief, inscribed_step(cfg), n_full);
-        let two_stage = crate::two_stage::plan_two_stage(world, belief, inscribed_step(cfg), n_full)
-            .filter(|p| p.steps.len() <= n_full && crate::verify::verify_plan(world, p).is_valid());
-        let seed = [single, two_stage]
-            .into_iter()
-            .flatten()
-            .min_by(|a, b| a.objective.total_cmp(&b.objective));
+        let at_least = min_scans(world, belief);
+        let seed = seed::heuristic_plan(world, belief, n_full)
+            .filter(|p| seed::certify(world, belief, p, n_full).unwrap_or(false));
         let n = match &seed {
-            Some(p) => n_full
-                .min(steps_to_beat(cfg, p.objective, min_scans(world, belief)))
-                .max(p.steps.len()),
+            Some(p) => n_full.min(steps_to_beat(cfg, p.objective, at_least)).max(p.steps.len()),
             None => n_full,
         };
-        let f = build(world, belief, n);
+        let f = build_stage(world, belief, n, n_full, ScanCount::AtLeast(at_least), None);
         let seed = seed.map(|mut p| {
             p.horizon = n;
             p
@@ -62,51 +59,6 @@ impl MilpPlanner {
     }
 }
 
-/// Just inside the MILP's speed polygon: the step length a heuristic plan may use.
-fn inscribed_step(cfg: &crate::config::PlannerConfig) -> f64 {
-    cfg.step_length() * (std::f64::consts::PI / cfg.speed_polygon_sides as f64).cos() * (1.0 - 1e-6)
-}
-
-/// Longest plan that can still beat `objective`: with s ≥ `scans` scans it has at most
-/// (objective − s·T_scan)/Δt moves, and more scans only leave fewer steps. So a horizon of
-/// this many steps loses no plan better than the incumbent.
-fn steps_to_beat(cfg: &crate::config::PlannerConfig, objective: f64, scans: usize) -> usize {
-    let moves = ((objective - scans as f64 * cfg.scan_time) / cfg.step_time + 1e-9)
-        .floor()
-        .max(0.0) as usize;
-    moves + scans
-}
-
-/// Reads the plan out of a solution: steps until the goal indicator drops to 0.
-fn extract_plan(world: &World, belief: &Belief, f: &Formulation, values: &[f64], objective: f64) -> Plan {
-    let cfg = &world.planner;
-    let l = &f.layout;
-    let mut steps = Vec::new();
-    let mut t = belief.time_since_scan;
-    for k in 0..l.horizon {
-        if values[l.outside_goal[k].0] < 0.5 {
-            break;
-        }
-        if values[l.scan[k].0] > 0.5 {
-            steps.push(Step::Scan);
-            t = 0.0;
-        } else {
-            t += cfg.step_time;
-            let to = crate::geometry::Vec2::new(values[l.x[k + 1].0], values[l.y[k + 1].0]);
-            steps.push(Step::Move {
-                to,
-                sigma: cfg.uncertainty.sigma(t),
-            });
-        }
-    }
-    Plan {
-        start: *belief,
-        steps,
-        horizon: l.horizon,
-        objective,
-    }
-}
-
 impl Planner for MilpPlanner {
     fn name(&self) -> &'static str {
         "milp"
@@ -114,46 +66,21 @@ impl Planner for MilpPlanner {
 
     fn plan(&self, world: &World, belief: &Belief) -> Result<PlanReport, PlannerError> {
         let t0 = Instant::now();
-        let cfg = &world.planner;
-        let (f, seed) = self.formulate_with_start(world, belief);
-        let mut stats = SolveStats {
-            wall_time: 0.0,
-            horizon: f.layout.horizon,
-            binaries: f.model.binaries(),
-            continuous: f.model.columns.len() - f.model.binaries(),
-            rows: f.model.rows.len(),
-            gap: f64::NAN,
-            iterations: 0,
+        let out = search(world, belief)?;
+        let stats = SolveStats {
+            wall_time: t0.elapsed().as_secs_f64(),
+            horizon: out.horizon,
+            binaries: out.binaries,
+            continuous: out.continuous,
+            rows: out.rows,
+            gap: out.gap,
+            iterations: out.nodes as usize,
         };
-        if f.unreachable {
-            stats.wall_time = t0.elapsed().as_secs_f64();
-            return Ok(PlanReport {
-                status: PlanStatus::Infeasible,
-                plan: None,
-                stats,
-            });
-        }
-        // Every objective value is a whole number of Move-step costs when the scan time is
-        // a whole number of steps; then a gap just under one step proves optimality.
-        let ratio = cfg.scan_time / cfg.step_time;
-        let absolute_gap = ((ratio - ratio.round()).abs() < 1e-9).then_some(0.999 * cfg.step_time);
-        let start = seed.as_ref().and_then(|p| f.assignment(world, p));
-        let out = solve(&f.model, &cfg.solver, SolveOptions { absolute_gap, start })?;
-        stats.gap = out.gap;
-        // HiGHS reports the relative gap; on the lattice an absolute gap below one step is a
-        // proof of optimality.
-        let status = match out.status {
-            PlanStatus::WithinGap { gap } if absolute_gap.is_some() && (out.objective * gap).abs() < cfg.step_time => {
-                PlanStatus::Optimal
-            }
-            s => s,
-        };
-        let plan = out
-            .values
-            .as_ref()
-            .map(|v| extract_plan(world, belief, &f, v, out.objective));
-        stats.wall_time = t0.elapsed().as_secs_f64();
-        Ok(PlanReport { status, plan, stats })
+        Ok(PlanReport {
+            status: out.status,
+            plan: out.plan,
+            stats,
+        })
     }
 }
 
@@ -161,6 +88,7 @@ impl Planner for MilpPlanner {
 mod tests {
     use super::*;
     use crate::geometry::Vec2;
+    use crate::plan::{PlanStatus, Step};
     use crate::verify::verify_plan;
 
     fn world(goal: [f64; 2], obstacles: &str, planner: &str) -> World {
@@ -328,3 +256,6 @@ mod edge_of_map_tests {
         assert!(p.moves() >= 3);
     }
 }
+
+#[cfg(test)]
+mod exactness_tests;

@@ -1,0 +1,149 @@
+//! The speed-ups of the MILP search are exact: on many seeded small random worlds the
+//! scan-staged search (scan-count bound, reachability tube, horizon deepening, certified
+//! seeds, shortened horizons) and the monolithic search reach the same optimal objective as
+//! the plain formulation with every speed-up off (full horizon, no cuts, no start, no
+//! tube). And once the goal clock freezes, a longer horizon does not change the optimum.
+
+use proptest::prelude::*;
+
+use crate::config::{MilpAlgorithm, RiskSemantics};
+use crate::generator::{random_world, RandomWorldParams};
+use crate::plan::{Belief, Plan, PlanStatus};
+use crate::planner::planning_horizon;
+use crate::world::{Bounds, World};
+
+use super::formulation::{build_stage, ScanCount};
+use super::highs_backend::{solve, SolveOptions};
+use super::relaxation::{scan_lower_bound, ScanBound, Tube};
+use super::search::{extract_plan, search};
+
+/// A small world: 1–3 random quadrilaterals between (0, 0) and (4.5, 3.5), with an
+/// uncertainty growth that makes 0, 1 or 2 scans optimal depending on the seed.
+fn small_world(seed: u64, obstacles: usize, sigma_rate: f64, semantics: RiskSemantics) -> Option<World> {
+    let params = RandomWorldParams {
+        obstacles,
+        start: [0.0, 0.0],
+        goal: [4.5, 3.5],
+        bounds: Bounds {
+            min: [-1.0, -1.0],
+            max: [5.5, 4.5],
+        },
+        half_size: (0.3, 0.8),
+        min_gap: 0.4,
+        keep_clear: 0.6,
+    };
+    let mut spec = random_world(seed, &params).ok()?;
+    spec.planner.uncertainty.sigma_rate = sigma_rate;
+    spec.planner.risk_semantics = semantics;
+    spec.planner.solver.node_limit = 1_000_000;
+    spec.planner.solver.time_limit = 120.0;
+    World::from_spec(spec, "exactness").ok()
+}
+
+/// The plain formulation: horizon `n`, risk over `risk_horizon`, no scan cut, no start,
+/// no tube, no shortening.
+fn plain_optimum(world: &World, n: usize, risk_horizon: usize) -> Option<f64> {
+    plain_plan(world, n, risk_horizon).map(|p| p.objective)
+}
+
+fn plain_plan(world: &World, n: usize, risk_horizon: usize) -> Option<Plan> {
+    let belief = Belief::scanned_at(world.start);
+    let f = build_stage(world, &belief, n, risk_horizon, ScanCount::AtLeast(0), None);
+    if f.unreachable {
+        return None;
+    }
+    let out = solve(
+        &f.model,
+        &world.planner.solver,
+        SolveOptions {
+            absolute_gap: Some(0.999 * world.planner.step_time),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    match out.status {
+        PlanStatus::Optimal | PlanStatus::WithinGap { .. } => {
+            Some(extract_plan(world, &belief, &f, out.values.as_ref().unwrap(), out.objective))
+        }
+        PlanStatus::Infeasible => None,
+        s => panic!("plain formulation did not finish: {s:?}"),
+    }
+}
+
+fn searched(world: &World, algorithm: MilpAlgorithm) -> Option<f64> {
+    let mut cfg = world.planner.clone();
+    cfg.solver.algorithm = algorithm;
+    let w = world.with_planner(cfg).unwrap();
+    let out = search(&w, &Belief::scanned_at(w.start)).unwrap();
+    match out.status {
+        PlanStatus::Optimal => Some(out.plan.unwrap().objective),
+        PlanStatus::Infeasible => None,
+        s => panic!("{algorithm} search did not finish: {s:?}"),
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 10, failure_persistence: None, ..ProptestConfig::default() })]
+
+    #[test]
+    fn speed_ups_keep_the_optimum(
+        seed in 0u64..10_000,
+        obstacles in 1usize..=3,
+        sigma_rate in prop::sample::select(vec![0.02, 0.05, 0.1, 0.15]),
+        episode in any::<bool>(),
+    ) {
+        let semantics = if episode { RiskSemantics::Episode } else { RiskSemantics::PerStep };
+        let Some(w) = small_world(seed, obstacles, sigma_rate, semantics) else {
+            return Ok(());
+        };
+        let belief = Belief::scanned_at(w.start);
+        let n_full = planning_horizon(&w, &belief);
+        let plain_best = plain_plan(&w, n_full, n_full);
+        let plain = plain_best.as_ref().map(|p| p.objective);
+        // The relaxations hold the plain optimum: its scan count is at least the bound, and
+        // each of its means lies in the tube's box for its step.
+        if let Some(p) = &plain_best {
+            match scan_lower_bound(&w, &belief, n_full, n_full) {
+                ScanBound::AtLeast(k) => prop_assert!(k <= p.scans(), "seed {seed}: bound {k} > {} scans", p.scans()),
+                ScanBound::NoPlan => prop_assert!(false, "seed {seed}: relaxation says no plan"),
+            }
+            let boxes = Tube::new(&w, &belief, n_full, n_full).boxes(n_full).expect("the plan fits");
+            for (k, q) in p.waypoints().iter().enumerate() {
+                let (lo, hi) = boxes[k];
+                prop_assert!(
+                    q.x >= lo.x - 1e-9 && q.x <= hi.x + 1e-9 && q.y >= lo.y - 1e-9 && q.y <= hi.y + 1e-9,
+                    "seed {seed}: step {k} at {q:?} outside the tube box {lo:?}..{hi:?}"
+                );
+            }
+        }
+        let staged = searched(&w, MilpAlgorithm::ScanStaged);
+        let monolithic = searched(&w, MilpAlgorithm::Monolithic);
+        let same = |a: Option<f64>, b: Option<f64>| match (a, b) {
+            (Some(x), Some(y)) => (x - y).abs() < 1e-6,
+            (None, None) => true,
+            _ => false,
+        };
+        prop_assert!(same(staged, plain), "seed {seed}: staged {staged:?} vs plain {plain:?}");
+        prop_assert!(same(monolithic, plain), "seed {seed}: monolithic {monolithic:?} vs plain {plain:?}");
+    }
+
+    #[test]
+    fn optimum_does_not_change_with_a_longer_horizon(
+        seed in 0u64..10_000,
+        obstacles in 1usize..=2,
+        extra in 3usize..10,
+    ) {
+        let Some(w) = small_world(seed, obstacles, 0.05, RiskSemantics::PerStep) else {
+            return Ok(());
+        };
+        let n_full = planning_horizon(&w, &Belief::scanned_at(w.start));
+        let a = plain_optimum(&w, n_full, n_full);
+        let b = plain_optimum(&w, n_full + extra, n_full);
+        if let (Some(a), Some(b)) = (a, b) {
+            prop_assert!((a - b).abs() < 1e-6, "seed {seed}: N {n_full} gives {a}, N + {extra} gives {b}");
+        } else {
+            // A longer horizon can only make a plan possible, never impossible.
+            prop_assert!(a.is_none(), "seed {seed}: feasible at N = {n_full} but not with {extra} more steps");
+        }
+    }
+}

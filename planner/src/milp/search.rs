@@ -1,0 +1,391 @@
+//! The MILP searches: one stage per scan count (`scan-staged`, default) or the whole edge
+//! formulation at once (`monolithic`). Both return the optimum of the same formulation.
+//!
+//! Scan-staged. Every plan's objective is S·T_scan + M·Δt (S scans, M moves). For
+//! S = S_min, S_min + 1, … the stage MILP fixes Σ sₖ = S; its horizon is the longest plan
+//! with S scans that can still beat the incumbent (`steps_to_beat`), so no better plan is
+//! lost. Stages stop once S·T_scan + M_min·Δt (M_min = moves of the straight dash) reaches
+//! the incumbent. The LP relaxation of the monolithic model pays for the forced scans only
+//! fractionally and cannot see that a second scan is needed; a fixed S makes each stage's
+//! bound the move count, which is tight.
+//!
+//! Work is bounded by `solver.node_limit` per stage (deterministic); the wall clock
+//! (`solver.time_limit`, over the whole call) is only a safety net.
+
+use std::time::Instant;
+
+use crate::config::MilpAlgorithm;
+use crate::error::PlannerError;
+use crate::plan::{Belief, Plan, PlanStatus, Step};
+use crate::planner::planning_horizon;
+use crate::world::World;
+
+use super::formulation::{build_stage, min_scans, Formulation, ScanCount};
+use super::highs_backend::{solve, SolveOptions};
+use super::relaxation::{scan_lower_bound, ScanBound, Tube};
+use super::seed::{certified_start, certify, heuristic_plan};
+
+/// What a search returns: the best plan, its status, and the work it took.
+#[derive(Debug, Clone)]
+pub struct SearchOutcome {
+    pub status: PlanStatus,
+    pub plan: Option<Plan>,
+    /// Proven relative gap of the plan (0 when optimal, NaN without a plan).
+    pub gap: f64,
+    /// Size of the largest model solved.
+    pub horizon: usize,
+    pub binaries: usize,
+    pub continuous: usize,
+    pub rows: usize,
+    /// MILP solves and branch-and-bound nodes in all.
+    pub solves: usize,
+    pub nodes: u64,
+    /// The scan count the relaxation proved necessary (scan-staged with `scan_bound`).
+    pub scan_bound: Option<usize>,
+    /// Wall time of the scan-count relaxation, s.
+    pub bound_time: f64,
+    /// One entry per MILP solved, in order.
+    pub stages: Vec<StageLog>,
+}
+
+/// One MILP solve of a search.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StageLog {
+    pub scans: ScanCount,
+    pub horizon: usize,
+    pub binaries: usize,
+    pub status: PlanStatus,
+    pub objective: f64,
+    pub bound: f64,
+    pub nodes: u64,
+    pub wall_time: f64,
+}
+
+/// Longest plan with `scans` scans that can still match `objective`: at most
+/// (objective − scans·T_scan)/Δt moves.
+pub fn steps_to_beat(cfg: &crate::config::PlannerConfig, objective: f64, scans: usize) -> usize {
+    let moves = ((objective - scans as f64 * cfg.scan_time) / cfg.step_time + 1e-9)
+        .floor()
+        .max(0.0) as usize;
+    moves + scans
+}
+
+/// Fewest moves any plan needs: the straight dash into the goal set.
+pub fn min_moves(world: &World, belief: &Belief) -> usize {
+    let cfg = &world.planner;
+    (((belief.position - world.goal).norm() - cfg.goal_tolerance) / cfg.step_length())
+        .ceil()
+        .max(0.0) as usize
+}
+
+/// Reads the plan out of a solution: steps until the goal indicator drops to 0.
+pub fn extract_plan(world: &World, belief: &Belief, f: &Formulation, values: &[f64], objective: f64) -> Plan {
+    let cfg = &world.planner;
+    let l = &f.layout;
+    let mut steps = Vec::new();
+    let mut t = belief.time_since_scan;
+    for k in 0..l.horizon {
+        if values[l.outside_goal[k].0] < 0.5 {
+            break;
+        }
+        if values[l.scan[k].0] > 0.5 {
+            steps.push(Step::Scan);
+            t = 0.0;
+        } else {
+            t += cfg.step_time;
+            let to = crate::geometry::Vec2::new(values[l.x[k + 1].0], values[l.y[k + 1].0]);
+            steps.push(Step::Move {
+                to,
+                sigma: cfg.uncertainty.sigma(t),
+            });
+        }
+    }
+    Plan {
+        start: *belief,
+        steps,
+        horizon: l.horizon,
+        objective,
+    }
+}
+
+/// One MILP solve and what it proved.
+struct Stage {
+    status: PlanStatus,
+    plan: Option<Plan>,
+    /// Proven lower bound on every plan of this model (∞ when infeasible).
+    bound: f64,
+    time_limited: bool,
+}
+
+/// Running state of a search.
+struct Search<'a> {
+    world: &'a World,
+    belief: &'a Belief,
+    risk_horizon: usize,
+    deadline: Instant,
+    /// Reachability tube that tightens every stage's boxes (scan-staged only).
+    tube: Option<Tube>,
+    best: Option<Plan>,
+    out: SearchOutcome,
+    time_limited: bool,
+}
+
+impl Search<'_> {
+    fn objective_lattice(&self) -> Option<f64> {
+        let cfg = &self.world.planner;
+        let ratio = cfg.scan_time / cfg.step_time;
+        ((ratio - ratio.round()).abs() < 1e-9).then_some(cfg.step_time)
+    }
+
+    /// Builds and solves one model; records its size and work.
+    fn solve(&mut self, n: usize, scans: ScanCount) -> Result<Option<Stage>, PlannerError> {
+        let tube = match &self.tube {
+            Some(t) => match t.boxes(n) {
+                Some(b) => Some(b),
+                // No cell sequence of n steps reaches the goal set.
+                None => return Ok(None),
+            },
+            None => None,
+        };
+        let f = build_stage(self.world, self.belief, n, self.risk_horizon, scans, tube.as_deref());
+        if f.unreachable {
+            return Ok(None);
+        }
+        let o = &mut self.out;
+        if f.model.binaries() >= o.binaries {
+            o.horizon = f.layout.horizon;
+            o.binaries = f.model.binaries();
+            o.continuous = f.model.columns.len() - f.model.binaries();
+            o.rows = f.model.rows.len();
+        }
+        let start = match &self.best {
+            Some(p) if p.steps.len() <= n => certified_start(&f, self.world, p)?,
+            _ => None,
+        };
+        // Every objective is a whole number of Move-step costs when the scan time is a
+        // whole number of steps; then a gap just under one step proves optimality.
+        let lattice = self.objective_lattice();
+        let remaining = self.deadline.saturating_duration_since(Instant::now()).as_secs_f64();
+        let options = SolveOptions {
+            absolute_gap: lattice.map(|l| 0.999 * l),
+            start,
+            time_limit: Some(remaining),
+        };
+        let r = solve(&f.model, &self.world.planner.solver, options)?;
+        self.out.solves += 1;
+        self.out.nodes += r.nodes;
+        let binaries = f.model.binaries();
+        let plan = r
+            .values
+            .as_ref()
+            .map(|v| extract_plan(self.world, self.belief, &f, v, r.objective));
+        // On the lattice, a bound within one step of the objective rounds up to it.
+        let bound = match (lattice, r.status) {
+            (_, PlanStatus::Infeasible) => f64::INFINITY,
+            (Some(l), _) if r.dual_bound.is_finite() => {
+                let lifted = (r.dual_bound / l - 1e-6).ceil() * l;
+                if plan.is_some() && lifted >= r.objective - 1e-9 {
+                    r.objective
+                } else {
+                    lifted
+                }
+            }
+            (_, PlanStatus::Optimal) => r.objective,
+            _ => r.dual_bound,
+        };
+        self.out.stages.push(StageLog {
+            scans,
+            horizon: n,
+            binaries,
+            status: r.status,
+            objective: r.objective,
+            bound,
+            nodes: r.nodes,
+            wall_time: r.wall_time,
+        });
+        Ok(Some(Stage {
+            status: r.status,
+            plan,
+            bound,
+            time_limited: r.time_limited,
+        }))
+    }
+
+    fn offer(&mut self, plan: Option<Plan>) {
+        if let Some(p) = plan {
+            if self.best.as_ref().is_none_or(|b| p.objective < b.objective - 1e-9) {
+                self.best = Some(p);
+            }
+        }
+    }
+
+    /// Final status from the best plan and the proven lower bound.
+    fn finish(mut self, lower_bound: f64, all_resolved: bool) -> SearchOutcome {
+        let cfg = &self.world.planner;
+        self.out.status = match &self.best {
+            None if all_resolved => PlanStatus::Infeasible,
+            None => PlanStatus::NoSolution,
+            Some(p) => {
+                let gap = if lower_bound >= p.objective - 1e-9 {
+                    0.0
+                } else {
+                    ((p.objective - lower_bound.max(0.0)) / p.objective.abs().max(1e-12)).max(0.0)
+                };
+                self.out.gap = gap;
+                if gap == 0.0 {
+                    PlanStatus::Optimal
+                } else if gap <= cfg.solver.mip_gap {
+                    PlanStatus::WithinGap { gap }
+                } else if self.time_limited {
+                    PlanStatus::TimeLimit { gap }
+                } else {
+                    PlanStatus::NodeLimit { gap }
+                }
+            }
+        };
+        self.out.plan = self.best.map(|mut p| {
+            p.horizon = self.out.horizon.max(p.steps.len());
+            p
+        });
+        self.out
+    }
+}
+
+/// Runs the configured search from `belief`.
+pub fn search(world: &World, belief: &Belief) -> Result<SearchOutcome, PlannerError> {
+    let cfg = &world.planner;
+    let n_full = planning_horizon(world, belief);
+    let mut s = Search {
+        world,
+        belief,
+        risk_horizon: n_full,
+        deadline: Instant::now() + std::time::Duration::from_secs_f64(cfg.solver.time_limit),
+        tube: None,
+        best: None,
+        out: SearchOutcome {
+            status: PlanStatus::NoSolution,
+            plan: None,
+            gap: f64::NAN,
+            horizon: n_full,
+            binaries: 0,
+            continuous: 0,
+            rows: 0,
+            solves: 0,
+            nodes: 0,
+            scan_bound: None,
+            bound_time: 0.0,
+            stages: Vec::new(),
+        },
+        time_limited: false,
+    };
+    if let Some(p) = heuristic_plan(world, belief, n_full) {
+        if certify(world, belief, &p, n_full)? {
+            s.best = Some(p);
+        }
+    }
+    match cfg.solver.algorithm {
+        MilpAlgorithm::Monolithic => monolithic(s, n_full),
+        MilpAlgorithm::ScanStaged => staged(s, n_full),
+    }
+}
+
+/// The whole formulation as one MILP, on the horizon that can still beat the incumbent.
+fn monolithic(mut s: Search, n_full: usize) -> Result<SearchOutcome, PlannerError> {
+    let cfg = &s.world.planner;
+    let at_least = min_scans(s.world, s.belief);
+    let n = match &s.best {
+        Some(p) => n_full.min(steps_to_beat(cfg, p.objective, at_least)).max(p.steps.len()),
+        None => n_full,
+    };
+    let Some(stage) = s.solve(n, ScanCount::AtLeast(at_least))? else {
+        return Ok(s.finish(f64::INFINITY, true));
+    };
+    s.time_limited |= stage.time_limited;
+    s.offer(stage.plan);
+    Ok(s.finish(stage.bound, true))
+}
+
+/// One stage per scan count, each on the horizon that can beat the best plan so far.
+fn staged(mut s: Search, n_full: usize) -> Result<SearchOutcome, PlannerError> {
+    let cfg = &s.world.planner;
+    let moves_min = min_moves(s.world, s.belief);
+    let step_cost = cfg.step_time;
+    let mut scans = min_scans(s.world, s.belief);
+    if cfg.solver.scan_bound {
+        let t0 = Instant::now();
+        let bound = scan_lower_bound(s.world, s.belief, s.risk_horizon, n_full);
+        s.tube = Some(Tube::new(s.world, s.belief, n_full, s.risk_horizon));
+        s.out.bound_time = t0.elapsed().as_secs_f64();
+        match bound {
+            ScanBound::AtLeast(k) => {
+                s.out.scan_bound = Some(k);
+                scans = scans.max(k);
+            }
+            // The relaxation proves that no plan exists (heuristic plans would contradict
+            // it, so there are none).
+            ScanBound::NoPlan if s.best.is_none() => return Ok(s.finish(f64::INFINITY, true)),
+            ScanBound::NoPlan => {}
+        }
+    }
+    // Lowest bound over the stages that could not be closed within the work limit.
+    let mut open_bound = f64::INFINITY;
+    let mut resolved = true;
+    loop {
+        let stage_floor = scans as f64 * cfg.scan_time + moves_min as f64 * step_cost;
+        let target = s.best.as_ref().map(|p| p.objective);
+        if target.is_some_and(|b| stage_floor >= b - 1e-9) {
+            // No plan with this many scans (or more) can beat the incumbent.
+            return Ok(s.finish(open_bound.min(stage_floor), resolved));
+        }
+        let n = match target {
+            Some(b) => n_full.min(steps_to_beat(cfg, b, scans)),
+            None => n_full,
+        };
+        if n < scans + moves_min {
+            // Not even the straight dash fits with this many scans: neither does more.
+            return Ok(s.finish(open_bound.min(stage_floor), resolved));
+        }
+        // Horizon deepening: with S fixed the objective grows with the number of steps,
+        // so the first horizon at which the stage is feasible, solved to optimality, holds
+        // the stage's optimum. Each infeasible horizon proves one more move is needed.
+        let moves_lo = s.tube.as_ref().and_then(Tube::min_moves).unwrap_or(0).max(moves_min);
+        let mut n_try = (scans + moves_lo).min(n);
+        let mut grow = 1;
+        loop {
+            let outcome = s.solve(n_try, ScanCount::Exactly(scans))?;
+            let feasible_elsewhere = n_try < n;
+            let Some(stage) = outcome else {
+                if !feasible_elsewhere {
+                    break;
+                }
+                n_try = (n_try + grow).min(n);
+                grow *= 2;
+                continue;
+            };
+            s.time_limited |= stage.time_limited;
+            // Plans longer than n_try have at least n_try + 1 − S moves.
+            let longer_floor = scans as f64 * cfg.scan_time + (n_try + 1 - scans) as f64 * step_cost;
+            let longer = if feasible_elsewhere { longer_floor } else { f64::INFINITY };
+            match stage.status {
+                PlanStatus::Infeasible if feasible_elsewhere => {
+                    n_try = (n_try + grow).min(n);
+                    grow *= 2;
+                    continue;
+                }
+                PlanStatus::Optimal | PlanStatus::Infeasible => {}
+                PlanStatus::WithinGap { .. } => open_bound = open_bound.min(stage.bound),
+                _ => {
+                    resolved = false;
+                    open_bound = open_bound.min(stage.bound.max(stage_floor).min(longer));
+                }
+            }
+            s.offer(stage.plan);
+            break;
+        }
+        if s.time_limited {
+            let floor = open_bound.min(stage_floor);
+            return Ok(s.finish(floor, false));
+        }
+        scans += 1;
+    }
+}

@@ -1,0 +1,55 @@
+//! The incumbent a MILP search starts from: the cheaper of the single-scan heuristic and
+//! the two-stage plan, *certified* against the MILP's own rows.
+//!
+//! A heuristic plan passes the independent verifier (pointwise chance constraints) but may
+//! still break a same-edge row of the MILP (one edge must clear both ends of a segment).
+//! Its objective is then no upper bound on the MILP's optimum, and a horizon shortened to
+//! beat it could cut the optimum off. So a plan becomes the incumbent only once a full
+//! column assignment satisfies every row: its binaries from the plan, its continuous
+//! columns from the LP that remains with those binaries fixed.
+
+use crate::error::PlannerError;
+use crate::plan::{Belief, Plan};
+use crate::world::World;
+
+use super::formulation::{build_stage, Formulation, ScanCount};
+use super::highs_backend::complete_fixed_integers;
+
+/// Violation up to which an assignment counts as satisfying the MILP's rows.
+const ROW_TOLERANCE: f64 = 1e-7;
+
+/// Just inside the MILP's speed polygon: the step length a heuristic plan may use.
+pub fn inscribed_step(cfg: &crate::config::PlannerConfig) -> f64 {
+    cfg.step_length() * (std::f64::consts::PI / cfg.speed_polygon_sides as f64).cos() * (1.0 - 1e-6)
+}
+
+/// The cheaper verified heuristic plan for a horizon of `n_full` steps, if any.
+pub fn heuristic_plan(world: &World, belief: &Belief, n_full: usize) -> Option<Plan> {
+    let cfg = &world.planner;
+    let single = crate::heuristic::single_scan_plan(world, belief, inscribed_step(cfg), n_full);
+    let two_stage = crate::two_stage::plan_two_stage(world, belief, inscribed_step(cfg), n_full)
+        .filter(|p| p.steps.len() <= n_full && crate::verify::verify_plan(world, p).is_valid());
+    [single, two_stage]
+        .into_iter()
+        .flatten()
+        .min_by(|a, b| a.objective.total_cmp(&b.objective))
+}
+
+/// A column assignment of `f` for `plan` that satisfies every row and bound, or `None`.
+pub fn certified_start(f: &Formulation, world: &World, plan: &Plan) -> Result<Option<Vec<f64>>, PlannerError> {
+    let Some(v) = f.assignment(world, plan) else {
+        return Ok(None);
+    };
+    if f.model.max_violation(&v) <= ROW_TOLERANCE {
+        return Ok(Some(v));
+    }
+    complete_fixed_integers(&f.model, &v, &world.planner.solver)
+}
+
+/// `plan` certified against the stage model with its own scan count and length (risk
+/// allocated over `risk_horizon`): `Some(plan)` when it is a feasible point of the MILP.
+pub fn certify(world: &World, belief: &Belief, plan: &Plan, risk_horizon: usize) -> Result<bool, PlannerError> {
+    let n = plan.steps.len().max(1);
+    let f = build_stage(world, belief, n, risk_horizon, ScanCount::Exactly(plan.scans()), None);
+    Ok(!f.unreachable && certified_start(&f, world, plan)?.is_some())
+}

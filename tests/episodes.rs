@@ -144,3 +144,34 @@ fn pomdp_episode_reaches_the_goal_on_an_empty_world() {
     assert!(r.success && r.scans >= 1);
     assert!(r.final_goal_error < 0.5);
 }
+
+/// A 1.5 m corridor between two long walls, starting 1 mm from the lower wall: no plan
+/// meets Δc from there (the first step cannot clear the wall by κσ), so every planning
+/// call is infeasible. The episode backs away (a recovery move), re-plans and arrives.
+#[test]
+fn recovery_move_instead_of_giving_up_next_to_a_wall() {
+    let text = "name = \"corridor\"\nstart = [0.5, -0.749]\ngoal = [7.0, 0.0]\n\
+                bounds = { min = [-1.0, -2.0], max = [8.0, 2.0] }\n\
+                [[obstacles]]\nvertices = [[0.0, -1.5], [6.0, -1.5], [6.0, -0.75], [0.0, -0.75]]\n\
+                [[obstacles]]\nvertices = [[0.0, 0.75], [6.0, 0.75], [6.0, 1.5], [0.0, 1.5]]\n";
+    let w = World::from_toml_str(text, "corridor").unwrap();
+    assert_eq!(
+        MilpPlanner.plan(&w, &Belief::scanned_at(w.start)).unwrap().status,
+        PlanStatus::Infeasible,
+        "the premise: no plan from 1 mm off the wall"
+    );
+    let run = |max_recoveries| {
+        let mut plant = PointMassPlant::new(PointMassParams::default());
+        let settings = EpisodeSettings {
+            max_recoveries,
+            ..Default::default()
+        };
+        run_episode(&w, &MilpPlanner, &mut plant, 3, &settings)
+    };
+    let without = run(0);
+    assert!(matches!(without.end, bliss_sim::EpisodeEnd::PlannerFailed { .. }), "{:?}", without.end);
+    let with = run(5);
+    assert!(with.recoveries >= 1);
+    assert_eq!(with.plan_log[0].status, "recovery");
+    assert_eq!(with.end, bliss_sim::EpisodeEnd::Reached, "{:?}", with.plan_log);
+}

@@ -17,6 +17,7 @@ pub mod heuristic;
 pub mod milp;
 pub mod plan;
 pub mod planner;
+pub mod recovery;
 pub mod pomdp;
 pub mod risk;
 pub mod two_stage;

@@ -91,6 +91,10 @@ pub enum PlanStatus {
     Infeasible,
     /// Stopped without any plan (time limit before the first incumbent, or a solver failure).
     NoSolution,
+    /// No plan met Δc from this belief; the plan is the single recovery move that gains
+    /// the most chance margin (`recovery::recovery_plan`), after which the episode
+    /// re-plans. It does not meet the chance constraints and is not verified.
+    Recovery,
 }
 
 impl PlanStatus {
@@ -113,6 +117,7 @@ impl PlanStatus {
             PlanStatus::Feasible => "feasible",
             PlanStatus::Infeasible => "infeasible",
             PlanStatus::NoSolution => "no-solution",
+            PlanStatus::Recovery => "recovery",
         }
     }
 }

@@ -63,6 +63,7 @@ fn failed_run(seed: u64, message: String) -> RunOutcome {
         moves: 0,
         scans: 0,
         plans: 0,
+        recoveries: 0,
         max_drift: f64::NAN,
         final_goal_error: f64::NAN,
         min_plan_margin: f64::NAN,

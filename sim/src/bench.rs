@@ -1,98 +1,160 @@
-//! `sim bench`: MILP solve time against the number of obstacles and the horizon N.
+//! `sim bench`: MILP planning time of both search algorithms (scan-staged, monolithic)
+//! against the number of obstacles and the horizon N.
 //!
 //! Worlds come from the seeded random generator (k convex quadrilaterals between (0,0) and
-//! (10,10)). For the horizon sweep the speed limit is scaled so that the shortest path
-//! takes N / `horizon_factor` steps, and σ_rate with it (same σ per metre): every N is then
-//! the same geometric problem with the same slack as the automatic horizon, just finer or
-//! coarser in time. The planner may still shorten N below the request (lossless, from its
-//! MIP start); the table shows the N solved.
+//! (10,10)); each obstacle count is measured on `worlds` seeds (seed, seed+1, …). For the
+//! horizon sweep the speed limit is scaled so that the shortest path takes
+//! N / `horizon_factor` steps, and σ_rate with it (same σ per metre): every N is then the
+//! same geometric problem with the same slack as the automatic horizon, just finer or
+//! coarser in time. A row gives the median and maximum time of the planning calls, the
+//! worst proven gap, the largest model solved and how the calls ended.
 
 use std::fmt::Write as _;
 
 use bliss_planner::generator::{random_world, RandomWorldParams};
 use bliss_planner::grid_path::shortest_path;
-use bliss_planner::{Belief, MilpPlanner, Planner, World};
+use bliss_planner::{Belief, MilpAlgorithm, MilpPlanner, Planner, World};
 use serde::Serialize;
 
-/// One measured configuration.
+/// One measured configuration: an algorithm on `worlds` worlds.
 #[derive(Debug, Clone, Serialize)]
 pub struct BenchRow {
+    pub algorithm: String,
     pub obstacles: usize,
-    pub horizon: usize,
+    /// Horizon requested (the automatic one when `None`).
+    pub horizon: Option<usize>,
+    pub worlds: usize,
+    /// Largest model solved: binaries and rows.
     pub binaries: usize,
     pub rows: usize,
-    /// Median solve wall time over the repeats, s.
     pub median_time: f64,
-    pub min_time: f64,
-    pub status: String,
-    pub objective: f64,
+    pub max_time: f64,
+    /// Worst proven relative gap over the worlds (0 = all optimal).
+    pub max_gap: f64,
+    /// Calls that ended proven optimal.
+    pub optimal: usize,
+    /// Statuses other than optimal, e.g. "node-limit ×1".
+    pub others: String,
+    /// Mean objective over the worlds with a plan, s.
+    pub mean_objective: f64,
 }
 
-fn world_with(obstacles: usize, seed: u64, time_limit: f64) -> Result<World, String> {
+/// Bench settings.
+#[derive(Debug, Clone)]
+pub struct BenchSettings {
+    pub algorithms: Vec<MilpAlgorithm>,
+    pub obstacle_counts: Vec<usize>,
+    pub horizons: Vec<usize>,
+    pub horizon_obstacles: usize,
+    pub worlds: usize,
+    pub seed: u64,
+    pub time_limit: f64,
+    pub node_limit: Option<u64>,
+}
+
+fn world_with(obstacles: usize, seed: u64, s: &BenchSettings, algorithm: MilpAlgorithm) -> Result<World, String> {
     let params = RandomWorldParams {
         obstacles,
         ..Default::default()
     };
     let mut spec = random_world(seed, &params).map_err(|e| e.to_string())?;
-    spec.planner.solver.time_limit = time_limit;
+    spec.planner.solver.time_limit = s.time_limit;
+    spec.planner.solver.algorithm = algorithm;
+    if let Some(n) = s.node_limit {
+        spec.planner.solver.node_limit = n;
+    }
     World::from_spec(spec, "bench").map_err(|e| e.to_string())
 }
 
-fn measure(world: &World, repeats: usize) -> Result<BenchRow, String> {
-    let belief = Belief::scanned_at(world.start);
-    let mut times = Vec::new();
-    let mut last = None;
-    for _ in 0..repeats.max(1) {
-        let r = MilpPlanner.plan(world, &belief).map_err(|e| e.to_string())?;
-        times.push(r.stats.wall_time);
-        last = Some(r);
-    }
-    let r = last.expect("at least one repeat");
-    times.sort_by(f64::total_cmp);
-    Ok(BenchRow {
-        obstacles: world.obstacles.len(),
-        horizon: r.stats.horizon,
-        binaries: r.stats.binaries,
-        rows: r.stats.rows,
-        median_time: times[times.len() / 2],
-        min_time: times[0],
-        status: r.status.label().into(),
-        objective: r.plan.map(|p| p.objective).unwrap_or(f64::NAN),
-    })
-}
-
-/// Obstacle sweep (auto horizon) then horizon sweep (at `horizon_obstacles` obstacles).
-pub fn run_bench(
-    obstacle_counts: &[usize],
-    horizons: &[usize],
-    horizon_obstacles: usize,
-    repeats: usize,
-    seed: u64,
-    time_limit: f64,
-    mut on_row: impl FnMut(&BenchRow),
-) -> Result<Vec<BenchRow>, String> {
-    let mut rows = Vec::new();
-    for &k in obstacle_counts {
-        let row = measure(&world_with(k, seed, time_limit)?, repeats)?;
-        on_row(&row);
-        rows.push(row);
-    }
-    let base = world_with(horizon_obstacles, seed, time_limit)?;
+fn with_horizon(base: &World, n: usize) -> Result<World, String> {
     let length = shortest_path(&base.inflated_polygons(), &base.bounds, base.start, base.goal, 0.1)
         .map(|p| p.length())
         .ok_or("bench world has no path")?;
-    for &n in horizons {
-        let mut cfg = base.planner.clone();
-        cfg.horizon = Some(n);
-        let moves = n as f64 / cfg.horizon_factor;
-        let speed = length / (moves * cfg.step_time);
-        // Same σ per metre travelled, so only the time discretisation changes.
-        cfg.uncertainty.sigma_rate *= speed / cfg.max_speed;
-        cfg.max_speed = speed;
-        let w = base.with_planner(cfg).map_err(|e| e.to_string())?;
-        let row = measure(&w, repeats)?;
-        on_row(&row);
-        rows.push(row);
+    let mut cfg = base.planner.clone();
+    cfg.horizon = Some(n);
+    let moves = n as f64 / cfg.horizon_factor;
+    let speed = length / (moves * cfg.step_time);
+    // Same σ per metre travelled, so only the time discretisation changes.
+    cfg.uncertainty.sigma_rate *= speed / cfg.max_speed;
+    cfg.max_speed = speed;
+    base.with_planner(cfg).map_err(|e| e.to_string())
+}
+
+fn measure(algorithm: MilpAlgorithm, obstacles: usize, horizon: Option<usize>, worlds: &[World]) -> Result<BenchRow, String> {
+    let mut times = Vec::new();
+    let mut row = BenchRow {
+        algorithm: algorithm.to_string(),
+        obstacles,
+        horizon,
+        worlds: worlds.len(),
+        binaries: 0,
+        rows: 0,
+        median_time: f64::NAN,
+        max_time: f64::NAN,
+        max_gap: 0.0,
+        optimal: 0,
+        others: String::new(),
+        mean_objective: f64::NAN,
+    };
+    let mut others: Vec<(String, usize)> = Vec::new();
+    let mut objectives = Vec::new();
+    for w in worlds {
+        let r = MilpPlanner.plan(w, &Belief::scanned_at(w.start)).map_err(|e| e.to_string())?;
+        times.push(r.stats.wall_time);
+        row.binaries = row.binaries.max(r.stats.binaries);
+        row.rows = row.rows.max(r.stats.rows);
+        if r.stats.gap.is_finite() {
+            row.max_gap = row.max_gap.max(r.stats.gap);
+        }
+        match r.status.label() {
+            "optimal" => row.optimal += 1,
+            other => match others.iter_mut().find(|(s, _)| s == other) {
+                Some((_, n)) => *n += 1,
+                None => others.push((other.to_string(), 1)),
+            },
+        }
+        if let Some(p) = r.plan {
+            objectives.push(p.objective);
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    if !times.is_empty() {
+        row.median_time = times[times.len() / 2];
+        row.max_time = times[times.len() - 1];
+    }
+    row.others = others.iter().map(|(s, n)| format!("{s} ×{n}")).collect::<Vec<_>>().join(", ");
+    if !objectives.is_empty() {
+        row.mean_objective = objectives.iter().sum::<f64>() / objectives.len() as f64;
+    }
+    Ok(row)
+}
+
+/// Obstacle sweep (automatic horizon) then horizon sweep (at `horizon_obstacles`
+/// obstacles), for every algorithm; `on_row` sees each row as it is measured.
+pub fn run_bench(s: &BenchSettings, mut on_row: impl FnMut(&BenchRow)) -> Result<Vec<BenchRow>, String> {
+    let mut rows = Vec::new();
+    let seeds: Vec<u64> = (0..s.worlds.max(1) as u64).map(|i| s.seed + i).collect();
+    for &k in &s.obstacle_counts {
+        for &a in &s.algorithms {
+            let worlds = seeds
+                .iter()
+                .map(|&seed| world_with(k, seed, s, a))
+                .collect::<Result<Vec<_>, _>>()?;
+            let row = measure(a, k, None, &worlds)?;
+            on_row(&row);
+            rows.push(row);
+        }
+    }
+    for &n in &s.horizons {
+        for &a in &s.algorithms {
+            let worlds = seeds
+                .iter()
+                .map(|&seed| world_with(s.horizon_obstacles, seed, s, a).and_then(|w| with_horizon(&w, n)))
+                .collect::<Result<Vec<_>, _>>()?;
+            let row = measure(a, s.horizon_obstacles, Some(n), &worlds)?;
+            on_row(&row);
+            rows.push(row);
+        }
     }
     Ok(rows)
 }
@@ -102,14 +164,117 @@ pub fn bench_table(rows: &[BenchRow]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:>9} {:>7} {:>8} {:>6} {:>10} {:>10} {:>10} {:>9}",
-        "obstacles", "N", "binaries", "rows", "median s", "min s", "status", "objective"
+        "{:<12} {:>9} {:>5} {:>6} {:>8} {:>6} {:>10} {:>9} {:>8} {:>7} {:>10}  other",
+        "algorithm", "obstacles", "N", "worlds", "binaries", "rows", "median s", "max s", "max gap", "optimal", "objective"
+    );
+    for r in rows {
+        let n = r.horizon.map_or("auto".to_string(), |n| n.to_string());
+        let _ = writeln!(
+            s,
+            "{:<12} {:>9} {:>5} {:>6} {:>8} {:>6} {:>10.3} {:>9.3} {:>7.2}% {:>7} {:>10.2}  {}",
+            r.algorithm,
+            r.obstacles,
+            n,
+            r.worlds,
+            r.binaries,
+            r.rows,
+            r.median_time,
+            r.max_time,
+            100.0 * r.max_gap,
+            r.optimal,
+            r.mean_objective,
+            r.others
+        );
+    }
+    s
+}
+
+/// One planning call from the start of a world file.
+#[derive(Debug, Clone, Serialize)]
+pub struct FirstPlanRow {
+    pub world: String,
+    /// `point-mass` (the world's own settings) or `robot` (the robot's planner settings).
+    pub settings: String,
+    pub algorithm: String,
+    pub status: String,
+    pub time: f64,
+    pub gap: f64,
+    pub objective: f64,
+    pub scans: usize,
+    pub binaries: usize,
+    pub nodes: usize,
+}
+
+/// The first planning call on each world, with each algorithm and settings.
+pub fn first_plans(
+    worlds: &[(String, String, World)],
+    algorithms: &[MilpAlgorithm],
+    mut on_row: impl FnMut(&FirstPlanRow),
+) -> Result<Vec<FirstPlanRow>, String> {
+    let mut rows = Vec::new();
+    for (name, settings, w) in worlds {
+        for &a in algorithms {
+            let mut cfg = w.planner.clone();
+            cfg.solver.algorithm = a;
+            let w = w.with_planner(cfg).map_err(|e| e.to_string())?;
+            let r = MilpPlanner.plan(&w, &Belief::scanned_at(w.start)).map_err(|e| e.to_string())?;
+            let row = FirstPlanRow {
+                world: name.clone(),
+                settings: settings.clone(),
+                algorithm: a.to_string(),
+                status: r.status.label().to_string(),
+                time: r.stats.wall_time,
+                gap: r.stats.gap,
+                objective: r.plan.as_ref().map_or(f64::NAN, |p| p.objective),
+                scans: r.plan.as_ref().map_or(0, |p| p.scans()),
+                binaries: r.stats.binaries,
+                nodes: r.stats.iterations,
+            };
+            on_row(&row);
+            rows.push(row);
+        }
+    }
+    Ok(rows)
+}
+
+/// Text table of first-plan rows, with the median and maximum time per algorithm.
+pub fn first_plan_table(rows: &[FirstPlanRow]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<14} {:<10} {:<12} {:>11} {:>8} {:>7} {:>9} {:>5} {:>8} {:>7}",
+        "world", "settings", "algorithm", "status", "time s", "gap", "objective", "scans", "binaries", "nodes"
     );
     for r in rows {
         let _ = writeln!(
             s,
-            "{:>9} {:>7} {:>8} {:>6} {:>10.3} {:>10.3} {:>10} {:>9.2}",
-            r.obstacles, r.horizon, r.binaries, r.rows, r.median_time, r.min_time, r.status, r.objective
+            "{:<14} {:<10} {:<12} {:>11} {:>8.3} {:>6.2}% {:>9.2} {:>5} {:>8} {:>7}",
+            r.world,
+            r.settings,
+            r.algorithm,
+            r.status,
+            r.time,
+            100.0 * if r.gap.is_finite() { r.gap } else { 0.0 },
+            r.objective,
+            r.scans,
+            r.binaries,
+            r.nodes
+        );
+    }
+    let mut algorithms: Vec<&str> = rows.iter().map(|r| r.algorithm.as_str()).collect();
+    algorithms.dedup();
+    algorithms.sort();
+    algorithms.dedup();
+    for a in algorithms {
+        let mut t: Vec<f64> = rows.iter().filter(|r| r.algorithm == a).map(|r| r.time).collect();
+        t.sort_by(f64::total_cmp);
+        let optimal = rows.iter().filter(|r| r.algorithm == a && r.status == "optimal").count();
+        let _ = writeln!(
+            s,
+            "{a}: {} calls, median {:.3} s, max {:.3} s, {optimal} proven optimal",
+            t.len(),
+            t[t.len() / 2],
+            t[t.len() - 1]
         );
     }
     s

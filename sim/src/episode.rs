@@ -1,7 +1,8 @@
 //! One closed-loop episode: plan → verify → execute until a scan → re-plan from the new
 //! belief (receding horizon), on any [`Plant`].
 
-use bliss_planner::{verify_plan, Belief, Planner, SolveStats, Step, Vec2, World};
+use bliss_planner::recovery::recovery_plan;
+use bliss_planner::{verify_plan, Belief, PlanStatus, Planner, SolveStats, Step, Vec2, World};
 use serde::Serialize;
 
 use crate::plant::{Collision, PhysicsStats, Plant, PlantError};
@@ -15,6 +16,8 @@ pub struct EpisodeSettings {
     pub stop_on_collision: bool,
     /// Keep the per-step trace in the outcome. Default false.
     pub record_trace: bool,
+    /// Recovery moves allowed per episode when no plan meets Δc. Default 5.
+    pub max_recoveries: usize,
 }
 
 impl Default for EpisodeSettings {
@@ -23,6 +26,7 @@ impl Default for EpisodeSettings {
             max_plans: 20,
             stop_on_collision: true,
             record_trace: false,
+            max_recoveries: 5,
         }
     }
 }
@@ -83,6 +87,8 @@ pub struct RunOutcome {
     pub moves: usize,
     pub scans: usize,
     pub plans: usize,
+    /// Recovery moves made because no plan met Δc from the belief.
+    pub recoveries: usize,
     /// Largest ‖truth − estimate‖ seen, m.
     pub max_drift: f64,
     /// ‖truth − goal‖ at the end, m.
@@ -132,6 +138,7 @@ pub fn run_episode(
         moves: 0,
         scans: 0,
         plans: 0,
+        recoveries: 0,
         max_drift: 0.0,
         final_goal_error: f64::NAN,
         min_plan_margin: f64::INFINITY,
@@ -163,13 +170,22 @@ pub fn run_episode(
     'episode: while out.plans < settings.max_plans {
         out.plans += 1;
         let t0 = std::time::Instant::now();
-        let report = match planner.plan(world, &belief) {
+        let mut report = match planner.plan(world, &belief) {
             Ok(r) => r,
             Err(e) => {
                 out.end = EpisodeEnd::Error { message: e.to_string() };
                 break;
             }
         };
+        // No plan meets Δc from here (e.g. a scan fix right at a wall): back away, re-plan.
+        let recovering = matches!(report.status, PlanStatus::Infeasible | PlanStatus::NoSolution)
+            && out.recoveries < settings.max_recoveries;
+        if recovering {
+            if let Some(p) = recovery_plan(world, &belief) {
+                report.status = PlanStatus::Recovery;
+                report.plan = Some(p);
+            }
+        }
         out.plan_log.push(PlanLogEntry {
             status: report.status.label().to_string(),
             stats: report.stats,
@@ -177,6 +193,36 @@ pub fn run_episode(
             moves: report.plan.as_ref().map_or(0, |p| p.moves()),
             scans: report.plan.as_ref().map_or(0, |p| p.scans()),
         });
+        if report.status == PlanStatus::Recovery {
+            let Some(Step::Move { to, .. }) = report.plan.as_ref().map(|p| p.steps[0]) else {
+                unreachable!("a recovery plan is one move");
+            };
+            out.compute_time += t0.elapsed().as_secs_f64();
+            out.recoveries += 1;
+            let r = match plant.execute_move(to, cfg.step_time) {
+                Ok(r) => r,
+                Err(e) => {
+                    out.end = plant_failed(e);
+                    break;
+                }
+            };
+            time += cfg.step_time;
+            out.moves += 1;
+            out.execution_time += cfg.step_time;
+            belief = Belief {
+                position: to,
+                time_since_scan: belief.time_since_scan + cfg.step_time,
+            };
+            record(&mut out, plant, time, cfg.uncertainty.sigma(belief.time_since_scan), false);
+            out.min_clearance = out.min_clearance.min(r.min_clearance);
+            let hit = !r.collisions.is_empty();
+            out.collisions.extend(r.collisions);
+            if hit && settings.stop_on_collision {
+                out.end = EpisodeEnd::Collided;
+                break;
+            }
+            continue;
+        }
         let Some(plan) = report.plan.filter(|_| report.status.has_plan()) else {
             out.compute_time += t0.elapsed().as_secs_f64();
             out.end = EpisodeEnd::PlannerFailed {

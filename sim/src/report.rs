@@ -10,13 +10,13 @@ pub fn table(rows: &[Summary]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<12} {:<10} {:<10} {:>5} {:>4} {:>6} {:>4} {:>4} {:>18} {:>16} {:>12} {:>12}",
-        "world", "planner", "plant", "Δc", "runs", "SR %", "coll", "fail", "ET [s]", "CT [s]", "scans", "drift [m]"
+        "{:<12} {:<10} {:<10} {:>5} {:>4} {:>6} {:>4} {:>4} {:>18} {:>16} {:>12} {:>12} {:>4}",
+        "world", "planner", "plant", "Δc", "runs", "SR %", "coll", "fail", "ET [s]", "CT [s]", "scans", "drift [m]", "rec"
     );
     for r in rows {
         let _ = writeln!(
             s,
-            "{:<12} {:<10} {:<10} {:>5} {:>4} {:>6.1} {:>4} {:>4} {:>18.2} {:>16.3} {:>12.2} {:>12.2}",
+            "{:<12} {:<10} {:<10} {:>5} {:>4} {:>6.1} {:>4} {:>4} {:>18.2} {:>16.3} {:>12.2} {:>12.2} {:>4}",
             r.world,
             r.planner,
             r.plant,
@@ -28,7 +28,8 @@ pub fn table(rows: &[Summary]) -> String {
             r.execution_time,
             r.compute_time,
             r.scans,
-            r.max_drift
+            r.max_drift,
+            r.recovered_runs
         );
     }
     s
@@ -39,7 +40,7 @@ pub fn eval_table(rows: &[Summary]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<12} {:<10} {:<10} {:<8} {:>5} {:>4} {:>20} {:>6} {:>4} {:>18} {:>16} {:>12} {:>12}",
+        "{:<12} {:<10} {:<10} {:<8} {:>5} {:>4} {:>20} {:>6} {:>4} {:>18} {:>16} {:>12} {:>12} {:>4}",
         "world",
         "planner",
         "plant",
@@ -52,12 +53,13 @@ pub fn eval_table(rows: &[Summary]) -> String {
         "ET [s]",
         "CT [s]",
         "scans",
-        "drift [m]"
+        "drift [m]",
+        "rec"
     );
     for r in rows {
         let _ = writeln!(
             s,
-            "{:<12} {:<10} {:<10} {:<8} {:>5} {:>4} {:>20} {:>6.1} {:>4} {:>18.2} {:>16.3} {:>12.2} {:>12.2}",
+            "{:<12} {:<10} {:<10} {:<8} {:>5} {:>4} {:>20} {:>6.1} {:>4} {:>18.2} {:>16.3} {:>12.2} {:>12.2} {:>4}",
             r.world,
             r.planner,
             r.plant,
@@ -70,7 +72,8 @@ pub fn eval_table(rows: &[Summary]) -> String {
             r.execution_time,
             r.compute_time,
             r.scans,
-            r.max_drift
+            r.max_drift,
+            r.recovered_runs
         );
     }
     s
@@ -79,12 +82,12 @@ pub fn eval_table(rows: &[Summary]) -> String {
 /// CSV of the summaries (one line per row, a header first).
 pub fn summaries_csv(rows: &[Summary]) -> String {
     let mut s = String::from(
-        "world,planner,plant,risk_semantics,risk,runs,success_rate,collided_runs,collision_rate,collision_lo95,collision_hi95,failed_runs,et_mean,et_sd,ct_mean,ct_sd,scans_mean,drift_mean\n",
+        "world,planner,plant,risk_semantics,risk,runs,success_rate,collided_runs,collision_rate,collision_lo95,collision_hi95,failed_runs,et_mean,et_sd,ct_mean,ct_sd,scans_mean,drift_mean,recovered_runs\n",
     );
     for r in rows {
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.world,
             r.planner,
             r.plant,
@@ -102,7 +105,8 @@ pub fn summaries_csv(rows: &[Summary]) -> String {
             r.compute_time.mean,
             r.compute_time.sd,
             r.scans.mean,
-            r.max_drift.mean
+            r.max_drift.mean,
+            r.recovered_runs
         );
     }
     s
@@ -118,7 +122,7 @@ pub fn runs_csv(world: &str, planner: &str, plant: &str, runs: &[RunOutcome]) ->
             .unwrap_or_default();
         let _ = writeln!(
             s,
-            "{world},{planner},{plant},{},{end},{},{},{},{},{},{},{},{}",
+            "{world},{planner},{plant},{},{end},{},{},{},{},{},{},{},{},{}",
             r.seed,
             r.success,
             r.collisions.len(),
@@ -127,7 +131,8 @@ pub fn runs_csv(world: &str, planner: &str, plant: &str, runs: &[RunOutcome]) ->
             r.scans,
             r.plans,
             r.max_drift,
-            r.final_goal_error
+            r.final_goal_error,
+            r.recoveries
         );
     }
     s
@@ -135,4 +140,4 @@ pub fn runs_csv(world: &str, planner: &str, plant: &str, runs: &[RunOutcome]) ->
 
 /// Header of [`runs_csv`].
 pub const RUNS_CSV_HEADER: &str =
-    "world,planner,plant,seed,end,success,collisions,execution_time,compute_time,scans,plans,max_drift,final_goal_error\n";
+    "world,planner,plant,seed,end,success,collisions,execution_time,compute_time,scans,plans,max_drift,final_goal_error,recoveries\n";

@@ -77,6 +77,9 @@ pub struct Summary {
     pub scans: MeanSd,
     /// Largest odometry drift per run (all runs), m.
     pub max_drift: MeanSd,
+    /// Runs that needed at least one recovery move (no plan met Δc from a belief).
+    #[serde(default)]
+    pub recovered_runs: usize,
 }
 
 impl Summary {
@@ -112,6 +115,7 @@ impl Summary {
             compute_time: MeanSd::of(ok.iter().map(|r| r.compute_time)),
             scans: MeanSd::of(ok.iter().map(|r| r.scans as f64)),
             max_drift: MeanSd::of(runs.iter().filter(|r| r.max_drift.is_finite()).map(|r| r.max_drift)),
+            recovered_runs: runs.iter().filter(|r| r.recoveries > 0).count(),
         }
     }
 }

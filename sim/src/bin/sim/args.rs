@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use bliss_planner::RiskSemantics;
+use bliss_planner::{MilpAlgorithm, RiskSemantics};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 #[derive(Debug, Parser)]
@@ -229,27 +229,50 @@ pub enum WorldCommand {
 
 #[derive(Debug, Args)]
 pub struct BenchArgs {
+    /// World files: time the first planning call from each world's start instead of the
+    /// random sweeps (with the world's settings and, with --robot, the robot's).
+    #[arg(value_name = "WORLD")]
+    pub world_files: Vec<PathBuf>,
+    /// With WORLD files: also plan with this robot's planner settings (cruise speed, body
+    /// radius + tracking margin, σ model), as the full body does.
+    #[arg(long)]
+    pub robot: Option<PathBuf>,
+    /// MILP search algorithms to compare (scan-staged: one stage per scan count, the
+    /// default; monolithic: the whole edge formulation as one MILP).
+    #[arg(long, value_delimiter = ',', value_parser = parse_algorithm, default_values = ["scan-staged", "monolithic"])]
+    pub algorithms: Vec<MilpAlgorithm>,
     /// Obstacle counts for the first sweep (automatic horizon).
-    #[arg(long, value_delimiter = ',', default_values_t = [1, 2, 3, 4, 5, 6, 7, 8])]
+    #[arg(long, value_delimiter = ',', default_values_t = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12])]
     pub obstacles: Vec<usize>,
-    /// Horizons N for the second sweep.
+    /// Horizons N for the second sweep (empty: none).
     #[arg(long, value_delimiter = ',', default_values_t = [20, 30, 40, 50, 60])]
     pub horizons: Vec<usize>,
     /// Obstacle count used in the horizon sweep.
     #[arg(long, default_value_t = 4)]
     pub horizon_obstacles: usize,
-    /// Solves per configuration (the median is reported).
-    #[arg(long, default_value_t = 1)]
-    pub repeats: usize,
-    /// Solver time limit per solve, s (a row that hits it says `time-limit`).
+    /// Random worlds per row (seeds SEED, SEED+1, …); the row shows median and max time.
+    #[arg(long, default_value_t = 3)]
+    pub worlds: usize,
+    /// Wall-clock safety net per planning call, s (a call that hits it says `time-limit`).
     #[arg(long, default_value_t = 30.0)]
     pub time_limit: f64,
-    /// Seed of the random worlds.
+    /// Branch-and-bound nodes per MILP solve (default: the planner's, 5000).
+    #[arg(long)]
+    pub node_limit: Option<u64>,
+    /// Seed of the first random world.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Also write the rows as JSON to this file.
     #[arg(long)]
     pub json: Option<PathBuf>,
+}
+
+fn parse_algorithm(s: &str) -> Result<MilpAlgorithm, String> {
+    match s {
+        "scan-staged" => Ok(MilpAlgorithm::ScanStaged),
+        "monolithic" => Ok(MilpAlgorithm::Monolithic),
+        _ => Err(format!("'{s}' is not one of: scan-staged, monolithic")),
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -327,6 +350,13 @@ pub struct RunArgs {
     /// Relative MIP gap at which the solver stops.
     #[arg(long)]
     pub mip_gap: Option<f64>,
+    /// Branch-and-bound nodes per MILP solve: the deterministic work limit (default 5000).
+    #[arg(long)]
+    pub node_limit: Option<u64>,
+    /// MILP search: scan-staged (default; one stage per scan count) or monolithic (the
+    /// whole edge formulation as one MILP). Both reach the same optimum.
+    #[arg(long, value_parser = parse_algorithm)]
+    pub algorithm: Option<MilpAlgorithm>,
     /// Solver threads per planning call.
     #[arg(long)]
     pub threads: Option<u32>,

@@ -8,7 +8,7 @@ mod run;
 use anyhow::{Context, Result};
 use bliss_planner::generator::{random_world, RandomWorldParams};
 use bliss_planner::{MilpPlanner, Planner, PomdpPlanner, TwoStagePlanner, World};
-use bliss_sim::bench::{bench_table, run_bench};
+use bliss_sim::bench::{bench_table, first_plan_table, first_plans, run_bench, BenchSettings};
 use clap::Parser;
 
 use args::{BenchArgs, Cli, Command, PlannerKind, WorldCommand};
@@ -71,26 +71,73 @@ fn world_command(kind: WorldCommand) -> Result<()> {
 }
 
 fn bench_command(b: BenchArgs) -> Result<()> {
+    if !b.world_files.is_empty() {
+        return first_plan_command(b);
+    }
     eprintln!(
-        "MILP solve time (HiGHS, 1 thread), median of {} solves per row",
-        b.repeats
+        "MILP planning time (HiGHS, 1 thread), {} random worlds per row",
+        b.worlds
     );
-    let rows = run_bench(
-        &b.obstacles,
-        &b.horizons,
-        b.horizon_obstacles,
-        b.repeats,
-        b.seed,
-        b.time_limit,
-        |r| {
-            eprintln!(
-                "  obstacles {} N {}: {:.3} s ({})",
-                r.obstacles, r.horizon, r.median_time, r.status
-            )
-        },
-    )
+    let settings = BenchSettings {
+        algorithms: b.algorithms.clone(),
+        obstacle_counts: b.obstacles.clone(),
+        horizons: b.horizons.clone(),
+        horizon_obstacles: b.horizon_obstacles,
+        worlds: b.worlds,
+        seed: b.seed,
+        time_limit: b.time_limit,
+        node_limit: b.node_limit,
+    };
+    let rows = run_bench(&settings, |r| {
+        eprintln!(
+            "  {} obstacles {} N {}: median {:.3} s, max {:.3} s, {} optimal {}",
+            r.algorithm,
+            r.obstacles,
+            r.horizon.map_or("auto".into(), |n| n.to_string()),
+            r.median_time,
+            r.max_time,
+            r.optimal,
+            r.others
+        )
+    })
     .map_err(anyhow::Error::msg)?;
     print!("{}", bench_table(&rows));
+    if let Some(p) = b.json {
+        std::fs::write(&p, serde_json::to_string_pretty(&rows)?)?;
+    }
+    Ok(())
+}
+
+/// `sim bench WORLD…`: the first planning call on each world file.
+fn first_plan_command(b: BenchArgs) -> Result<()> {
+    let robot = b
+        .robot
+        .as_ref()
+        .map(bliss_sim::robot::Robot::load)
+        .transpose()
+        .context("loading the robot")?;
+    let mut worlds = Vec::new();
+    for path in &b.world_files {
+        let w = bliss_planner::World::load(path)?;
+        let mut cfg = w.planner.clone();
+        cfg.solver.time_limit = b.time_limit;
+        if let Some(n) = b.node_limit {
+            cfg.solver.node_limit = n;
+        }
+        let name = w.name.clone();
+        worlds.push((name.clone(), "point-mass".to_string(), w.with_planner(cfg.clone())?));
+        if let Some(r) = &robot {
+            worlds.push((name, "robot".to_string(), w.with_planner(r.planner_config(&cfg))?));
+        }
+    }
+    let rows = first_plans(&worlds, &b.algorithms, |r| {
+        eprintln!(
+            "  {} {} {}: {} in {:.3} s",
+            r.world, r.settings, r.algorithm, r.status, r.time
+        )
+    })
+    .map_err(anyhow::Error::msg)?;
+    print!("{}", first_plan_table(&rows));
     if let Some(p) = b.json {
         std::fs::write(&p, serde_json::to_string_pretty(&rows)?)?;
     }

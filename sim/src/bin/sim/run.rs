@@ -54,6 +54,12 @@ fn load_world(path: &Path, a: &RunArgs) -> Result<World> {
     if let Some(t) = a.threads {
         cfg.solver.threads = t;
     }
+    if let Some(n) = a.node_limit {
+        cfg.solver.node_limit = n;
+    }
+    if let Some(al) = a.algorithm {
+        cfg.solver.algorithm = al;
+    }
     world
         .with_planner(cfg)
         .with_context(|| format!("{}: command-line overrides", path.display()))

@@ -94,9 +94,11 @@ pub struct SolverSettings {
     /// Wall-clock safety net per planning call, s. Default 60. On expiry the best plan so
     /// far (if any) is returned with status `time-limit`.
     pub time_limit: f64,
-    /// Branch-and-bound nodes per MILP solve (HiGHS `mip_max_nodes`): the deterministic
-    /// work limit. Default 5000. On expiry the best plan so far (if any) is returned with
-    /// status `node-limit` and its proven gap.
+    /// Branch-and-bound nodes per planning call, over all its MILP solves (HiGHS
+    /// `mip_max_nodes`, each solve gets what is left): the deterministic work limit.
+    /// Default 3000 (about 30 s at the ≈ 10 ms per node measured on the random maps, so it
+    /// binds before the time limit). On expiry the best plan so far (if any) is returned
+    /// with status `node-limit` and its proven gap.
     pub node_limit: u64,
     /// Relative MIP gap at which the solve stops. Default 1e-4.
     pub mip_gap: f64,
@@ -113,7 +115,7 @@ impl Default for SolverSettings {
     fn default() -> Self {
         Self {
             time_limit: 60.0,
-            node_limit: 5_000,
+            node_limit: 3_000,
             mip_gap: 1e-4,
             threads: 1,
             algorithm: MilpAlgorithm::ScanStaged,

@@ -133,7 +133,8 @@ pub struct SolveStats {
     pub rows: usize,
     /// Final relative MIP gap (0 when proven optimal; NaN when not applicable).
     pub gap: f64,
-    /// Search iterations (tree-search planners; 0 otherwise).
+    /// Search work: branch-and-bound nodes over all MILP solves (MILP), simulations
+    /// (POMDP); 0 otherwise.
     #[serde(default)]
     pub iterations: usize,
 }

@@ -14,7 +14,7 @@ use crate::world::{Bounds, World};
 
 use super::formulation::{build_stage, ScanCount};
 use super::highs_backend::{solve, SolveOptions};
-use super::relaxation::{scan_lower_bound, ScanBound, Tube};
+use super::relaxation::{scan_lower_bound, ScanBound, Tube, FINE_CELLS};
 use super::search::{extract_plan, search};
 
 /// A small world: 1–3 random quadrilaterals between (0, 0) and (4.5, 3.5), with an
@@ -103,7 +103,7 @@ proptest! {
         // The relaxations hold the plain optimum: its scan count is at least the bound, and
         // each of its means lies in the tube's box for its step.
         if let Some(p) = &plain_best {
-            match scan_lower_bound(&w, &belief, n_full, n_full) {
+            match scan_lower_bound(&w, &belief, n_full, n_full, FINE_CELLS) {
                 ScanBound::AtLeast(k) => prop_assert!(k <= p.scans(), "seed {seed}: bound {k} > {} scans", p.scans()),
                 ScanBound::NoPlan => prop_assert!(false, "seed {seed}: relaxation says no plan"),
             }

@@ -383,7 +383,7 @@ pub fn build_stage(
                 }
             }
             // With no usable edge this row is 0 ≥ 1: infeasible, as it should be.
-            m.ge(format!("edge_choice_{k}_{o}"), zs, 1.0);
+            m.equal(format!("edge_choice_{k}_{o}"), zs, 1.0);
             layout.edge_choices.push(choice);
         }
     }

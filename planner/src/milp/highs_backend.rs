@@ -42,6 +42,9 @@ pub struct SolveOptions {
     /// Wall-clock safety net for this solve, s (the caller's remaining budget); `None`
     /// uses `SolverSettings::time_limit`.
     pub time_limit: Option<f64>,
+    /// Branch-and-bound nodes for this solve (the caller's remaining budget); `None` uses
+    /// `SolverSettings::node_limit`.
+    pub node_limit: Option<u64>,
 }
 
 fn to_highs(model: &LinearModel) -> (RowProblem, Vec<highs::Col>) {
@@ -98,7 +101,8 @@ pub fn solve(
     }
     m.set_threads(NonZeroU32::new(settings.threads.max(1)).expect("threads >= 1"));
     m.set_option("time_limit", options.time_limit.unwrap_or(settings.time_limit).max(1e-3));
-    m.set_option("mip_max_nodes", settings.node_limit.min(i32::MAX as u64) as i32);
+    let nodes = options.node_limit.unwrap_or(settings.node_limit).max(1);
+    m.set_option("mip_max_nodes", nodes.min(i32::MAX as u64) as i32);
     m.set_option("mip_rel_gap", settings.mip_gap);
     if let Some(abs) = options.absolute_gap {
         m.set_option("mip_abs_gap", abs);

@@ -259,3 +259,29 @@ mod edge_of_map_tests {
 
 #[cfg(test)]
 mod exactness_tests;
+
+#[cfg(test)]
+mod determinism_tests {
+    use super::*;
+    use crate::plan::PlanStatus;
+
+    /// A node limit that binds decides the result, not the clock: two calls give the same
+    /// plan bit for bit, and the status says node-limit (never time-limit) with its gap.
+    #[test]
+    fn node_limited_results_are_reproducible() {
+        let w = World::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../worlds/random-02.toml")).unwrap();
+        let mut cfg = w.planner.clone();
+        cfg.solver.node_limit = 2;
+        let w = w.with_planner(cfg).unwrap();
+        let b = Belief::scanned_at(w.start);
+        let a = MilpPlanner.plan(&w, &b).unwrap();
+        let c = MilpPlanner.plan(&w, &b).unwrap();
+        assert!(matches!(a.status, PlanStatus::NodeLimit { .. }), "{:?}", a.status);
+        assert_eq!(a.status, c.status);
+        assert_eq!(a.plan, c.plan, "same inputs, same plan");
+        assert_eq!(a.stats.iterations, c.stats.iterations, "same number of nodes");
+        if let PlanStatus::NodeLimit { gap } = a.status {
+            assert!(gap > 0.0 && gap < 1.0, "proven gap reported: {gap}");
+        }
+    }
+}

@@ -26,8 +26,11 @@ use crate::plan::Belief;
 use crate::risk::RiskAllocation;
 use crate::world::World;
 
-/// Cells along the longer side of the grid at most (the resolution coarsens beyond it).
-const MAX_CELLS_PER_SIDE: usize = 200;
+/// Cells along the longer side of the grid (the resolution coarsens beyond it): the
+/// tube and the first scan bound use `COARSE_CELLS`; a bound below the incumbent's scan
+/// count is retried with `FINE_CELLS` (a finer grid has less slack, so it proves more).
+pub const COARSE_CELLS: usize = 200;
+pub const FINE_CELLS: usize = 450;
 /// Finest cell size used, m.
 const FINEST_RESOLUTION: f64 = 0.03;
 
@@ -146,13 +149,13 @@ struct Setting {
 }
 
 impl Setting {
-    fn new(world: &World, belief: &Belief, risk_horizon: usize) -> Self {
+    fn new(world: &World, belief: &Belief, risk_horizon: usize, cells_per_side: usize) -> Self {
         let cfg = &world.planner;
         let polygons: Vec<ConvexPolygon> = world.inflated_polygons();
         let kappa = RiskAllocation::new(cfg, polygons.len(), risk_horizon).kappa;
         let (lo, hi) = world.bounds.grown_to(belief.position);
         let extent = (hi.x - lo.x).max(hi.y - lo.y);
-        let h = (extent / MAX_CELLS_PER_SIDE as f64).max(FINEST_RESOLUTION);
+        let h = (extent / cells_per_side.max(1) as f64).max(FINEST_RESOLUTION);
         let grid = CellGrid {
             lo,
             h,
@@ -197,7 +200,7 @@ pub struct Tube {
 impl Tube {
     pub fn new(world: &World, belief: &Belief, n_max: usize, risk_horizon: usize) -> Self {
         let cfg = &world.planner;
-        let set = Setting::new(world, belief, risk_horizon);
+        let set = Setting::new(world, belief, risk_horizon, COARSE_CELLS);
         let cells = set.grid.cells();
         let need = set.kappa * cfg.uncertainty.sigma_scan - set.rho;
         let mut start = vec![false; cells];
@@ -265,8 +268,14 @@ impl Tube {
 
 /// The scan-count lower bound for planning from `belief` in `world` with the risk
 /// allocated over `risk_horizon` steps; legs are followed for at most `max_leg_steps`
-/// moves each.
-pub fn scan_lower_bound(world: &World, belief: &Belief, risk_horizon: usize, max_leg_steps: usize) -> ScanBound {
+/// moves each, on a grid of `cells_per_side` cells along the map's longer side.
+pub fn scan_lower_bound(
+    world: &World,
+    belief: &Belief,
+    risk_horizon: usize,
+    max_leg_steps: usize,
+    cells_per_side: usize,
+) -> ScanBound {
     let cfg = &world.planner;
     let Setting {
         grid,
@@ -274,7 +283,7 @@ pub fn scan_lower_bound(world: &World, belief: &Belief, risk_horizon: usize, max
         clearance,
         goal,
         kappa,
-    } = Setting::new(world, belief, risk_horizon);
+    } = Setting::new(world, belief, risk_horizon, cells_per_side);
     let goal_cells: Vec<usize> = (0..grid.cells()).filter(|&c| goal[c]).collect();
     let step = cfg.step_length();
     let sigma = |tau: f64| cfg.uncertainty.sigma(tau);
@@ -381,7 +390,7 @@ mod tests {
     fn bound(w: &World) -> ScanBound {
         let b = Belief::scanned_at(w.start);
         let n = planning_horizon(w, &b);
-        scan_lower_bound(w, &b, n, n)
+        scan_lower_bound(w, &b, n, n, COARSE_CELLS)
     }
 
     #[test]

@@ -9,8 +9,9 @@
 //! fractionally and cannot see that a second scan is needed; a fixed S makes each stage's
 //! bound the move count, which is tight.
 //!
-//! Work is bounded by `solver.node_limit` per stage (deterministic); the wall clock
-//! (`solver.time_limit`, over the whole call) is only a safety net.
+//! Work is bounded by `solver.node_limit` branch-and-bound nodes over the whole call, shared
+//! by its MILPs in order (deterministic); the wall clock (`solver.time_limit`, over the
+//! whole call) is only a safety net.
 
 use std::time::Instant;
 
@@ -22,7 +23,7 @@ use crate::world::World;
 
 use super::formulation::{build_stage, min_scans, Formulation, ScanCount};
 use super::highs_backend::{solve, SolveOptions};
-use super::relaxation::{scan_lower_bound, ScanBound, Tube};
+use super::relaxation::{scan_lower_bound, ScanBound, Tube, COARSE_CELLS, FINE_CELLS};
 use super::seed::{certified_start, certify, heuristic_plan};
 
 /// What a search returns: the best plan, its status, and the work it took.
@@ -166,10 +167,12 @@ impl Search<'_> {
         // whole number of steps; then a gap just under one step proves optimality.
         let lattice = self.objective_lattice();
         let remaining = self.deadline.saturating_duration_since(Instant::now()).as_secs_f64();
+        let nodes_left = self.world.planner.solver.node_limit.saturating_sub(self.out.nodes).max(1);
         let options = SolveOptions {
             absolute_gap: lattice.map(|l| 0.999 * l),
             start,
             time_limit: Some(remaining),
+            node_limit: Some(nodes_left),
         };
         let r = solve(&f.model, &self.world.planner.solver, options)?;
         self.out.solves += 1;
@@ -278,15 +281,30 @@ pub fn search(world: &World, belief: &Belief) -> Result<SearchOutcome, PlannerEr
         },
         time_limited: false,
     };
-    if let Some(p) = heuristic_plan(world, belief, n_full) {
+    let heuristic = heuristic_plan(world, belief, n_full);
+    let mut verified_only = None;
+    if let Some(p) = heuristic {
         if certify(world, belief, &p, n_full)? {
             s.best = Some(p);
+        } else {
+            verified_only = Some(p);
         }
     }
-    match cfg.solver.algorithm {
+    let mut out = match cfg.solver.algorithm {
         MilpAlgorithm::Monolithic => monolithic(s, n_full),
         MilpAlgorithm::ScanStaged => staged(s, n_full),
+    }?;
+    // Fallback: the MILP found nothing (work limit, or its same-edge rows are stricter than
+    // the verifier's pointwise check), but the heuristic plan passes the verifier: return it
+    // without any optimality claim rather than fail.
+    if out.plan.is_none() {
+        if let Some(p) = verified_only {
+            out.status = PlanStatus::Feasible;
+            out.gap = f64::NAN;
+            out.plan = Some(p);
+        }
     }
+    Ok(out)
 }
 
 /// The whole formulation as one MILP, on the horizon that can still beat the incumbent.
@@ -313,7 +331,14 @@ fn staged(mut s: Search, n_full: usize) -> Result<SearchOutcome, PlannerError> {
     let mut scans = min_scans(s.world, s.belief);
     if cfg.solver.scan_bound {
         let t0 = Instant::now();
-        let bound = scan_lower_bound(s.world, s.belief, s.risk_horizon, n_full);
+        let mut bound = scan_lower_bound(s.world, s.belief, s.risk_horizon, n_full, COARSE_CELLS);
+        // Below the incumbent's scan count (or without an incumbent): a finer grid may
+        // prove more, and saves stages whose infeasibility the MILP would have to prove.
+        if let ScanBound::AtLeast(k) = bound {
+            if s.best.as_ref().is_none_or(|p| p.scans() > k.max(scans)) {
+                bound = scan_lower_bound(s.world, s.belief, s.risk_horizon, n_full, FINE_CELLS);
+            }
+        }
         s.tube = Some(Tube::new(s.world, s.belief, n_full, s.risk_horizon));
         s.out.bound_time = t0.elapsed().as_secs_f64();
         match bound {
@@ -349,7 +374,10 @@ fn staged(mut s: Search, n_full: usize) -> Result<SearchOutcome, PlannerError> {
         // so the first horizon at which the stage is feasible, solved to optimality, holds
         // the stage's optimum. Each infeasible horizon proves one more move is needed.
         let moves_lo = s.tube.as_ref().and_then(Tube::min_moves).unwrap_or(0).max(moves_min);
-        let mut n_try = (scans + moves_lo).min(n);
+        // With an incumbent of this very scan count the horizon is already tight and the
+        // incumbent is a start: one solve at the cap. Otherwise deepen from the bottom.
+        let incumbent_here = s.best.as_ref().is_some_and(|p| p.scans() == scans);
+        let mut n_try = if incumbent_here { n } else { (scans + moves_lo).min(n) };
         let mut grow = 1;
         loop {
             let outcome = s.solve(n_try, ScanCount::Exactly(scans))?;
@@ -382,9 +410,11 @@ fn staged(mut s: Search, n_full: usize) -> Result<SearchOutcome, PlannerError> {
             s.offer(stage.plan);
             break;
         }
-        if s.time_limited {
-            let floor = open_bound.min(stage_floor);
-            return Ok(s.finish(floor, false));
+        // Out of work (nodes, deterministic) or out of time (safety net): the stages not
+        // yet tried are bounded by the next scan count's floor.
+        if s.time_limited || s.out.nodes >= cfg.solver.node_limit {
+            let next_floor = (scans + 1) as f64 * cfg.scan_time + moves_min as f64 * step_cost;
+            return Ok(s.finish(open_bound.min(next_floor), false));
         }
         scans += 1;
     }

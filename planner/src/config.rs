@@ -91,12 +91,13 @@ impl std::fmt::Display for MilpAlgorithm {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SolverSettings {
-    /// Wall-clock safety net per planning call, s. Default 60. On expiry the best plan so
-    /// far (if any) is returned with status `time-limit`.
+    /// Wall-clock safety net per planning call, s. Default 120 (above what the node limit
+    /// takes on this machine kind). On expiry the best plan so far (if any) is returned
+    /// with status `time-limit`.
     pub time_limit: f64,
     /// Branch-and-bound nodes per planning call, over all its MILP solves (HiGHS
     /// `mip_max_nodes`, each solve gets what is left): the deterministic work limit.
-    /// Default 3000 (about 30 s at the ≈ 10 ms per node measured on the random maps, so it
+    /// Default 6000 (about 80 s at the ≈ 13 ms per node measured on the random maps, so it
     /// binds before the time limit). On expiry the best plan so far (if any) is returned
     /// with status `node-limit` and its proven gap.
     pub node_limit: u64,
@@ -114,8 +115,8 @@ pub struct SolverSettings {
 impl Default for SolverSettings {
     fn default() -> Self {
         Self {
-            time_limit: 60.0,
-            node_limit: 3_000,
+            time_limit: 120.0,
+            node_limit: 6_000,
             mip_gap: 1e-4,
             threads: 1,
             algorithm: MilpAlgorithm::ScanStaged,

@@ -256,7 +256,7 @@ pub struct BenchArgs {
     /// Wall-clock safety net per planning call, s (a call that hits it says `time-limit`).
     #[arg(long, default_value_t = 30.0)]
     pub time_limit: f64,
-    /// Branch-and-bound nodes per planning call (default: the planner's, 3000).
+    /// Branch-and-bound nodes per planning call (default: the planner's, 6000).
     #[arg(long)]
     pub node_limit: Option<u64>,
     /// Seed of the first random world.
@@ -351,7 +351,7 @@ pub struct RunArgs {
     #[arg(long)]
     pub mip_gap: Option<f64>,
     /// Branch-and-bound nodes per planning call, over all its MILPs: the deterministic work
-    /// limit (default 3000).
+    /// limit (default 6000).
     #[arg(long)]
     pub node_limit: Option<u64>,
     /// MILP search: scan-staged (default; one stage per scan count) or monolithic (the

@@ -246,8 +246,11 @@ impl Search<'_> {
                 }
             }
         };
+        // The plan's N is the one its risk was allocated over, so the verifier checks the
+        // same κ as the planner used.
+        let risk_horizon = self.risk_horizon;
         self.out.plan = self.best.map(|mut p| {
-            p.horizon = self.out.horizon.max(p.steps.len());
+            p.horizon = risk_horizon.max(p.steps.len());
             p
         });
         self.out

@@ -123,7 +123,7 @@ pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
 /// Builds the MILP with horizon `n`, the risk allocated as for a plan of `risk_horizon`
 /// steps (so that shortening the horizon does not change κ), and the scan count `scans`.
 /// `tube`, when given, holds a box per step k = 0..=n that every feasible plan's mean
-/// stays in (`relaxation::tube_boxes`); it is intersected with the reachable boxes.
+/// stays in (`relaxation::Tube::boxes`); it is intersected with the reachable boxes.
 pub fn build_stage(
     world: &World,
     belief: &Belief,
@@ -197,9 +197,7 @@ pub fn build_stage(
     m.fix(layout.tau[0], tau0);
     m.fix(layout.outside_goal[n], 0.0);
     // No step before this one can be in the goal set: too far to have arrived.
-    let first_arrival = (((start - world.goal).norm() - cfg.goal_tolerance) / cfg.step_length())
-        .ceil()
-        .max(0.0) as usize;
+    let first_arrival = super::search::min_moves(world, belief);
     for k in 0..first_arrival.min(n) {
         m.fix(layout.outside_goal[k], 1.0);
     }

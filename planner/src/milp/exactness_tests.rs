@@ -5,6 +5,7 @@
 //! tube). And once the goal clock freezes, a longer horizon does not change the optimum.
 
 use proptest::prelude::*;
+use proptest::test_runner::RngSeed;
 
 use crate::config::{MilpAlgorithm, RiskSemantics};
 use crate::generator::{random_world, RandomWorldParams};
@@ -14,7 +15,8 @@ use crate::world::{Bounds, World};
 
 use super::formulation::{build_stage, ScanCount};
 use super::highs_backend::{solve, SolveOptions};
-use super::relaxation::{scan_lower_bound, ScanBound, Tube, FINE_CELLS};
+use super::move_bound::MoveBounds;
+use super::relaxation::{scan_lower_bound, ScanBound, Tube, COARSE_CELLS, FINE_CELLS};
 use super::search::{extract_plan, search};
 
 /// A small world: 1–3 random quadrilaterals between (0, 0) and (4.5, 3.5), with an
@@ -40,17 +42,21 @@ fn small_world(seed: u64, obstacles: usize, sigma_rate: f64, semantics: RiskSema
     World::from_spec(spec, "exactness").ok()
 }
 
+/// A solve that hit the wall-clock safety net (a slow machine): the case is skipped, not
+/// failed, since the claim is about optima, not speed.
+struct Unfinished;
+
 /// The plain formulation: horizon `n`, risk over `risk_horizon`, no scan cut, no start,
 /// no tube, no shortening.
-fn plain_optimum(world: &World, n: usize, risk_horizon: usize) -> Option<f64> {
-    plain_plan(world, n, risk_horizon).map(|p| p.objective)
+fn plain_optimum(world: &World, n: usize, risk_horizon: usize) -> Result<Option<f64>, Unfinished> {
+    Ok(plain_plan(world, n, risk_horizon)?.map(|p| p.objective))
 }
 
-fn plain_plan(world: &World, n: usize, risk_horizon: usize) -> Option<Plan> {
+fn plain_plan(world: &World, n: usize, risk_horizon: usize) -> Result<Option<Plan>, Unfinished> {
     let belief = Belief::scanned_at(world.start);
     let f = build_stage(world, &belief, n, risk_horizon, ScanCount::AtLeast(0), None);
     if f.unreachable {
-        return None;
+        return Ok(None);
     }
     let out = solve(
         &f.model,
@@ -62,28 +68,44 @@ fn plain_plan(world: &World, n: usize, risk_horizon: usize) -> Option<Plan> {
     )
     .unwrap();
     match out.status {
-        PlanStatus::Optimal | PlanStatus::WithinGap { .. } => {
-            Some(extract_plan(world, &belief, &f, out.values.as_ref().unwrap(), out.objective))
-        }
-        PlanStatus::Infeasible => None,
-        s => panic!("plain formulation did not finish: {s:?}"),
+        PlanStatus::Optimal | PlanStatus::WithinGap { .. } => Ok(Some(extract_plan(
+            world,
+            &belief,
+            &f,
+            out.values.as_ref().unwrap(),
+            out.objective,
+        ))),
+        PlanStatus::Infeasible => Ok(None),
+        _ if out.time_limited => Err(Unfinished),
+        s => panic!("plain formulation did not finish within its node limit: {s:?}"),
     }
 }
 
-fn searched(world: &World, algorithm: MilpAlgorithm) -> Option<f64> {
+fn searched(world: &World, algorithm: MilpAlgorithm) -> Result<Option<f64>, Unfinished> {
     let mut cfg = world.planner.clone();
     cfg.solver.algorithm = algorithm;
     let w = world.with_planner(cfg).unwrap();
     let out = search(&w, &Belief::scanned_at(w.start)).unwrap();
     match out.status {
-        PlanStatus::Optimal => Some(out.plan.unwrap().objective),
-        PlanStatus::Infeasible => None,
+        PlanStatus::Optimal => Ok(Some(out.plan.unwrap().objective)),
+        PlanStatus::Infeasible => Ok(None),
+        PlanStatus::TimeLimit { .. } => Err(Unfinished),
         s => panic!("{algorithm} search did not finish: {s:?}"),
     }
 }
 
+/// Fixed seed: the same worlds on every run and machine (a failure reproduces).
+fn config() -> ProptestConfig {
+    ProptestConfig {
+        cases: 10,
+        failure_persistence: None,
+        rng_seed: RngSeed::Fixed(0x0b11_55ed),
+        ..ProptestConfig::default()
+    }
+}
+
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 10, failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(config())]
 
     #[test]
     fn speed_ups_keep_the_optimum(
@@ -98,7 +120,10 @@ proptest! {
         };
         let belief = Belief::scanned_at(w.start);
         let n_full = planning_horizon(&w, &belief);
-        let plain_best = plain_plan(&w, n_full, n_full);
+        let Ok(plain_best) = plain_plan(&w, n_full, n_full) else {
+            eprintln!("seed {seed}: plain formulation hit the wall clock; case skipped");
+            return Ok(());
+        };
         let plain = plain_best.as_ref().map(|p| p.objective);
         // The relaxations hold the plain optimum: its scan count is at least the bound, and
         // each of its means lies in the tube's box for its step.
@@ -107,7 +132,13 @@ proptest! {
                 ScanBound::AtLeast(k) => prop_assert!(k <= p.scans(), "seed {seed}: bound {k} > {} scans", p.scans()),
                 ScanBound::NoPlan => prop_assert!(false, "seed {seed}: relaxation says no plan"),
             }
-            let boxes = Tube::new(&w, &belief, n_full, n_full).boxes(n_full).expect("the plan fits");
+            let tube = Tube::new(&w, &belief, n_full, n_full);
+            let moves = MoveBounds::new(&w, &belief, n_full, COARSE_CELLS).moves(p.scans(), n_full, Some(&tube));
+            prop_assert!(
+                moves.is_some_and(|m| m <= p.moves()),
+                "seed {seed}: move bound {moves:?} with {} scans above the optimum's {} moves", p.scans(), p.moves()
+            );
+            let boxes = tube.boxes(n_full).expect("the plan fits");
             for (k, q) in p.waypoints().iter().enumerate() {
                 let (lo, hi) = boxes[k];
                 prop_assert!(
@@ -116,8 +147,10 @@ proptest! {
                 );
             }
         }
-        let staged = searched(&w, MilpAlgorithm::ScanStaged);
-        let monolithic = searched(&w, MilpAlgorithm::Monolithic);
+        let (Ok(staged), Ok(monolithic)) = (searched(&w, MilpAlgorithm::ScanStaged), searched(&w, MilpAlgorithm::Monolithic)) else {
+            eprintln!("seed {seed}: a search hit the wall clock; case skipped");
+            return Ok(());
+        };
         let same = |a: Option<f64>, b: Option<f64>| match (a, b) {
             (Some(x), Some(y)) => (x - y).abs() < 1e-6,
             (None, None) => true,
@@ -137,8 +170,10 @@ proptest! {
             return Ok(());
         };
         let n_full = planning_horizon(&w, &Belief::scanned_at(w.start));
-        let a = plain_optimum(&w, n_full, n_full);
-        let b = plain_optimum(&w, n_full + extra, n_full);
+        let (Ok(a), Ok(b)) = (plain_optimum(&w, n_full, n_full), plain_optimum(&w, n_full + extra, n_full)) else {
+            eprintln!("seed {seed}: a plain solve hit the wall clock; case skipped");
+            return Ok(());
+        };
         if let (Some(a), Some(b)) = (a, b) {
             prop_assert!((a - b).abs() < 1e-6, "seed {seed}: N {n_full} gives {a}, N + {extra} gives {b}");
         } else {

@@ -1,8 +1,10 @@
 //! BLISS-TAMP MILP planner: build the formulation, solve it with HiGHS, read the plan.
 
 pub mod formulation;
+pub mod grid;
 pub mod highs_backend;
 pub mod model;
+pub mod move_bound;
 pub mod relaxation;
 pub mod search;
 pub mod seed;

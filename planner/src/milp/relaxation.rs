@@ -12,27 +12,30 @@
 //! - a cell may hold the mean after k moves of the leg if its centre clears every obstacle
 //!   by κ·σ(τ_start + k·Δt) − ρ (the clearance min_o maxᵢ(nᵢ·p − bᵢ) is 1-Lipschitz, so a
 //!   cell holding a clear point passes);
-//! - and if, for every earlier step j in a set J(k) (the previous step, steps 2ⁱ back, and
-//!   the leg's start), its centre is within (k − j)·L + 2ρ of some cell kept at step j.
+//! - if, for every earlier step j in a set J(k) (the previous step, steps 2ⁱ back, and
+//!   the leg's start), its centre is within (k − j)·L + 2ρ of some cell kept at step j;
+//! - and if, for every obstacle, one edge is cleared (by the ρ-lowered margins) both at it
+//!   and at some cell kept at step k − 1 within L + 2ρ: the MILP's segment rows, so a move
+//!   cannot cut a corner (module `grid`).
 //!
 //! By induction every feasible plan's mean after k moves lies in a kept cell, so if no kept
 //! cell of the last leg meets the goal set while σ ≤ ε_Σ, no plan with that many scans
 //! exists. The next leg may start from any cell kept in this one (a scan can happen after
-//! any step). Segment rows and the horizon are dropped, which only weakens the bound.
-//! Distances to kept cells come from an exact Euclidean distance transform.
+//! any step). The horizon is dropped, which only weakens the bound. Distances to kept
+//! cells come from an exact Euclidean distance transform. Module `move_bound` follows the
+//! same legs with the scan count kept, for a lower bound on the moves per scan count.
 
-use crate::geometry::{ConvexPolygon, Vec2};
+use crate::geometry::Vec2;
 use crate::plan::Belief;
-use crate::risk::RiskAllocation;
 use crate::world::World;
+
+use super::grid::{follow_leg, CellGrid, Setting};
 
 /// Cells along the longer side of the grid (the resolution coarsens beyond it): the
 /// tube and the first scan bound use `COARSE_CELLS`; a bound below the incumbent's scan
 /// count is retried with `FINE_CELLS` (a finer grid has less slack, so it proves more).
 pub const COARSE_CELLS: usize = 200;
 pub const FINE_CELLS: usize = 450;
-/// Finest cell size used, m.
-const FINEST_RESOLUTION: f64 = 0.03;
 
 /// What the relaxation proved about the scan count.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -41,148 +44,6 @@ pub enum ScanBound {
     AtLeast(usize),
     /// No plan exists at all, whatever the number of scans.
     NoPlan,
-}
-
-/// Regular grid over a box, row-major.
-struct CellGrid {
-    lo: Vec2,
-    h: f64,
-    nx: usize,
-    ny: usize,
-}
-
-impl CellGrid {
-    fn centre(&self, c: usize) -> Vec2 {
-        Vec2::new(
-            self.lo.x + ((c % self.nx) as f64 + 0.5) * self.h,
-            self.lo.y + ((c / self.nx) as f64 + 0.5) * self.h,
-        )
-    }
-    fn cell_of(&self, p: Vec2) -> usize {
-        let i = (((p.x - self.lo.x) / self.h).floor().max(0.0) as usize).min(self.nx - 1);
-        let j = (((p.y - self.lo.y) / self.h).floor().max(0.0) as usize).min(self.ny - 1);
-        j * self.nx + i
-    }
-    fn cells(&self) -> usize {
-        self.nx * self.ny
-    }
-}
-
-/// Squared Euclidean distance transform (Felzenszwalb–Huttenlocher) of `set` on the grid,
-/// in cell units²: for every cell the squared distance between its centre and the nearest
-/// centre of a cell in `set` (∞ when `set` is empty).
-fn squared_distance_transform(grid: &CellGrid, set: &[bool]) -> Vec<f64> {
-    let (nx, ny) = (grid.nx, grid.ny);
-    let mut columns = vec![f64::INFINITY; nx * ny];
-    let mut f = vec![0.0; nx.max(ny)];
-    let mut d = vec![0.0; nx.max(ny)];
-    let mut v = vec![0usize; nx.max(ny)];
-    let mut z = vec![0.0; nx.max(ny) + 1];
-    // Along y for every column, then along x for every row.
-    for i in 0..nx {
-        for j in 0..ny {
-            f[j] = if set[j * nx + i] { 0.0 } else { f64::INFINITY };
-        }
-        lower_envelope(&f[..ny], &mut d[..ny], &mut v, &mut z);
-        for j in 0..ny {
-            columns[j * nx + i] = d[j];
-        }
-    }
-    let mut out = vec![f64::INFINITY; nx * ny];
-    for j in 0..ny {
-        f[..nx].copy_from_slice(&columns[j * nx..(j + 1) * nx]);
-        lower_envelope(&f[..nx], &mut d[..nx], &mut v, &mut z);
-        out[j * nx..(j + 1) * nx].copy_from_slice(&d[..nx]);
-    }
-    out
-}
-
-/// One-dimensional squared distance transform: d[q] = min_p (q − p)² + f[p].
-fn lower_envelope(f: &[f64], d: &mut [f64], v: &mut [usize], z: &mut [f64]) {
-    let n = f.len();
-    let Some(first) = (0..n).find(|&q| f[q].is_finite()) else {
-        d.iter_mut().for_each(|x| *x = f64::INFINITY);
-        return;
-    };
-    let mut k = 0;
-    v[0] = first;
-    z[0] = f64::NEG_INFINITY;
-    z[1] = f64::INFINITY;
-    for q in first + 1..n {
-        if !f[q].is_finite() {
-            continue;
-        }
-        loop {
-            let p = v[k];
-            let s = ((f[q] + (q * q) as f64) - (f[p] + (p * p) as f64)) / (2.0 * (q as f64 - p as f64));
-            // z[0] = −∞, so k never drops below 0.
-            if s <= z[k] {
-                k -= 1;
-                continue;
-            }
-            k += 1;
-            v[k] = q;
-            z[k] = s;
-            z[k + 1] = f64::INFINITY;
-            break;
-        }
-    }
-    let mut k = 0;
-    for (q, dq) in d.iter_mut().enumerate() {
-        while z[k + 1] < q as f64 {
-            k += 1;
-        }
-        let p = v[k];
-        let dx = q as f64 - p as f64;
-        *dq = dx * dx + f[p];
-    }
-}
-
-/// The grid, the clearance of every cell centre and the cells that may hold a mean in the
-/// goal set, for planning from `belief`.
-struct Setting {
-    grid: CellGrid,
-    rho: f64,
-    clearance: Vec<f64>,
-    goal: Vec<bool>,
-    kappa: f64,
-}
-
-impl Setting {
-    fn new(world: &World, belief: &Belief, risk_horizon: usize, cells_per_side: usize) -> Self {
-        let cfg = &world.planner;
-        let polygons: Vec<ConvexPolygon> = world.inflated_polygons();
-        let kappa = RiskAllocation::new(cfg, polygons.len(), risk_horizon).kappa;
-        let (lo, hi) = world.bounds.grown_to(belief.position);
-        let extent = (hi.x - lo.x).max(hi.y - lo.y);
-        let h = (extent / cells_per_side.max(1) as f64).max(FINEST_RESOLUTION);
-        let grid = CellGrid {
-            lo,
-            h,
-            nx: (((hi.x - lo.x) / h).ceil() as usize).max(1),
-            ny: (((hi.y - lo.y) / h).ceil() as usize).max(1),
-        };
-        let clearance = (0..grid.cells())
-            .map(|c| {
-                let p = grid.centre(c);
-                polygons
-                    .iter()
-                    .map(|o| o.max_outside_distance(p))
-                    .fold(f64::INFINITY, f64::min)
-            })
-            .collect();
-        // Cells that may hold a mean inside the goal set (L1 ball of radius ε_g).
-        let goal = (0..grid.cells())
-            .map(|c| (grid.centre(c) - world.goal).l1() <= cfg.goal_tolerance + h)
-            .collect();
-        Self {
-            rho: h * std::f64::consts::FRAC_1_SQRT_2,
-            grid,
-            clearance,
-            goal,
-            kappa,
-        }
-    }
 }
 
 /// Forward reachability from the start and backward reachability from the goal set,
@@ -206,7 +67,7 @@ impl Tube {
         let mut start = vec![false; cells];
         start[set.grid.cell_of(belief.position)] = true;
         let reach = |sources: &[bool]| {
-            let leg = follow_leg(&set.grid, sources, &set.clearance, |_| need, cfg.step_length(), set.rho, n_max);
+            let leg = follow_leg(&set, sources, |_| need, cfg.step_length(), n_max, &|_| None);
             // Cumulative: at most k moves (scans and waiting in the goal set do not move).
             let mut acc = vec![false; cells];
             (0..=n_max)
@@ -232,6 +93,12 @@ impl Tube {
     pub fn may_hold(&self, k: usize, n: usize, p: Vec2) -> bool {
         let c = self.grid.cell_of(p);
         k <= n && n < self.forward.len() && self.forward[k][c] && self.backward[n - k][c]
+    }
+
+    /// The cells from which the goal set may be reached within `moves` moves, if the tube
+    /// was followed that far (`None`: no information).
+    pub(super) fn may_reach_goal_within(&self, moves: usize) -> Option<&[bool]> {
+        self.backward.get(moves).map(Vec::as_slice)
     }
 
     /// Fewest moves any plan needs: the first k whose forward cells meet the goal set.
@@ -277,14 +144,9 @@ pub fn scan_lower_bound(
     cells_per_side: usize,
 ) -> ScanBound {
     let cfg = &world.planner;
-    let Setting {
-        grid,
-        rho,
-        clearance,
-        goal,
-        kappa,
-    } = Setting::new(world, belief, risk_horizon, cells_per_side);
-    let goal_cells: Vec<usize> = (0..grid.cells()).filter(|&c| goal[c]).collect();
+    let set = Setting::new(world, belief, risk_horizon, cells_per_side);
+    let (grid, rho, kappa) = (&set.grid, set.rho, set.kappa);
+    let goal_cells: Vec<usize> = (0..grid.cells()).filter(|&c| set.goal[c]).collect();
     let step = cfg.step_length();
     let sigma = |tau: f64| cfg.uncertainty.sigma(tau);
 
@@ -294,13 +156,12 @@ pub fn scan_lower_bound(
     let mut scans = 0;
     loop {
         let leg = follow_leg(
-            &grid,
+            &set,
             &sources,
-            &clearance,
             |k| kappa * sigma(tau_start + k as f64 * cfg.step_time) - rho,
             step,
-            rho,
             max_leg_steps,
+            &|_| None,
         );
         let arrives = leg.fronts.iter().enumerate().any(|(k, front)| {
             sigma(tau_start + k as f64 * cfg.step_time) <= cfg.goal_sigma + 1e-12 && goal_cells.iter().any(|&c| front[c])
@@ -320,54 +181,6 @@ pub fn scan_lower_bound(
     }
 }
 
-/// The cells kept after each move of one leg, and their union.
-struct Leg {
-    fronts: Vec<Vec<bool>>,
-    reached: Vec<bool>,
-}
-
-fn follow_leg(
-    grid: &CellGrid,
-    sources: &[bool],
-    clearance: &[f64],
-    required: impl Fn(usize) -> f64,
-    step: f64,
-    rho: f64,
-    max_steps: usize,
-) -> Leg {
-    let n = grid.cells();
-    let start: Vec<bool> = (0..n).map(|c| sources[c] && clearance[c] >= required(0)).collect();
-    let mut reached = start.clone();
-    let mut distances: Vec<Vec<f64>> = vec![squared_distance_transform(grid, &start)];
-    let mut fronts = vec![start];
-    let h2 = grid.h * grid.h;
-    for k in 1..=max_steps {
-        // Earlier steps to check against: the previous one, 2ⁱ back, and the leg's start.
-        let mut checks: Vec<usize> = (0..).map(|i| 1usize << i).take_while(|&b| b <= k).map(|b| k - b).collect();
-        if !checks.contains(&0) {
-            checks.push(0);
-        }
-        let need = required(k);
-        let front: Vec<bool> = (0..n)
-            .map(|c| {
-                clearance[c] >= need
-                    && checks.iter().all(|&j| {
-                        let r = (k - j) as f64 * step + 2.0 * rho;
-                        distances[j][c] * h2 <= r * r + 1e-12
-                    })
-            })
-            .collect();
-        if !front.iter().any(|&b| b) {
-            break;
-        }
-        for (r, &f) in reached.iter_mut().zip(&front) {
-            *r |= f;
-        }
-        distances.push(squared_distance_transform(grid, &front));
-        fronts.push(front);
-    }
-    Leg { fronts, reached }
-}
 
 #[cfg(test)]
 mod tests {
@@ -441,37 +254,5 @@ mod tests {
         // Tight: one step fewer and the tube is empty somewhere (the plan is optimal).
         assert!(tube.min_moves().unwrap() <= p.moves());
         assert!(tube.boxes(n.saturating_sub(3)).is_none());
-    }
-
-    fn grid(nx: usize, ny: usize) -> CellGrid {
-        CellGrid {
-            lo: Vec2::new(0.0, 0.0),
-            h: 1.0,
-            nx,
-            ny,
-        }
-    }
-
-    #[test]
-    fn distance_transform_matches_brute_force() {
-        let g = grid(13, 9);
-        let mut set = vec![false; g.cells()];
-        for c in [3, 40, 41, 77, 100] {
-            set[c] = true;
-        }
-        let d = squared_distance_transform(&g, &set);
-        for c in 0..g.cells() {
-            let brute = (0..g.cells())
-                .filter(|&s| set[s])
-                .map(|s| {
-                    let (a, b) = (g.centre(c), g.centre(s));
-                    (a - b).dot(a - b)
-                })
-                .fold(f64::INFINITY, f64::min);
-            assert!((d[c] - brute).abs() < 1e-9, "cell {c}: {} vs {brute}", d[c]);
-        }
-        assert!(squared_distance_transform(&g, &vec![false; g.cells()])
-            .iter()
-            .all(|x| x.is_infinite()));
     }
 }

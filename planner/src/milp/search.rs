@@ -23,6 +23,7 @@ use crate::world::World;
 
 use super::formulation::{build_stage, min_scans, Formulation, ScanCount};
 use super::highs_backend::{solve, SolveOptions};
+use super::move_bound::MoveBounds;
 use super::relaxation::{scan_lower_bound, ScanBound, Tube, COARSE_CELLS, FINE_CELLS};
 use super::seed::{certified_start, certify, heuristic_plan};
 
@@ -126,6 +127,8 @@ struct Search<'a> {
     deadline: Instant,
     /// Reachability tube that tightens every stage's boxes (scan-staged only).
     tube: Option<Tube>,
+    /// Move lower bounds per scan count (scan-staged only).
+    move_bounds: Option<MoveBounds<'a>>,
     best: Option<Plan>,
     out: SearchOutcome,
     time_limited: bool,
@@ -267,6 +270,7 @@ pub fn search(world: &World, belief: &Belief) -> Result<SearchOutcome, PlannerEr
         risk_horizon: n_full,
         deadline: Instant::now() + std::time::Duration::from_secs_f64(cfg.solver.time_limit),
         tube: None,
+        move_bounds: None,
         best: None,
         out: SearchOutcome {
             status: PlanStatus::NoSolution,
@@ -343,6 +347,7 @@ fn staged(mut s: Search, n_full: usize) -> Result<SearchOutcome, PlannerError> {
             }
         }
         s.tube = Some(Tube::new(s.world, s.belief, n_full, s.risk_horizon));
+        s.move_bounds = Some(MoveBounds::new(s.world, s.belief, s.risk_horizon, COARSE_CELLS));
         s.out.bound_time = t0.elapsed().as_secs_f64();
         match bound {
             ScanBound::AtLeast(k) => {
@@ -376,7 +381,17 @@ fn staged(mut s: Search, n_full: usize) -> Result<SearchOutcome, PlannerError> {
         // Horizon deepening: with S fixed the objective grows with the number of steps,
         // so the first horizon at which the stage is feasible, solved to optimality, holds
         // the stage's optimum. Each infeasible horizon proves one more move is needed.
-        let moves_lo = s.tube.as_ref().and_then(Tube::min_moves).unwrap_or(0).max(moves_min);
+        let moves_lo = match s.move_bounds.as_mut() {
+            Some(b) => match b.moves(scans, n - scans, s.tube.as_ref()) {
+                Some(m) => m.max(moves_min),
+                // No plan with this many scans fits in the horizon.
+                None => {
+                    scans += 1;
+                    continue;
+                }
+            },
+            None => moves_min,
+        };
         // With an incumbent of this very scan count the horizon is already tight and the
         // incumbent is a start: one solve at the cap. Otherwise deepen from the bottom.
         let incumbent_here = s.best.as_ref().is_some_and(|p| p.scans() == scans);

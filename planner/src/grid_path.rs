@@ -78,6 +78,10 @@ impl Grid {
         let ny = (((hi.y - lo.y) / resolution).ceil() as usize).max(1);
         Self { lo, resolution, nx, ny }
     }
+    /// Cells per row.
+    pub fn columns(&self) -> usize {
+        self.nx
+    }
     pub fn cells(&self) -> usize {
         self.nx * self.ny
     }

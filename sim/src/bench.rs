@@ -50,6 +50,8 @@ pub struct BenchSettings {
     pub seed: u64,
     pub time_limit: f64,
     pub node_limit: Option<u64>,
+    /// Relative gap at which a call may stop (None: the planner's default).
+    pub mip_gap: Option<f64>,
 }
 
 fn world_with(obstacles: usize, seed: u64, s: &BenchSettings, algorithm: MilpAlgorithm) -> Result<World, String> {
@@ -62,6 +64,9 @@ fn world_with(obstacles: usize, seed: u64, s: &BenchSettings, algorithm: MilpAlg
     spec.planner.solver.algorithm = algorithm;
     if let Some(n) = s.node_limit {
         spec.planner.solver.node_limit = n;
+    }
+    if let Some(g) = s.mip_gap {
+        spec.planner.solver.mip_gap = g;
     }
     World::from_spec(spec, "bench").map_err(|e| e.to_string())
 }

@@ -26,6 +26,9 @@ use super::relaxation::Tube;
 struct Level {
     /// Moves cap it was computed with.
     cap: usize,
+    /// Legs followed to the cap (not only as far as the goal's σ bound allows, which is
+    /// enough for the bound but not for the levels above).
+    full: bool,
     /// Fewest moves of a plan with exactly s scans (None: none within `cap`).
     bound: Option<usize>,
     /// arrivals[t]: cells this level's legs may hold after t moves in all (read cumulatively).
@@ -56,9 +59,10 @@ impl<'w> MoveBounds<'w> {
     /// computed first (and kept); a level is recomputed only for a larger cap.
     pub fn moves(&mut self, scans: usize, cap: usize, tube: Option<&Tube>) -> Option<usize> {
         for s in 0..=scans {
-            let fresh = self.levels.get(s).is_some_and(|l| l.cap >= cap);
+            let full = s < scans;
+            let fresh = self.levels.get(s).is_some_and(|l| l.cap >= cap && (l.full || !full));
             if !fresh {
-                let level = self.level(s, cap, tube);
+                let level = self.level(s, cap, full, tube);
                 self.levels.truncate(s);
                 self.levels.push(level);
             }
@@ -66,18 +70,31 @@ impl<'w> MoveBounds<'w> {
         self.levels[scans].bound.filter(|&b| b <= cap)
     }
 
-    fn level(&self, s: usize, cap: usize, tube: Option<&Tube>) -> Level {
+    /// Level `s` for plans of at most `cap` moves; with `full` false its legs stop once σ
+    /// exceeds the goal bound (no arrival after that, so the bound is the same) and it
+    /// keeps no arrivals for the level above.
+    fn level(&self, s: usize, cap: usize, full: bool, tube: Option<&Tube>) -> Level {
         let cfg = &self.world.planner;
         let set = &self.set;
         let cells = set.grid.cells();
         let tau_start = if s == 0 { self.belief.time_since_scan } else { 0.0 };
         let sigma = |k: usize| cfg.uncertainty.sigma(tau_start + k as f64 * cfg.step_time);
+        // Moves after which σ is still within the goal bound (σ only grows in a leg).
+        let arrival_window = (0..=cap).take_while(|&k| sigma(k) <= cfg.goal_sigma + 1e-12).count();
+        if !full && arrival_window == 0 {
+            return Level {
+                cap,
+                full,
+                bound: None,
+                arrivals: Vec::new(),
+            };
+        }
         // Q_s(m) for m = 0..=cap, as the cumulative union of the level below's arrivals.
         let mut sources = vec![false; cells];
         if s == 0 {
             sources[set.grid.cell_of(self.belief.position)] = true;
         }
-        let mut arrivals = vec![vec![false; cells]; cap + 1];
+        let mut arrivals = if full { vec![vec![false; cells]; cap + 1] } else { Vec::new() };
         let mut bound: Option<usize> = None;
         let mut changed = s == 0;
         for m in 0..=cap {
@@ -104,7 +121,7 @@ impl<'w> MoveBounds<'w> {
                 &sources,
                 |k| set.kappa * sigma(k) - set.rho,
                 cfg.step_length(),
-                cap - m,
+                if full { cap - m } else { (cap - m).min(arrival_window - 1) },
                 &keep,
             );
             for (k, front) in leg.fronts.iter().enumerate() {
@@ -113,12 +130,19 @@ impl<'w> MoveBounds<'w> {
                 if arrives && bound.is_none_or(|b| t < b) {
                     bound = Some(t);
                 }
-                for (a, &f) in arrivals[t].iter_mut().zip(front) {
-                    *a |= f;
+                if let Some(at) = arrivals.get_mut(t) {
+                    for (a, &f) in at.iter_mut().zip(front) {
+                        *a |= f;
+                    }
                 }
             }
         }
-        Level { cap, bound, arrivals }
+        Level {
+            cap,
+            full,
+            bound,
+            arrivals,
+        }
     }
 }
 

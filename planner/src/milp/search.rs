@@ -25,7 +25,8 @@ use super::formulation::{build_stage, min_scans, Formulation, ScanCount};
 use super::highs_backend::{solve, SolveOptions};
 use super::move_bound::MoveBounds;
 use super::relaxation::{scan_lower_bound, ScanBound, Tube, COARSE_CELLS, FINE_CELLS};
-use super::seed::{certified_start, certify, heuristic_plan};
+use super::seed::{certified_start, certify, heuristic_plan, inscribed_step};
+use crate::heuristic::multi_scan_plan;
 
 /// What a search returns: the best plan, its status, and the work it took.
 #[derive(Debug, Clone)]
@@ -217,6 +218,17 @@ impl Search<'_> {
         }))
     }
 
+    /// Offers the multi-scan heuristic plan with exactly `scans` scans, once certified.
+    fn try_multi_scan(&mut self, scans: usize) -> Result<(), PlannerError> {
+        let step = inscribed_step(&self.world.planner);
+        if let Some(p) = multi_scan_plan(self.world, self.belief, step, self.risk_horizon, scans) {
+            if certify(self.world, self.belief, &p, self.risk_horizon)? {
+                self.offer(Some(p));
+            }
+        }
+        Ok(())
+    }
+
     fn offer(&mut self, plan: Option<Plan>) {
         if let Some(p) = plan {
             if self.best.as_ref().is_none_or(|b| p.objective < b.objective - 1e-9) {
@@ -363,10 +375,20 @@ fn staged(mut s: Search, n_full: usize) -> Result<SearchOutcome, PlannerError> {
     // Lowest bound over the stages that could not be closed within the work limit.
     let mut open_bound = f64::INFINITY;
     let mut resolved = true;
+    // A floor within the relative gap of the incumbent closes what it bounds (with the
+    // default gap, 1e-4, below one step: only a floor that reaches the incumbent does).
+    let gap = cfg.solver.mip_gap;
+    let closes = |floor: f64, best: Option<f64>| best.is_some_and(|b| floor >= b * (1.0 - gap) - 1e-9);
+    let floor_of = |scans: usize, moves: usize| scans as f64 * cfg.scan_time + moves as f64 * step_cost;
     loop {
-        let stage_floor = scans as f64 * cfg.scan_time + moves_min as f64 * step_cost;
+        // A heuristic plan with exactly this many scans, if certified, is the stage's
+        // start and may tighten its horizon.
+        if s.best.as_ref().is_none_or(|p| p.scans() != scans) {
+            s.try_multi_scan(scans)?;
+        }
+        let stage_floor = floor_of(scans, moves_min);
         let target = s.best.as_ref().map(|p| p.objective);
-        if target.is_some_and(|b| stage_floor >= b - 1e-9) {
+        if closes(stage_floor, target) {
             // No plan with this many scans (or more) can beat the incumbent.
             return Ok(s.finish(open_bound.min(stage_floor), resolved));
         }
@@ -392,6 +414,12 @@ fn staged(mut s: Search, n_full: usize) -> Result<SearchOutcome, PlannerError> {
             },
             None => moves_min,
         };
+        // Every plan of this stage has at least `moves_lo` moves.
+        if closes(floor_of(scans, moves_lo), target) {
+            open_bound = open_bound.min(floor_of(scans, moves_lo));
+            scans += 1;
+            continue;
+        }
         // With an incumbent of this very scan count the horizon is already tight and the
         // incumbent is a start: one solve at the cap. Otherwise deepen from the bottom.
         let incumbent_here = s.best.as_ref().is_some_and(|p| p.scans() == scans);
@@ -400,8 +428,14 @@ fn staged(mut s: Search, n_full: usize) -> Result<SearchOutcome, PlannerError> {
         loop {
             let outcome = s.solve(n_try, ScanCount::Exactly(scans))?;
             let feasible_elsewhere = n_try < n;
+            // No plan of this stage fits in n_try steps: it has at least n_try + 1 − S moves.
+            let longer_floor = floor_of(scans, n_try + 1 - scans);
             let Some(stage) = outcome else {
                 if !feasible_elsewhere {
+                    break;
+                }
+                if closes(longer_floor, target) {
+                    open_bound = open_bound.min(longer_floor);
                     break;
                 }
                 n_try = (n_try + grow).min(n);
@@ -410,9 +444,11 @@ fn staged(mut s: Search, n_full: usize) -> Result<SearchOutcome, PlannerError> {
             };
             s.time_limited |= stage.time_limited;
             // Plans longer than n_try have at least n_try + 1 − S moves.
-            let longer_floor = scans as f64 * cfg.scan_time + (n_try + 1 - scans) as f64 * step_cost;
             let longer = if feasible_elsewhere { longer_floor } else { f64::INFINITY };
             match stage.status {
+                PlanStatus::Infeasible if feasible_elsewhere && closes(longer_floor, target) => {
+                    open_bound = open_bound.min(longer_floor);
+                }
                 PlanStatus::Infeasible if feasible_elsewhere => {
                     n_try = (n_try + grow).min(n);
                     grow *= 2;

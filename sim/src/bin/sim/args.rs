@@ -259,6 +259,11 @@ pub struct BenchArgs {
     /// Branch-and-bound nodes per planning call (default: the planner's, 6000).
     #[arg(long)]
     pub node_limit: Option<u64>,
+    /// Relative gap at which a planning call may stop (default: the planner's, 1e-4, i.e.
+    /// optimal); the search then skips every stage whose proven floor is within the gap
+    /// of the best plan, and the status says `within-gap` with the proven gap.
+    #[arg(long)]
+    pub mip_gap: Option<f64>,
     /// Seed of the first random world.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,

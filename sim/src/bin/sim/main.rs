@@ -87,6 +87,7 @@ fn bench_command(b: BenchArgs) -> Result<()> {
         seed: b.seed,
         time_limit: b.time_limit,
         node_limit: b.node_limit,
+        mip_gap: b.mip_gap,
     };
     let rows = run_bench(&settings, |r| {
         eprintln!(
@@ -123,6 +124,9 @@ fn first_plan_command(b: BenchArgs) -> Result<()> {
         cfg.solver.time_limit = b.time_limit;
         if let Some(n) = b.node_limit {
             cfg.solver.node_limit = n;
+        }
+        if let Some(g) = b.mip_gap {
+            cfg.solver.mip_gap = g;
         }
         let name = w.name.clone();
         worlds.push((name.clone(), "point-mass".to_string(), w.with_planner(cfg.clone())?));

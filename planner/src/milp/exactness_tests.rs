@@ -94,6 +94,21 @@ fn searched(world: &World, algorithm: MilpAlgorithm) -> Result<Option<f64>, Unfi
     }
 }
 
+/// The scan-staged search with relative gap `gap`: its objective and reported gap.
+fn searched_within(world: &World, gap: f64) -> Result<(Option<f64>, f64), Unfinished> {
+    let mut cfg = world.planner.clone();
+    cfg.solver.mip_gap = gap;
+    let w = world.with_planner(cfg).unwrap();
+    let out = search(&w, &Belief::scanned_at(w.start)).unwrap();
+    match out.status {
+        PlanStatus::Optimal => Ok((Some(out.plan.unwrap().objective), 0.0)),
+        PlanStatus::WithinGap { gap } => Ok((Some(out.plan.unwrap().objective), gap)),
+        PlanStatus::Infeasible => Ok((None, 0.0)),
+        PlanStatus::TimeLimit { .. } => Err(Unfinished),
+        s => panic!("search with gap {gap} did not finish: {s:?}"),
+    }
+}
+
 /// Fixed seed: the same worlds on every run and machine (a failure reproduces).
 fn config() -> ProptestConfig {
     ProptestConfig {
@@ -157,6 +172,12 @@ proptest! {
             _ => false,
         };
         prop_assert!(same(staged, plain), "seed {seed}: staged {staged:?} vs plain {plain:?}");
+        // With a 1 % gap the plan is within the gap it reports of the plain optimum.
+        if let (Some(opt), Ok((found, gap))) = (plain, searched_within(&w, 0.01)) {
+            let found = found.expect("a plan exists");
+            prop_assert!(gap <= 0.01 + 1e-12 && found >= opt - 1e-6, "seed {seed}: {found} (gap {gap}) vs {opt}");
+            prop_assert!((found - opt) / found <= gap + 1e-9, "seed {seed}: true gap above the reported {gap}");
+        }
         prop_assert!(same(monolithic, plain), "seed {seed}: monolithic {monolithic:?} vs plain {plain:?}");
     }
 

@@ -286,4 +286,28 @@ mod determinism_tests {
             assert!(gap > 0.0 && gap < 1.0, "proven gap reported: {gap}");
         }
     }
+
+    /// With a 1 % gap the search may stop at a plan the relaxation proves within 1 % of
+    /// every plan: on standard the heuristic plan is, so no MILP is solved at all; the
+    /// reported gap bounds the true one (against the exact search's optimum).
+    #[test]
+    fn a_gap_closes_stages_without_a_milp_and_reports_an_honest_gap() {
+        let w = World::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../worlds/standard.toml")).unwrap();
+        let b = Belief::scanned_at(w.start);
+        let exact = search(&w, &b).unwrap();
+        assert_eq!(exact.status, PlanStatus::Optimal);
+        assert!(exact.solves > 0);
+        let mut cfg = w.planner.clone();
+        cfg.solver.mip_gap = 0.01;
+        let loose = w.with_planner(cfg).unwrap();
+        let out = search(&loose, &b).unwrap();
+        let PlanStatus::WithinGap { gap } = out.status else {
+            panic!("expected within-gap, got {:?}", out.status);
+        };
+        assert_eq!(out.solves, 0, "the relaxation's floor closes the only stage");
+        assert!(gap > 0.0 && gap <= 0.01, "{gap}");
+        let (optimum, found) = (exact.plan.unwrap().objective, out.plan.unwrap().objective);
+        assert!(found >= optimum - 1e-9);
+        assert!((found - optimum) / found <= gap + 1e-12, "true gap above the reported {gap}");
+    }
 }

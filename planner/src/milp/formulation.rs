@@ -18,9 +18,11 @@
 //! - Objective: Σₖ Δt·gₖ + (T_scan − Δt)·sₖ, which equals the plan's execution time.
 //!
 //! Exact pruning: the segment pₖ–pₖ₊₁ lies in the disc of radius (k+1)·L around the start
-//! and in the disc of radius (N−k)·L + ε_g around the goal (L = step length). If either disc
-//! misses the obstacle grown by κ·σ_max, every point of the segment is clear of it whatever
-//! the MILP does, so those rows are left out.
+//! and in the disc of radius (N−k)·L + ε_g around the goal (L = step length). If one edge
+//! of the obstacle clears all of either disc by κ·σ_max, choosing that edge satisfies the
+//! segment's rows whatever the MILP does, so they are left out. (A disc that merely misses
+//! the grown obstacle is not enough: near a corner both ends can be clear by different
+//! edges only, a corner cut the rows forbid, and the grid relaxation assumes they do.)
 
 use crate::config::PlannerConfig;
 use crate::geometry::{ConvexPolygon, Vec2};
@@ -314,11 +316,15 @@ pub fn build_stage(
     for (o, poly) in polygons.iter().enumerate() {
         for k in 0..n {
             let sigma_max = sigma0 + rate * (tau0 + (k + 1) as f64 * dt).min(tau_max);
-            let grown = poly.offset(kappa * sigma_max);
             let reach_start = (k + 1) as f64 * l;
             let reach_goal = (n - k) as f64 * l + cfg.goal_tolerance;
-            if grown.distance_to_point(start) > reach_start + 1e-9 || grown.distance_to_point(goal) > reach_goal + 1e-9
-            {
+            // One edge clears the whole disc by κσ_max: z = 1 on it satisfies the rows.
+            let one_edge_clears = |centre: Vec2, radius: f64| {
+                poly.edges()
+                    .iter()
+                    .any(|e| e.outside_distance(centre) - radius >= kappa * sigma_max + 1e-9)
+            };
+            if one_edge_clears(start, reach_start) || one_edge_clears(goal, reach_goal) {
                 continue;
             }
             let ends = [k, k + 1];

@@ -168,6 +168,50 @@ mod tests {
         assert!(verify_plan(&w, &p).is_valid());
     }
 
+    /// A dash past the tip of a thin spike, just over two steps from the start: each end
+    /// of the second move clears the spike, but by different edges only (the move passes
+    /// in front of the tip, cutting its corner). The disc test used to drop that move's
+    /// rows because the disc misses the spike, so the MILP accepted the cut that the grid
+    /// relaxation (and the formulation everywhere else) forbids.
+    #[test]
+    fn rows_far_from_the_start_still_forbid_corner_cuts() {
+        let tan = 4f64.to_radians().tan();
+        let spike = format!("[[obstacles]]\nvertices = [[0.0, 0.0], [-3.0, {:.6}], [-3.0, {:.6}]]\n", 3.0 * tan, -3.0 * tan);
+        let text = format!(
+            "name = \"spike\"\nstart = [0.70, -0.76]\ngoal = [0.70, 1.94]\nbounds = {{ min = [-4.0, -2.0], max = [2.0, 3.0] }}\n\
+             {spike}[planner]\n[planner.uncertainty]\nsigma_scan = 0.001\nsigma_rate = 0.0\n"
+        );
+        let w = World::from_toml_str(&text, "spike").unwrap();
+        let b = Belief::scanned_at(w.start);
+        let steps: Vec<Step> = (1..=6)
+            .map(|i| Step::Move {
+                to: Vec2::new(0.70, -0.76 + 0.45 * i as f64),
+                sigma: 0.001,
+            })
+            .collect();
+        let dash = Plan {
+            start: b,
+            horizon: 6,
+            objective: 3.0,
+            steps,
+        };
+        // The first move's ends share the lower edge; the second's share no edge.
+        let poly = &w.inflated_polygons()[0];
+        let ends = [dash.waypoints()[1], dash.waypoints()[2]];
+        let shared = poly.edges().iter().any(|e| ends.iter().all(|&p| e.outside_distance(p) > 0.01));
+        assert!(!shared, "the second move cuts the corner");
+        let kappa = crate::risk::RiskAllocation::new(&w.planner, 1, 6).kappa;
+        let grown = poly.offset(kappa * 0.001);
+        assert!(grown.distance_to_point(w.start) > 2.0 * w.planner.step_length(), "far enough for the old disc test");
+        let f = build_stage(&w, &b, 6, 6, ScanCount::Exactly(0), None);
+        assert!(
+            f.layout.edge_choices.iter().any(|c| c.step == 1 && c.obstacle == 0),
+            "the second move has no edge rows"
+        );
+        let v = f.assignment(&w, &dash).expect("the dash fits the horizon");
+        assert!(f.model.max_violation(&v) > 0.05, "the MILP's rows accept the corner cut");
+    }
+
     #[test]
     fn narrow_gap_forces_a_scan_before_it() {
         // A wall from bound to bound with a 0.6 m gap at y = 0, 6 m from the start: at

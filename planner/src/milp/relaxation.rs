@@ -226,8 +226,8 @@ mod tests {
 
     #[test]
     fn sealed_goal_has_no_plan() {
-        // Thicker than a step (plus slack): the relaxation drops the segment rows, so a wall
-        // thinner than L + 2ρ could be hopped over in it (the bound stays valid, only weaker).
+        // A wall across the map: no leg gets past it (the segment rows also keep a move
+        // from hopping over a wall thinner than a step).
         let wall = "[[obstacles]]\nvertices = [[4.5, -3.0], [5.5, -3.0], [5.5, 3.0], [4.5, 3.0]]\n";
         assert_eq!(bound(&world(wall, "")), ScanBound::NoPlan);
     }

@@ -252,7 +252,7 @@ impl Search<'_> {
                 self.out.gap = gap;
                 if gap == 0.0 {
                     PlanStatus::Optimal
-                } else if gap <= cfg.solver.mip_gap {
+                } else if gap <= cfg.solver.mip_gap + 1e-9 {
                     PlanStatus::WithinGap { gap }
                 } else if self.time_limited {
                     PlanStatus::TimeLimit { gap }
@@ -381,11 +381,6 @@ fn staged(mut s: Search, n_full: usize) -> Result<SearchOutcome, PlannerError> {
     let closes = |floor: f64, best: Option<f64>| best.is_some_and(|b| floor >= b * (1.0 - gap) - 1e-9);
     let floor_of = |scans: usize, moves: usize| scans as f64 * cfg.scan_time + moves as f64 * step_cost;
     loop {
-        // A heuristic plan with exactly this many scans, if certified, is the stage's
-        // start and may tighten its horizon.
-        if s.best.as_ref().is_none_or(|p| p.scans() != scans) {
-            s.try_multi_scan(scans)?;
-        }
         let stage_floor = floor_of(scans, moves_min);
         let target = s.best.as_ref().map(|p| p.objective);
         if closes(stage_floor, target) {
@@ -419,6 +414,16 @@ fn staged(mut s: Search, n_full: usize) -> Result<SearchOutcome, PlannerError> {
             open_bound = open_bound.min(floor_of(scans, moves_lo));
             scans += 1;
             continue;
+        }
+        // The stage will be solved: a heuristic plan with exactly this many scans, if
+        // certified, is its start; a new incumbent reruns the checks above (once: the
+        // incumbent then has this scan count).
+        if s.best.as_ref().is_none_or(|p| p.scans() != scans) && !s.time_limited {
+            let before = s.best.as_ref().map(|p| p.objective);
+            s.try_multi_scan(scans)?;
+            if s.best.as_ref().map(|p| p.objective) != before {
+                continue;
+            }
         }
         // With an incumbent of this very scan count the horizon is already tight and the
         // incumbent is a start: one solve at the cap. Otherwise deepen from the bottom.

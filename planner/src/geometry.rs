@@ -293,6 +293,15 @@ impl ConvexPolygon {
 }
 
 /// Distance from `p` to the closed segment `a`–`b`.
+/// Clearance of `p` from the nearest of `obstacles`: minₒ maxᵢ (nᵢ·p − bᵢ), positive
+/// outside all of them (the margin by which the closest one is cleared edge-wise).
+pub fn clearance(obstacles: &[ConvexPolygon], p: Vec2) -> f64 {
+    obstacles
+        .iter()
+        .map(|o| o.max_outside_distance(p))
+        .fold(f64::INFINITY, f64::min)
+}
+
 pub fn point_segment_distance(p: Vec2, a: Vec2, b: Vec2) -> f64 {
     let d = b - a;
     let len2 = d.dot(d);

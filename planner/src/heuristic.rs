@@ -34,13 +34,7 @@ impl<'w> LegPlanner<'w> {
         let res = cfg.two_stage.grid_resolution;
         let grid = Grid::new(&world.bounds, res);
         let clearance: Vec<f64> = (0..grid.cells())
-            .map(|c| {
-                let p = grid.center(c);
-                obstacles
-                    .iter()
-                    .map(|o| o.max_outside_distance(p))
-                    .fold(f64::INFINITY, f64::min)
-            })
+            .map(|c| crate::geometry::clearance(&obstacles, grid.center(c)))
             .collect();
         Self {
             world,
@@ -214,7 +208,7 @@ fn detour_scan_points(legs: &LegPlanner, start: Vec2, shortest: f64) -> Vec<Vec2
     let to_goal = legs.grid.distance_field(legs.world.goal, enter);
     let nx = legs.grid.columns();
     let mut cells: Vec<(f64, usize)> = (0..legs.grid.cells())
-        .filter(|&c| (c % nx) % STRIDE == 0 && (c / nx) % STRIDE == 0)
+        .filter(|&c| (c % nx).is_multiple_of(STRIDE) && (c / nx).is_multiple_of(STRIDE))
         .map(|c| (from_start[c] + to_goal[c], c))
         .filter(|&(d, _)| d <= 1.15 * shortest + 1e-9)
         .collect();

@@ -143,13 +143,7 @@ impl Setting {
             ny: (((hi.y - lo.y) / h).ceil() as usize).max(1),
         };
         let clearance = (0..grid.cells())
-            .map(|c| {
-                let p = grid.centre(c);
-                polygons
-                    .iter()
-                    .map(|o| o.max_outside_distance(p))
-                    .fold(f64::INFINITY, f64::min)
-            })
+            .map(|c| crate::geometry::clearance(&polygons, grid.centre(c)))
             .collect();
         // Cells that may hold a mean inside the goal set (L1 ball of radius ε_g).
         let goal = (0..grid.cells())

@@ -149,19 +149,10 @@ impl<'w> MoveBounds<'w> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::milp::relaxation::tests::{world, GAP};
     use crate::milp::relaxation::COARSE_CELLS;
     use crate::milp::MilpPlanner;
     use crate::planner::{planning_horizon, Planner};
-
-    fn world(obstacles: &str, planner: &str) -> World {
-        let text = format!(
-            "name = \"t\"\nstart = [0.0, 0.0]\ngoal = [8.0, 0.0]\nbounds = {{ min = [-1.0, -3.0], max = [9.0, 3.0] }}\n{obstacles}\n[planner]\n{planner}\n"
-        );
-        World::from_toml_str(&text, "test").unwrap()
-    }
-
-    const GAP: &str = "[[obstacles]]\nvertices = [[6.0, 0.3], [6.5, 0.3], [6.5, 3.0], [6.0, 3.0]]\n\
-                       [[obstacles]]\nvertices = [[6.0, -3.0], [6.5, -3.0], [6.5, -0.3], [6.0, -0.3]]\n";
 
     #[test]
     fn bounds_hold_the_optimum_and_see_the_scans() {

@@ -183,12 +183,13 @@ pub fn scan_lower_bound(
 
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
     use crate::milp::MilpPlanner;
     use crate::planner::{planning_horizon, Planner};
 
-    fn world(obstacles: &str, planner: &str) -> World {
+    /// An 8 m dash along x (map −1…9 × −3…3) with `obstacles` and `planner` settings.
+    pub(in crate::milp) fn world(obstacles: &str, planner: &str) -> World {
         let text = format!(
             "name = \"t\"\nstart = [0.0, 0.0]\ngoal = [8.0, 0.0]\nbounds = {{ min = [-1.0, -3.0], max = [9.0, 3.0] }}\n{obstacles}\n[planner]\n{planner}\n"
         );
@@ -197,7 +198,7 @@ mod tests {
 
     /// A wall across the map with a 0.6 m gap at x = 6: blind all the way, σ at the gap is
     /// far too large; the optimum scans before the gap and at the goal.
-    const GAP: &str = "[[obstacles]]\nvertices = [[6.0, 0.3], [6.5, 0.3], [6.5, 3.0], [6.0, 3.0]]\n\
+    pub(in crate::milp) const GAP: &str = "[[obstacles]]\nvertices = [[6.0, 0.3], [6.5, 0.3], [6.5, 3.0], [6.0, 3.0]]\n\
                        [[obstacles]]\nvertices = [[6.0, -3.0], [6.5, -3.0], [6.5, -0.3], [6.0, -0.3]]\n";
 
     fn bound(w: &World) -> ScanBound {

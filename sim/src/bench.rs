@@ -10,9 +10,12 @@
 //! worst proven gap, the largest model solved and how the calls ended.
 
 use std::fmt::Write as _;
+use std::time::Instant;
 
 use bliss_planner::generator::{random_world, RandomWorldParams};
 use bliss_planner::grid_path::shortest_path;
+use bliss_planner::milp::formulation::ScanCount;
+use bliss_planner::milp::search::{search, StageLog};
 use bliss_planner::{Belief, MilpAlgorithm, MilpPlanner, Planner, World};
 use serde::Serialize;
 
@@ -208,6 +211,42 @@ pub struct FirstPlanRow {
     pub scans: usize,
     pub binaries: usize,
     pub nodes: usize,
+    /// Wall time of the relaxation bounds (scan count, tube, move bounds), s.
+    pub bound_time: f64,
+    /// One entry per MILP the search solved, in order.
+    pub stages: Vec<StageRow>,
+}
+
+/// One MILP solve of a first-plan call.
+#[derive(Debug, Clone, Serialize)]
+pub struct StageRow {
+    /// Scan count the stage fixes (`=S`) or requires (`>=S`).
+    pub scans: String,
+    pub horizon: usize,
+    pub binaries: usize,
+    pub status: String,
+    pub objective: f64,
+    pub bound: f64,
+    pub nodes: u64,
+    pub time: f64,
+}
+
+impl StageRow {
+    fn from_log(l: &StageLog) -> Self {
+        StageRow {
+            scans: match l.scans {
+                ScanCount::Exactly(k) => format!("={k}"),
+                ScanCount::AtLeast(k) => format!(">={k}"),
+            },
+            horizon: l.horizon,
+            binaries: l.binaries,
+            status: l.status.label().to_string(),
+            objective: l.objective,
+            bound: l.bound,
+            nodes: l.nodes,
+            time: l.wall_time,
+        }
+    }
 }
 
 /// The first planning call on each world, with each algorithm and settings.
@@ -222,18 +261,21 @@ pub fn first_plans(
             let mut cfg = w.planner.clone();
             cfg.solver.algorithm = a;
             let w = w.with_planner(cfg).map_err(|e| e.to_string())?;
-            let r = MilpPlanner.plan(&w, &Belief::scanned_at(w.start)).map_err(|e| e.to_string())?;
+            let t0 = Instant::now();
+            let r = search(&w, &Belief::scanned_at(w.start)).map_err(|e| e.to_string())?;
             let row = FirstPlanRow {
                 world: name.clone(),
                 settings: settings.clone(),
                 algorithm: a.to_string(),
                 status: r.status.label().to_string(),
-                time: r.stats.wall_time,
-                gap: r.stats.gap,
+                time: t0.elapsed().as_secs_f64(),
+                gap: r.gap,
                 objective: r.plan.as_ref().map_or(f64::NAN, |p| p.objective),
                 scans: r.plan.as_ref().map_or(0, |p| p.scans()),
-                binaries: r.stats.binaries,
-                nodes: r.stats.iterations,
+                binaries: r.binaries,
+                nodes: r.nodes as usize,
+                bound_time: r.bound_time,
+                stages: r.stages.iter().map(StageRow::from_log).collect(),
             };
             on_row(&row);
             rows.push(row);
@@ -281,6 +323,30 @@ pub fn first_plan_table(rows: &[FirstPlanRow]) -> String {
             t[t.len() / 2],
             t[t.len() - 1]
         );
+    }
+    s
+}
+
+/// Text table of every MILP solved by each first-plan call.
+pub fn stage_table(rows: &[FirstPlanRow]) -> String {
+    let mut s = String::new();
+    for r in rows {
+        let _ = writeln!(
+            s,
+            "{} {} {}: relaxation bounds {:.3} s, {} MILPs",
+            r.world,
+            r.settings,
+            r.algorithm,
+            r.bound_time,
+            r.stages.len()
+        );
+        for st in &r.stages {
+            let _ = writeln!(
+                s,
+                "  scans {:<4} N {:>3} binaries {:>4} {:>11} objective {:>8.2} bound {:>8.2} nodes {:>6} {:>8.3} s",
+                st.scans, st.horizon, st.binaries, st.status, st.objective, st.bound, st.nodes, st.time
+            );
+        }
     }
     s
 }

@@ -31,6 +31,7 @@ use crate::risk::RiskAllocation;
 use crate::world::World;
 
 use super::model::{LinearModel, Var};
+use super::relaxation::StepRegion;
 
 /// Handles of the variables the plan is read from.
 #[derive(Debug, Clone)]
@@ -125,28 +126,39 @@ pub fn build(world: &World, belief: &Belief, n: usize) -> Formulation {
 /// Builds the MILP with horizon `n`, the risk allocated as for a plan of `risk_horizon`
 /// steps (so that shortening the horizon does not change κ), and the scan count `scans`.
 /// `tube`, when given, holds a box per step k = 0..=n that every feasible plan's mean
-/// stays in (`relaxation::Tube::boxes`); it is intersected with the reachable boxes.
+/// stays in (`relaxation::Tube::regions`): its boxes are intersected with the reachable boxes,
+/// and its cells bound the big-Ms and rule out edges no reachable mean can clear.
 pub fn build_stage(
     world: &World,
     belief: &Belief,
     n: usize,
     risk_horizon: usize,
     scans: ScanCount,
-    tube: Option<&[(Vec2, Vec2)]>,
+    tube: Option<&[StepRegion]>,
 ) -> Formulation {
     let cfg = &world.planner;
     let boxes: Vec<(Vec2, Vec2)> = (0..=n)
         .map(|k| {
             let (lo, hi) = reachable_box(world, belief.position, k, n, cfg);
             match tube.and_then(|t| t.get(k)) {
-                Some(&(tlo, thi)) => (
-                    Vec2::new(lo.x.max(tlo.x), lo.y.max(tlo.y)),
-                    Vec2::new(hi.x.min(thi.x), hi.y.min(thi.y)),
+                Some(r) => (
+                    Vec2::new(lo.x.max(r.lo.x), lo.y.max(r.lo.y)),
+                    Vec2::new(hi.x.min(r.hi.x), hi.y.min(r.hi.y)),
                 ),
                 None => (lo, hi),
             }
         })
         .collect();
+    // Largest value of offset − a·p over the reachable points of step j: over its box,
+    // and over the tube's cells where there is a tube (both hold every feasible mean).
+    let max_depth = |a: Vec2, offset: f64, j: usize| {
+        let (blo, bhi) = boxes[j];
+        let over_box = max_inside_depth(a, offset, blo, bhi);
+        match tube.and_then(|t| t.get(j)) {
+            Some(r) => over_box.min(offset + r.max_along(-a)),
+            None => over_box,
+        }
+    };
     let dt = cfg.step_time;
     let model_u = cfg.uncertainty;
     let (sigma0, rate) = (model_u.sigma_scan, model_u.sigma_rate);
@@ -328,17 +340,13 @@ pub fn build_stage(
                 continue;
             }
             let ends = [k, k + 1];
-            let boxes = ends.map(|j| boxes[j]);
             let tau_caps = ends.map(|j| (tau0 + j as f64 * dt).min(tau_max));
             // Big-M per edge and end: the most any reachable point can violate the edge.
             let big_m: Vec<[f64; 2]> = poly
                 .edges()
                 .iter()
                 .map(|e| {
-                    [0, 1].map(|end| {
-                        let (blo, bhi) = boxes[end];
-                        max_inside_depth(e.normal, e.offset, blo, bhi) + kappa * (sigma0 + rate * tau_caps[end])
-                    })
+                    [0, 1].map(|end| max_depth(e.normal, e.offset, ends[end]) + kappa * (sigma0 + rate * tau_caps[end]))
                 })
                 .collect();
             // An edge that every reachable point clears needs no binary: the obstacle is
@@ -351,12 +359,7 @@ pub fn build_stage(
             let usable: Vec<bool> = poly
                 .edges()
                 .iter()
-                .map(|e| {
-                    [0, 1].iter().all(|&end| {
-                        let (blo, bhi) = boxes[end];
-                        max_inside_depth(-e.normal, -e.offset, blo, bhi) >= kappa * sigma0
-                    })
-                })
+                .map(|e| ends.iter().all(|&j| max_depth(-e.normal, -e.offset, j) >= kappa * sigma0))
                 .collect();
             let mut zs = Vec::with_capacity(poly.edges().len());
             let mut choice = EdgeChoice {

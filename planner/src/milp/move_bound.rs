@@ -55,9 +55,11 @@ impl<'w> MoveBounds<'w> {
 
     /// Fewest moves any plan with exactly `scans` scans and at most `cap` moves can have
     /// (`None`: no such plan). `tube`, when given, prunes cells that cannot reach the goal
-    /// in time; it must come from the same world and belief. Levels below `scans` are
+    /// in time; it must come from the same world and belief (a tube on another grid is
+    /// not used). Levels below `scans` are
     /// computed first (and kept); a level is recomputed only for a larger cap.
     pub fn moves(&mut self, scans: usize, cap: usize, tube: Option<&Tube>) -> Option<usize> {
+        let tube = tube.filter(|t| t.is_on(&self.set.grid));
         for s in 0..=scans {
             let full = s < scans;
             let fresh = self.levels.get(s).is_some_and(|l| l.cap >= cap && (l.full || !full));
@@ -176,6 +178,10 @@ mod tests {
         assert!(loose.moves(2, n, None).unwrap() <= two);
         // A cap below the bound leaves no plan.
         assert_eq!(bounds.moves(2, two - 1, Some(&tube)), None);
+        // A tube on another grid is not used (its masks index other cells).
+        let mut finer = MoveBounds::new(&w, &b, n, 2 * COARSE_CELLS);
+        let alone = MoveBounds::new(&w, &b, n, 2 * COARSE_CELLS).moves(2, n, None);
+        assert_eq!(finer.moves(2, n, Some(&tube)), alone);
     }
 
     #[test]

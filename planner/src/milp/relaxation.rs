@@ -101,6 +101,12 @@ impl Tube {
         self.backward.get(moves).map(Vec::as_slice)
     }
 
+    /// Whether the tube's cells are those of `grid` (its masks index that grid).
+    pub(super) fn is_on(&self, grid: &CellGrid) -> bool {
+        let g = &self.grid;
+        (g.lo.x, g.lo.y, g.h, g.nx, g.ny) == (grid.lo.x, grid.lo.y, grid.h, grid.nx, grid.ny)
+    }
+
     /// Fewest moves any plan needs: the first k whose forward cells meet the goal set.
     pub fn min_moves(&self) -> Option<usize> {
         let goal = &self.backward[0];
@@ -109,10 +115,10 @@ impl Tube {
             .position(|f| f.iter().zip(goal).any(|(&a, &b)| a && b))
     }
 
-    /// Per-step boxes (lo, hi) for k = 0..=n (n ≤ n_max) that hold the mean after k steps
-    /// of every feasible plan of at most n steps; `None` when some step has no cell (no
-    /// plan fits in n steps).
-    pub fn boxes(&self, n: usize) -> Option<Vec<(Vec2, Vec2)>> {
+    /// Per-step regions for k = 0..=n (n ≤ n_max) that hold the mean after k steps of
+    /// every feasible plan of at most n steps; `None` when some step has no cell (no plan
+    /// fits in n steps).
+    pub fn regions(&self, n: usize) -> Option<Vec<StepRegion>> {
         let n = n.min(self.forward.len() - 1);
         // Half a cell, and a little more so that a point on a cell's edge (the start, say)
         // stays inside despite rounding.
@@ -120,16 +126,47 @@ impl Tube {
         (0..=n)
             .map(|k| {
                 let (f, b) = (&self.forward[k], &self.backward[n - k]);
+                let centres: Vec<Vec2> = (0..self.grid.cells())
+                    .filter(|&c| f[c] && b[c])
+                    .map(|c| self.grid.centre(c))
+                    .collect();
                 let mut lo = Vec2::new(f64::INFINITY, f64::INFINITY);
                 let mut hi = Vec2::new(f64::NEG_INFINITY, f64::NEG_INFINITY);
-                for c in (0..self.grid.cells()).filter(|&c| f[c] && b[c]) {
-                    let p = self.grid.centre(c);
+                for p in &centres {
                     lo = Vec2::new(lo.x.min(p.x - half), lo.y.min(p.y - half));
                     hi = Vec2::new(hi.x.max(p.x + half), hi.y.max(p.y + half));
                 }
-                lo.x.is_finite().then_some((lo, hi))
+                lo.x.is_finite().then_some(StepRegion { lo, hi, centres, half })
             })
             .collect()
+    }
+
+    /// Per-step boxes (lo, hi) of `regions(n)`.
+    pub fn boxes(&self, n: usize) -> Option<Vec<(Vec2, Vec2)>> {
+        self.regions(n).map(|r| r.iter().map(|s| (s.lo, s.hi)).collect())
+    }
+}
+
+/// Where the tube keeps the mean at one step: square cells (centres, half side) and
+/// their bounding box.
+#[derive(Debug, Clone)]
+pub struct StepRegion {
+    pub lo: Vec2,
+    pub hi: Vec2,
+    pub centres: Vec<Vec2>,
+    /// Half the cell side (a hair more, for rounding), m.
+    pub half: f64,
+}
+
+impl StepRegion {
+    /// The largest value of a·p over the region (an upper bound: over the cells).
+    pub fn max_along(&self, a: Vec2) -> f64 {
+        let corner = self.half * (a.x.abs() + a.y.abs());
+        self.centres
+            .iter()
+            .map(|c| a.dot(*c))
+            .fold(f64::NEG_INFINITY, f64::max)
+            + corner
     }
 }
 
@@ -255,5 +292,74 @@ pub(super) mod tests {
         // Tight: one step fewer and the tube is empty somewhere (the plan is optimal).
         assert!(tube.min_moves().unwrap() <= p.moves());
         assert!(tube.boxes(n.saturating_sub(3)).is_none());
+    }
+}
+
+#[cfg(test)]
+mod region_tests {
+    use super::*;
+    use crate::milp::formulation::{build_stage, ScanCount};
+    use crate::milp::highs_backend::{solve, SolveOptions};
+    use crate::planner::planning_horizon;
+
+    /// A diagonal dash past a block that sits in the corner of the tube's boxes but off its
+    /// cells: the cells rule out the block's edges (or the whole block) where the boxes
+    /// cannot, and the optimum stays the same.
+    #[test]
+    fn tube_cells_rule_out_edges_their_boxes_keep() {
+        // A diamond on the diagonal (the plan goes around it) and one beside the band.
+        let text = "name = \"diag\"\nstart = [0.0, 0.0]\ngoal = [6.0, 6.0]\n\
+                    bounds = { min = [-1.0, -1.0], max = [7.0, 7.0] }\n\
+                    [[obstacles]]\nvertices = [[3.0, 2.5], [3.5, 3.0], [3.0, 3.5], [2.5, 3.0]]\n\
+                    [[obstacles]]\nvertices = [[1.0, 2.6], [1.4, 3.0], [1.0, 3.4], [0.6, 3.0]]\n\
+                    [planner]\ngoal_sigma = 0.5\n[planner.uncertainty]\nsigma_rate = 0.0\nsigma_scan = 0.05\n";
+        let w = World::from_toml_str(text, "test").unwrap();
+        let b = Belief::scanned_at(w.start);
+        let n_full = planning_horizon(&w, &b);
+        let tube = Tube::new(&w, &b, n_full, n_full);
+        let n = tube.min_moves().unwrap() + 2;
+        let regions = tube.regions(n).unwrap();
+        // The same boxes, filled with cells.
+        let filled: Vec<StepRegion> = regions
+            .iter()
+            .map(|r| {
+                let h = 2.0 * r.half;
+                let (nx, ny) = (((r.hi.x - r.lo.x) / h).round() as usize, ((r.hi.y - r.lo.y) / h).round() as usize);
+                let centres = (0..nx * ny)
+                    .map(|c| Vec2::new(r.lo.x + ((c % nx) as f64 + 0.5) * h, r.lo.y + ((c / nx) as f64 + 0.5) * h))
+                    .collect();
+                StepRegion { centres, ..r.clone() }
+            })
+            .collect();
+        let objective = |regions: &[StepRegion]| {
+            let f = build_stage(&w, &b, n, n_full, ScanCount::Exactly(0), Some(regions));
+            let r = solve(&f.model, &w.planner.solver, SolveOptions::default()).unwrap();
+            (f.model.binaries(), r.objective)
+        };
+        let (with_cells, best) = objective(&regions);
+        let (with_boxes, best_boxes) = objective(&filled);
+        let plain = {
+            let f = build_stage(&w, &b, n, n_full, ScanCount::Exactly(0), None);
+            solve(&f.model, &w.planner.solver, SolveOptions::default()).unwrap().objective
+        };
+        assert!(with_cells < with_boxes, "cells keep {with_cells} binaries, boxes {with_boxes}");
+        assert!((best - plain).abs() < 1e-6 && (best_boxes - plain).abs() < 1e-6, "{best} / {best_boxes} vs {plain}");
+    }
+
+    #[test]
+    fn max_along_bounds_every_point_of_the_cells() {
+        let r = StepRegion {
+            lo: Vec2::new(0.0, 0.0),
+            hi: Vec2::new(2.0, 1.0),
+            centres: vec![Vec2::new(0.25, 0.25), Vec2::new(1.75, 0.75)],
+            half: 0.25,
+        };
+        for a in [Vec2::new(1.0, 0.0), Vec2::new(-0.6, 0.8), Vec2::new(0.0, -1.0)] {
+            let corners = r.centres.iter().flat_map(|c| {
+                [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)].map(|(sx, sy)| *c + Vec2::new(sx * r.half, sy * r.half))
+            });
+            let exact = corners.map(|p| a.dot(p)).fold(f64::NEG_INFINITY, f64::max);
+            assert!((r.max_along(a) - exact).abs() < 1e-12, "{a:?}: {} vs {exact}", r.max_along(a));
+        }
     }
 }

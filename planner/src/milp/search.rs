@@ -145,7 +145,7 @@ impl Search<'_> {
     /// Builds and solves one model; records its size and work.
     fn solve(&mut self, n: usize, scans: ScanCount) -> Result<Option<Stage>, PlannerError> {
         let tube = match &self.tube {
-            Some(t) => match t.boxes(n) {
+            Some(t) => match t.regions(n) {
                 Some(b) => Some(b),
                 // No cell sequence of n steps reaches the goal set.
                 None => return Ok(None),

@@ -267,6 +267,10 @@ pub struct BenchArgs {
     /// Seed of the first random world.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// With WORLD files: also print every MILP each call solved (scan count, horizon,
+    /// status, objective, bound, nodes, time) and the time of the relaxation bounds.
+    #[arg(long)]
+    pub stages: bool,
     /// Also write the rows as JSON to this file.
     #[arg(long)]
     pub json: Option<PathBuf>,

@@ -8,7 +8,7 @@ mod run;
 use anyhow::{Context, Result};
 use bliss_planner::generator::{random_world, RandomWorldParams};
 use bliss_planner::{MilpPlanner, Planner, PomdpPlanner, TwoStagePlanner, World};
-use bliss_sim::bench::{bench_table, first_plan_table, first_plans, run_bench, BenchSettings};
+use bliss_sim::bench::{bench_table, first_plan_table, first_plans, run_bench, stage_table, BenchSettings};
 use clap::Parser;
 
 use args::{BenchArgs, Cli, Command, PlannerKind, WorldCommand};
@@ -142,6 +142,9 @@ fn first_plan_command(b: BenchArgs) -> Result<()> {
     })
     .map_err(anyhow::Error::msg)?;
     print!("{}", first_plan_table(&rows));
+    if b.stages {
+        print!("{}", stage_table(&rows));
+    }
     if let Some(p) = b.json {
         std::fs::write(&p, serde_json::to_string_pretty(&rows)?)?;
     }

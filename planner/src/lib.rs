@@ -20,6 +20,7 @@ pub mod planner;
 pub mod recovery;
 pub mod pomdp;
 pub mod risk;
+pub mod serde_float;
 pub mod two_stage;
 pub mod verify;
 pub mod world;

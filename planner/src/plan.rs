@@ -126,12 +126,14 @@ impl PlanStatus {
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct SolveStats {
     /// Wall time of the call, s.
+    #[serde(with = "crate::serde_float")]
     pub wall_time: f64,
     pub horizon: usize,
     pub binaries: usize,
     pub continuous: usize,
     pub rows: usize,
     /// Final relative MIP gap (0 when proven optimal; NaN when not applicable).
+    #[serde(with = "crate::serde_float")]
     pub gap: f64,
     /// Search work: branch-and-bound nodes over all MILP solves (MILP), simulations
     /// (POMDP); 0 otherwise.

@@ -52,7 +52,7 @@ pub fn run_batch(
         .collect()
 }
 
-fn failed_run(seed: u64, message: String) -> RunOutcome {
+pub(crate) fn failed_run(seed: u64, message: String) -> RunOutcome {
     RunOutcome {
         seed,
         end: EpisodeEnd::Error { message },

@@ -3,7 +3,11 @@
 
 use bliss_planner::recovery::recovery_plan;
 use bliss_planner::{verify_plan, Belief, PlanStatus, Planner, SolveStats, Step, Vec2, World};
-use serde::Serialize;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use serde::{Deserialize, Serialize};
+
+use bliss_planner::serde_float;
 
 use crate::plant::{Collision, PhysicsStats, Plant, PlantError};
 
@@ -32,7 +36,7 @@ impl Default for EpisodeSettings {
 }
 
 /// How an episode ended.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "end", rename_all = "kebab-case")]
 pub enum EpisodeEnd {
     /// The estimate reached the goal set and the plan is done.
@@ -49,6 +53,9 @@ pub enum EpisodeEnd {
     Unstable { message: String },
     /// The planner or the plant failed.
     Error { message: String },
+    /// Stopped by an interrupt (SIGINT, SIGTERM) before it ended; a batch does not record
+    /// it, and `--resume` runs it again.
+    Interrupted,
 }
 
 fn plant_failed(e: PlantError) -> EpisodeEnd {
@@ -61,19 +68,22 @@ fn plant_failed(e: PlantError) -> EpisodeEnd {
 }
 
 /// One sample of the trace (after each step).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TracePoint {
     /// Episode time, s.
+    #[serde(with = "serde_float")]
     pub time: f64,
     pub truth: Vec2,
     pub estimate: Vec2,
     /// Planner's σ at this point, m.
+    #[serde(with = "serde_float")]
     pub sigma: f64,
     pub scan: bool,
 }
 
-/// Everything measured in one episode.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+/// Everything measured in one episode. Serialised losslessly (NaN and ∞ included), so a
+/// results file reads back bit for bit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunOutcome {
     pub seed: u64,
     pub end: EpisodeEnd,
@@ -81,8 +91,10 @@ pub struct RunOutcome {
     pub success: bool,
     pub collisions: Vec<Collision>,
     /// Execution time: moves × step time + scans × scan time, s.
+    #[serde(with = "serde_float")]
     pub execution_time: f64,
     /// Total planning wall time (including verification), s.
+    #[serde(with = "serde_float")]
     pub compute_time: f64,
     pub moves: usize,
     pub scans: usize,
@@ -90,29 +102,34 @@ pub struct RunOutcome {
     /// Recovery moves made because no plan met Δc from the belief.
     pub recoveries: usize,
     /// Largest ‖truth − estimate‖ seen, m.
+    #[serde(with = "serde_float")]
     pub max_drift: f64,
     /// ‖truth − goal‖ at the end, m.
+    #[serde(with = "serde_float")]
     pub final_goal_error: f64,
     /// Smallest verifier margin over the executed plans, m.
+    #[serde(with = "serde_float")]
     pub min_plan_margin: f64,
     /// Smallest true distance between the robot's body and an obstacle over the executed
     /// moves, m (∞ without obstacles).
+    #[serde(with = "serde_float")]
     pub min_clearance: f64,
     /// Physics speed (full-body plant only).
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub physics: Option<PhysicsStats>,
     /// One entry per planning call.
     pub plan_log: Vec<PlanLogEntry>,
-    #[serde(skip_serializing_if = "Vec::is_empty")]
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub trace: Vec<TracePoint>,
 }
 
 /// What one planning call returned.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PlanLogEntry {
     pub status: String,
     pub stats: SolveStats,
     /// Objective of the returned plan (NaN without one), s.
+    #[serde(with = "serde_float")]
     pub objective: f64,
     pub moves: usize,
     pub scans: usize,
@@ -126,6 +143,21 @@ pub fn run_episode(
     seed: u64,
     settings: &EpisodeSettings,
 ) -> RunOutcome {
+    run_episode_until(world, planner, plant, seed, settings, &AtomicBool::new(false))
+}
+
+/// [`run_episode`] that ends early, as [`EpisodeEnd::Interrupted`], once `stop` is set
+/// (checked before every planning call and every step; a planning call in progress is
+/// finished first). The plant is left as it was, so a log it writes can be finalised.
+pub fn run_episode_until(
+    world: &World,
+    planner: &dyn Planner,
+    plant: &mut dyn Plant,
+    seed: u64,
+    settings: &EpisodeSettings,
+    stop: &AtomicBool,
+) -> RunOutcome {
+    let stopped = || stop.load(Ordering::Relaxed);
     let cfg = &world.planner;
     let reset = plant.reset(world, seed);
     let mut out = RunOutcome {
@@ -168,6 +200,10 @@ pub fn run_episode(
     record(&mut out, plant, time, cfg.uncertainty.sigma(0.0), true);
 
     'episode: while out.plans < settings.max_plans {
+        if stopped() {
+            out.end = EpisodeEnd::Interrupted;
+            break;
+        }
         out.plans += 1;
         let t0 = std::time::Instant::now();
         let mut report = match planner.plan(world, &belief) {
@@ -246,6 +282,10 @@ pub fn run_episode(
         plant.observe_plan(&plan, world);
         let mut t_blind = belief.time_since_scan;
         for step in &plan.steps {
+            if stopped() {
+                out.end = EpisodeEnd::Interrupted;
+                break 'episode;
+            }
             match *step {
                 Step::Move { to, .. } => {
                     let r = match plant.execute_move(to, cfg.step_time) {

@@ -2,12 +2,14 @@
 //! Point-mass and full-body plants implement it; the episode loop only sees this.
 
 use bliss_planner::{Plan, Vec2, World};
-use serde::Serialize;
+use bliss_planner::serde_float;
+use serde::{Deserialize, Serialize};
 
 /// A contact between the robot and an obstacle.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Collision {
     /// Episode time, s.
+    #[serde(with = "serde_float")]
     pub time: f64,
     /// Robot part that touched (`body` for the point mass, a link name for the full body).
     pub link: String,
@@ -35,13 +37,15 @@ impl Default for MoveResult {
 }
 
 /// How fast a physics plant ran.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct PhysicsStats {
     /// Physics steps taken.
     pub steps: u64,
     /// Simulated time that was stepped, s (scan holds that are not stepped excluded).
+    #[serde(with = "serde_float")]
     pub stepped_time: f64,
     /// Wall time spent stepping (physics, drive, controller, odometry, monitor), s.
+    #[serde(with = "serde_float")]
     pub wall_time: f64,
 }
 

@@ -58,6 +58,14 @@ mod tests {
             let back: T = serde_json::from_str(&text).unwrap();
             assert!(back.v.to_bits() == v.to_bits() || (v.is_nan() && back.v.is_nan()), "{v} → {text} → {}", back.v);
         }
+        // Arbitrary bit patterns (a float parser that is not correctly rounded misses some).
+        let mut bits = 0x9e37_79b9_7f4a_7c15u64;
+        for _ in 0..20_000 {
+            bits = bits.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            let v = f64::from_bits(bits >> 2);
+            let back: T = serde_json::from_str(&serde_json::to_string(&T { v }).unwrap()).unwrap();
+            assert_eq!(back.v.to_bits(), v.to_bits(), "{v:e}");
+        }
         let old: T = serde_json::from_str(r#"{"v": null}"#).unwrap();
         assert!(old.v.is_nan());
         assert!(serde_json::from_str::<T>(r#"{"v": "lots"}"#).is_err());

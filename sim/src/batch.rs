@@ -1,6 +1,7 @@
 //! Monte Carlo batches: many episodes in parallel (rayon), one seed per run derived from
 //! the batch seed, results in run order whatever the thread count. A panicking episode is
-//! reported as a failed run; the batch goes on.
+//! reported as a failed run; the batch goes on. An interrupt stops the batch between
+//! steps and keeps every episode that finished.
 
 use std::panic::AssertUnwindSafe;
 
@@ -8,7 +9,9 @@ use bliss_planner::{Planner, World};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
-use crate::episode::{run_episode, EpisodeEnd, EpisodeSettings, RunOutcome};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use crate::episode::{run_episode_until, EpisodeEnd, EpisodeSettings, RunOutcome};
 use crate::plant::Plant;
 
 /// Seed of run `index` in a batch seeded with `base` (SplitMix64 of both).
@@ -29,25 +32,69 @@ pub fn run_batch(
     settings: &EpisodeSettings,
     progress: Option<&ProgressBar>,
 ) -> Vec<RunOutcome> {
-    (0..runs)
-        .into_par_iter()
-        .map(|i| {
-            let seed = run_seed(base_seed, i as u64);
-            let result = std::panic::catch_unwind(AssertUnwindSafe(|| {
-                let mut plant = make_plant();
-                run_episode(world, planner, plant.as_mut(), seed, settings)
-            }));
-            if let Some(p) = progress {
-                p.inc(1);
+    let cell = Cell {
+        world,
+        planner,
+        make_plant,
+        seed: base_seed,
+    };
+    let episodes: Vec<(usize, usize)> = (0..runs).map(|r| (0, r)).collect();
+    let never = AtomicBool::new(false);
+    run_episodes(&[cell], &episodes, settings, &never, progress, &|_, _, _| {})
+        .into_iter()
+        .map(|(_, _, o)| o)
+        .collect()
+}
+
+/// One cell of a batch: a planner on a world with a plant; run r has seed
+/// `run_seed(seed, r)`.
+pub struct Cell<'a> {
+    pub world: &'a World,
+    pub planner: &'a dyn Planner,
+    pub make_plant: &'a (dyn Fn() -> Box<dyn Plant> + Sync),
+    pub seed: u64,
+}
+
+/// Runs the given episodes (cell, run) of `cells` in parallel; `on_done` sees each as it
+/// finishes (from a worker thread). Once `stop` is set no further episode starts and those
+/// in progress end at their next step; the interrupted ones are not returned. Returns the
+/// finished episodes in the order of `episodes`, whatever the thread count.
+pub fn run_episodes(
+    cells: &[Cell],
+    episodes: &[(usize, usize)],
+    settings: &EpisodeSettings,
+    stop: &AtomicBool,
+    progress: Option<&ProgressBar>,
+    on_done: &(dyn Fn(usize, usize, &RunOutcome) + Sync),
+) -> Vec<(usize, usize, RunOutcome)> {
+    episodes
+        .par_iter()
+        .filter_map(|&(c, r)| {
+            if stop.load(Ordering::Relaxed) {
+                return None;
             }
-            result.unwrap_or_else(|panic| {
+            let cell = &cells[c];
+            let seed = run_seed(cell.seed, r as u64);
+            let result = std::panic::catch_unwind(AssertUnwindSafe(|| {
+                let mut plant = (cell.make_plant)();
+                run_episode_until(cell.world, cell.planner, plant.as_mut(), seed, settings, stop)
+            }));
+            let outcome = result.unwrap_or_else(|panic| {
                 let message = panic
                     .downcast_ref::<String>()
                     .cloned()
                     .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
                     .unwrap_or_else(|| "unknown panic".into());
                 failed_run(seed, format!("episode panicked: {message}"))
-            })
+            });
+            if outcome.end == EpisodeEnd::Interrupted {
+                return None;
+            }
+            if let Some(p) = progress {
+                p.inc(1);
+            }
+            on_done(c, r, &outcome);
+            Some((c, r, outcome))
         })
         .collect()
 }

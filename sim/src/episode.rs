@@ -123,6 +123,20 @@ pub struct RunOutcome {
     pub trace: Vec<TracePoint>,
 }
 
+impl RunOutcome {
+    /// Sets every wall-clock measurement to 0 (planning time, per-call solve time, physics
+    /// wall time): what is left depends only on the inputs and the seed.
+    pub fn strip_timing(&mut self) {
+        self.compute_time = 0.0;
+        for p in &mut self.plan_log {
+            p.stats.wall_time = 0.0;
+        }
+        if let Some(p) = &mut self.physics {
+            p.wall_time = 0.0;
+        }
+    }
+}
+
 /// What one planning call returned.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PlanLogEntry {

@@ -23,8 +23,8 @@ pub mod summary;
 pub mod sweep;
 pub mod tune;
 
-pub use batch::{run_batch, run_seed};
-pub use episode::{run_episode, EpisodeEnd, EpisodeSettings, RunOutcome};
+pub use batch::{run_batch, run_episodes, run_seed, Cell};
+pub use episode::{run_episode, run_episode_until, EpisodeEnd, EpisodeSettings, RunOutcome};
 pub use full_body::FullBodyPlant;
 pub use plant::{Collision, MoveResult, PhysicsStats, Plant, PlantError};
 pub use point_mass::{PointMassParams, PointMassPlant};

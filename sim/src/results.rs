@@ -131,7 +131,7 @@ pub enum ResultsError {
     NotResults { path: PathBuf, message: String },
     #[error("{path}:{line}: {message}")]
     BadRecord { path: PathBuf, line: usize, message: String },
-    #[error("{path} is from a different batch than {first}: {difference}")]
+    #[error("{path} is from a different batch than {first} (theirs vs its): {difference}")]
     Mismatch {
         path: PathBuf,
         first: PathBuf,

@@ -41,6 +41,9 @@ pub enum Command {
     Calibrate(CalibrateArgs),
     /// Find the largest Δc whose full-body collision rate meets a target with confidence.
     Tune(TuneArgs),
+    /// Combine the results files of a sharded batch (`--shard K/N --stream FILE`) into the
+    /// table, CSV and JSON the single run gives; refuses files of different batches.
+    Merge(MergeArgs),
     /// Benchmark MILP solve time against the number of obstacles and the horizon.
     Bench(BenchArgs),
     /// Benchmark the full-body physics: simulated seconds per wall second on one core.
@@ -388,6 +391,54 @@ pub struct RunArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    #[command(flatten)]
+    pub batch: BatchArgs,
+}
+
+/// Sharding, streaming and resuming of batches (`sim eval`, `sim WORLD… --runs N`).
+#[derive(Debug, Clone, Args)]
+pub struct BatchArgs {
+    /// Run only shard K of N of the batch: the episodes whose index in the whole batch
+    /// (cells in order, runs within a cell) is K mod N, with the same seeds as a single run.
+    /// `slurm` takes K and N from SLURM_ARRAY_TASK_ID/_MIN/_COUNT (sbatch --array);
+    /// `k8s/N` takes K from JOB_COMPLETION_INDEX (a Kubernetes Indexed Job). Needs
+    /// --stream; `sim merge` combines the shards' streams.
+    #[arg(long, value_name = "K/N|slurm|k8s/N")]
+    pub shard: Option<String>,
+    /// Stream every finished episode to this results file (JSON Lines: a header line, then
+    /// one flushed line per episode), for `sim merge` and `--resume`. A stopped or killed
+    /// batch keeps every episode that finished.
+    #[arg(long, value_name = "FILE.jsonl", conflicts_with = "resume")]
+    pub stream: Option<PathBuf>,
+    /// Continue the batch of this results file: run only its missing episodes and append
+    /// them (the command line must describe the same batch and shard). The final table,
+    /// CSV and JSON are those of an uninterrupted run.
+    #[arg(long, value_name = "FILE.jsonl")]
+    pub resume: Option<PathBuf>,
+    /// Record wall-clock measurements (planning time, physics wall time) as 0, so results
+    /// files are byte-identical across machines, thread counts and shards.
+    #[arg(long)]
+    pub no_timing: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct MergeArgs {
+    /// Results files (from --stream or --resume) of the shards of one batch.
+    #[arg(value_name = "FILE.jsonl", required = true)]
+    pub files: Vec<PathBuf>,
+    /// Merge even if some episodes of the batch are in no file (the table then covers
+    /// the episodes given).
+    #[arg(long)]
+    pub allow_missing: bool,
+    /// Write the summaries and every run as JSON to this file ('-' for standard output),
+    /// as the single run would.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Write one CSV line per run to this file ('-' for standard output).
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
+    #[command(flatten)]
+    pub gate: GateArgs,
 }
 
 fn parse_semantics(s: &str) -> Result<RiskSemantics, String> {

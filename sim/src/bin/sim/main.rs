@@ -5,6 +5,8 @@ mod experiments;
 mod physics_cmds;
 mod run;
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use anyhow::{Context, Result};
 use bliss_planner::generator::{random_world, RandomWorldParams};
 use bliss_planner::{MilpPlanner, Planner, PomdpPlanner, TwoStagePlanner, World};
@@ -13,8 +15,35 @@ use clap::Parser;
 
 use args::{BenchArgs, Cli, Command, PlannerKind, WorldCommand};
 
+/// Set by SIGINT or SIGTERM: batches start no further episode, episodes end at their next
+/// step, and every finished episode is kept. A second signal exits at once (the results
+/// stream is flushed after every episode, so that loses only the unfinished ones).
+pub(crate) static STOP: AtomicBool = AtomicBool::new(false);
+
+/// The command was stopped by a signal: reported, exit status 130.
+#[derive(Debug)]
+pub(crate) struct Interrupted(pub String);
+
+impl std::fmt::Display for Interrupted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "interrupted: {}", self.0)
+    }
+}
+
+impl std::error::Error for Interrupted {}
+
 fn main() {
     let cli = Cli::parse();
+    let handler = ctrlc::set_handler(|| {
+        if STOP.swap(true, Ordering::SeqCst) {
+            eprintln!("\nsecond interrupt: exiting now");
+            std::process::exit(130);
+        }
+        eprintln!("\ninterrupt: finishing up (the episodes in progress stop at their next step; again to exit now)");
+    });
+    if let Err(e) = handler {
+        eprintln!("warning: no interrupt handler ({e}); Ctrl-C will not stop cleanly");
+    }
     let result = match cli.command {
         Some(Command::World { kind }) => world_command(kind),
         Some(Command::Bench(b)) => bench_command(b),
@@ -24,9 +53,14 @@ fn main() {
         Some(Command::Calibrate(a)) => experiments::calibrate_command(a),
         Some(Command::Tune(a)) => experiments::tune_command(a),
         Some(Command::Eval(e)) => run::run_command(e.run, run::Mode::Eval(e.gate)),
+        Some(Command::Merge(m)) => run::merge_command(m),
         None => run::run_command(cli.run, run::Mode::Table),
     };
     if let Err(e) = result {
+        if let Some(i) = e.downcast_ref::<Interrupted>() {
+            eprintln!("{i}");
+            std::process::exit(130);
+        }
         eprintln!("error: {e:#}");
         std::process::exit(1);
     }

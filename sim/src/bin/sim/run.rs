@@ -3,7 +3,8 @@
 
 use std::io::Write;
 use std::path::Path;
-use std::sync::Arc;
+use std::collections::BTreeMap;
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
@@ -13,12 +14,14 @@ use bliss_sim::recording::McapLog;
 use bliss_sim::report::{eval_table, runs_csv, summaries_csv, table, RUNS_CSV_HEADER};
 use bliss_sim::robot::Robot;
 use bliss_sim::stats::Proportion;
+use bliss_sim::results::{CellInfo, Header, Record, ResultsFile, ResultsWriter, FORMAT};
+use bliss_sim::shard::Shard;
 use bliss_sim::{
-    run_batch, run_episode, run_seed, EpisodeSettings, FullBodyPlant, Plant, PointMassParams, PointMassPlant,
-    RunOutcome, Summary,
+    run_episode_until, run_episodes, run_seed, Cell, EpisodeEnd, EpisodeSettings, FullBodyPlant, Plant,
+    PointMassParams, PointMassPlant, RunOutcome, Summary,
 };
 
-use crate::args::{GateArgs, PlantKind, RunArgs};
+use crate::args::{GateArgs, MergeArgs, PlantKind, RunArgs};
 use crate::planner_of;
 
 /// What to print after the batches.
@@ -65,13 +68,48 @@ fn load_world(path: &Path, a: &RunArgs) -> Result<World> {
         .with_context(|| format!("{}: command-line overrides", path.display()))
 }
 
+/// Writes `text` to `path` ('-': standard output), replacing the file in one step (a
+/// temporary file renamed over it), so a reader never sees half of it.
 fn write_output(path: &Path, text: &str) -> Result<()> {
     if path == Path::new("-") {
         std::io::stdout().write_all(text.as_bytes())?;
-        Ok(())
-    } else {
-        std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
+        return Ok(());
     }
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".partial");
+    let tmp = std::path::PathBuf::from(tmp);
+    std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// `sim merge`: the table, CSV and JSON of the whole batch from its shards' files.
+pub fn merge_command(m: MergeArgs) -> Result<()> {
+    let files: Vec<ResultsFile> = m.files.iter().map(|p| ResultsFile::read(p)).collect::<Result<_, _>>()?;
+    let merged = bliss_sim::results::merge(&files, m.allow_missing)?;
+    let h = &merged.header;
+    if h.command != "eval" {
+        bail!("{}: results of `sim {}`; `sim merge` combines `sim eval` shards", m.files[0].display(), h.command);
+    }
+    let mut summaries = Vec::new();
+    let mut all_runs: Vec<(String, String, Vec<RunOutcome>)> = Vec::new();
+    for (info, runs) in h.cells.iter().zip(merged.runs) {
+        summaries.push(Summary::new(&info.world, &info.planner, &info.plant, &info.config, &runs));
+        all_runs.push((info.world.clone(), info.planner.clone(), runs));
+    }
+    print!("{}", eval_table(&summaries));
+    let episodes: usize = all_runs.iter().map(|(_, _, r)| r.len()).sum();
+    println!(
+        "{episodes} episodes from {} files ({} shards){}",
+        files.len(),
+        files[0].header.shard.count,
+        if merged.missing > 0 { format!(", {} missing", merged.missing) } else { String::new() }
+    );
+    let plant = h.cells.first().map_or("", |c| c.plant.as_str());
+    write_files(m.csv.as_deref(), m.json.as_deref(), &summaries, &all_runs, plant)?;
+    if m.gate.gate {
+        gate(&summaries, &m.gate)?;
+    }
+    Ok(())
 }
 
 pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
@@ -159,7 +197,7 @@ pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
                 plant = plant.with_log(McapLog::create(p)?);
             }
             let wall = std::time::Instant::now();
-            let run = run_episode(world, planner.as_ref(), &mut plant, seed, &settings);
+            let run = run_episode_until(world, planner.as_ref(), &mut plant, seed, &settings, &crate::STOP);
             let wall = wall.elapsed().as_secs_f64();
             print_episode(world, &run);
             if let Some(p) = &run.physics {
@@ -181,6 +219,9 @@ pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
                     total
                 );
             }
+            if run.end == EpisodeEnd::Interrupted {
+                bail!(crate::Interrupted("the episode was stopped before it ended".into()));
+            }
             return write_reports(
                 &a,
                 &[Summary::new(
@@ -196,48 +237,139 @@ pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
         }
     }
 
-    let mut summaries = Vec::new();
-    let mut all_runs: Vec<(String, String, Vec<RunOutcome>)> = Vec::new();
+    if a.replay.is_some() && (a.batch.shard.is_some() || a.batch.stream.is_some() || a.batch.resume.is_some()) {
+        bail!("--replay runs one episode: it takes no --shard, --stream or --resume");
+    }
+    let shard = match &a.batch.shard {
+        Some(text) => Shard::parse(text, |k| std::env::var(k).ok())?,
+        None => Shard::WHOLE,
+    };
+    if shard != Shard::WHOLE && a.batch.stream.is_none() && a.batch.resume.is_none() {
+        bail!("--shard {shard} needs --stream FILE (or --resume FILE): `sim merge` combines the shards' files");
+    }
+    let planners: Vec<Box<dyn bliss_planner::Planner>> = a.planner.iter().map(|&k| planner_of(k)).collect();
+    let mut cells = Vec::new();
+    let mut infos = Vec::new();
     for world in &worlds {
-        for &kind in &a.planner {
-            let planner = planner_of(kind);
-            let label = format!("{} / {}", world.name, planner.name());
-            let bar = (!a.quiet && !single).then(|| progress_bar(a.runs as u64, &label));
-            let runs = match a.replay {
-                Some(seed) => vec![run_episode(
-                    world,
-                    planner.as_ref(),
-                    make_plant().as_mut(),
-                    seed,
-                    &settings,
-                )],
-                None => run_batch(
-                    world,
-                    planner.as_ref(),
-                    &make_plant,
-                    a.runs,
-                    a.seed,
-                    &settings,
-                    bar.as_ref(),
-                ),
-            };
-            if let Some(b) = bar {
-                b.finish_and_clear();
-            }
-            for r in runs.iter().filter(|r| !r.success) {
-                eprintln!("{label}: run seed {} ended {:?}", r.seed, r.end);
-            }
-            summaries.push(Summary::new(
-                &world.name,
-                planner.name(),
-                plant_name,
-                &world.planner,
-                &runs,
-            ));
-            all_runs.push((world.name.clone(), planner.name().to_string(), runs));
+        for planner in &planners {
+            cells.push(Cell {
+                world,
+                planner: planner.as_ref(),
+                make_plant: &make_plant,
+                seed: a.seed,
+            });
+            infos.push(CellInfo {
+                world: world.name.clone(),
+                planner: planner.name().to_string(),
+                plant: plant_name.to_string(),
+                config: world.planner.clone(),
+            });
         }
     }
-
+    let runs_per_cell = if a.replay.is_some() { 1 } else { a.runs };
+    let header = Header {
+        format: FORMAT.to_string(),
+        command: "eval".to_string(),
+        config: batch_config(&a, &worlds, robot.as_deref(), plant_name, &settings),
+        cells: infos,
+        runs: runs_per_cell,
+        shard,
+    };
+    // Episodes already finished (--resume) and the stream the new ones go to.
+    let (mut finished, writer) = match (&a.batch.resume, &a.batch.stream) {
+        (Some(path), _) => {
+            let file = ResultsFile::read(path)?;
+            if let Some(d) = header.difference(&file.header) {
+                bail!("{} is from a different batch than this command line (command line vs file): {d}", path.display());
+            }
+            if file.header.shard != shard {
+                bail!("{} is shard {}, this command runs shard {shard}", path.display(), file.header.shard);
+            }
+            let done: BTreeMap<(usize, usize), RunOutcome> =
+                file.finished().into_iter().map(|(k, o)| (k, o.clone())).collect();
+            (done, Some(ResultsWriter::append(&file)?))
+        }
+        (None, Some(path)) => (BTreeMap::new(), Some(ResultsWriter::create(path, &header)?)),
+        (None, None) => (BTreeMap::new(), None),
+    };
+    let mine = header.episodes_of(shard);
+    let todo: Vec<(usize, usize)> = mine.iter().copied().filter(|k| !finished.contains_key(k)).collect();
+    if a.batch.resume.is_some() {
+        eprintln!("resuming: {} of {} episodes finished, {} to run", finished.len(), mine.len(), todo.len());
+    }
+    let csv_stream = match &a.csv {
+        Some(p) if p != Path::new("-") => Some(CsvStream::create(p)?),
+        _ => None,
+    };
+    let sink = Mutex::new((writer, csv_stream, None::<anyhow::Error>));
+    let no_timing = a.batch.no_timing;
+    let on_done = |c: usize, _r: usize, o: &RunOutcome| {
+        let mut o = o.clone();
+        if no_timing {
+            o.strip_timing();
+        }
+        let mut guard = sink.lock().expect("no panics while writing");
+        let (stream, csv, error) = &mut *guard;
+        if error.is_some() {
+            return;
+        }
+        let info = &header.cells[c];
+        let mut written = Ok(());
+        if let Some(w) = stream {
+            written = w.write(&Record { cell: c, run: _r, outcome: o.clone() }).map_err(anyhow::Error::from);
+        }
+        if let (Ok(()), Some(f)) = (&written, csv) {
+            written = f.write(&runs_csv(&info.world, &info.planner, &info.plant, std::slice::from_ref(&o)));
+        }
+        if let Err(e) = written {
+            // Nothing more can be kept: stop the batch.
+            crate::STOP.store(true, std::sync::atomic::Ordering::Relaxed);
+            *error = Some(e);
+        }
+    };
+    let label = match shard {
+        Shard::WHOLE => format!("{} episodes", todo.len()),
+        s => format!("shard {s}: {} episodes", todo.len()),
+    };
+    let bar = (!a.quiet && !single).then(|| progress_bar(todo.len() as u64, &label));
+    let new = match a.replay {
+        // Exactly this episode seed in every cell.
+        Some(seed) => cells
+            .iter()
+            .enumerate()
+            .map(|(c, cell)| {
+                let o = run_episode_until(cell.world, cell.planner, make_plant().as_mut(), seed, &settings, &crate::STOP);
+                (c, 0, o)
+            })
+            .filter(|(_, _, o)| o.end != EpisodeEnd::Interrupted)
+            .collect(),
+        None => run_episodes(&cells, &todo, &settings, &crate::STOP, bar.as_ref(), &on_done),
+    };
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    let (_, _, write_error) = sink.into_inner().expect("no panics while writing");
+    if let Some(e) = write_error {
+        return Err(e.context("writing the results stream"));
+    }
+    for (c, r, mut o) in new {
+        if no_timing {
+            o.strip_timing();
+        }
+        finished.insert((c, r), o);
+    }
+    let interrupted = crate::STOP.load(std::sync::atomic::Ordering::Relaxed);
+    let mut summaries = Vec::new();
+    let mut all_runs: Vec<(String, String, Vec<RunOutcome>)> = Vec::new();
+    for (c, info) in header.cells.iter().enumerate() {
+        let runs: Vec<RunOutcome> = finished.range((c, 0)..(c + 1, 0)).map(|(_, o)| o.clone()).collect();
+        let label = format!("{} / {}", info.world, info.planner);
+        for r in runs.iter().filter(|r| !r.success) {
+            eprintln!("{label}: run seed {} ended {:?}", r.seed, r.end);
+        }
+        summaries.push(Summary::new(&info.world, &info.planner, &info.plant, &info.config, &runs));
+        all_runs.push((info.world.clone(), info.planner.clone(), runs));
+    }
     let wall = started.elapsed().as_secs_f64();
     let episodes: usize = all_runs.iter().map(|(_, _, r)| r.len()).sum();
     match &mode {
@@ -253,12 +385,80 @@ pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
         }
     }
     write_reports(&a, &summaries, &all_runs, plant_name)?;
+    if interrupted {
+        let done = header.episodes_of(shard).iter().filter(|k| finished.contains_key(k)).count();
+        let stream = a.batch.resume.as_ref().or(a.batch.stream.as_ref());
+        let how = match stream {
+            Some(p) => format!("continue with the same command and --resume {}", p.display()),
+            None => "run with --stream FILE to make a batch resumable".to_string(),
+        };
+        bail!(crate::Interrupted(format!(
+            "{done} of {} episodes finished (the table and files above cover them); {how}",
+            header.episodes_of(shard).len()
+        )));
+    }
     if let Mode::Eval(g) = &mode {
         if g.gate {
             gate(&summaries, g)?;
         }
     }
     Ok(())
+}
+
+/// Everything the batch's results depend on, for the results file's header.
+fn batch_config(
+    a: &RunArgs,
+    worlds: &[World],
+    robot: Option<&Robot>,
+    plant: &str,
+    settings: &EpisodeSettings,
+) -> serde_json::Value {
+    serde_json::json!({
+        "version": env!("CARGO_PKG_VERSION"),
+        "worlds": worlds.iter().map(|w| w.spec()).collect::<Vec<_>>(),
+        "planners": a.planner.iter().map(|&k| planner_of(k).name()).collect::<Vec<_>>(),
+        "plant": plant,
+        "robot": robot.map(|r| serde_json::json!({
+            "name": r.name,
+            "params": format!("{:?}", r.params),
+            "model": format!("{:016x}", fnv1a(format!("{:?}", r.model).as_bytes())),
+        })),
+        "seed": a.seed,
+        "replay": a.replay,
+        "noise_scale": a.noise_scale,
+        "episode": settings,
+        "no_timing": a.batch.no_timing,
+    })
+}
+
+/// FNV-1a, 64 bit: a stable digest of the robot model for the header.
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes
+        .iter()
+        .fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
+}
+
+/// The per-run CSV, written line by line as episodes finish (rewritten in run order at
+/// the end).
+struct CsvStream {
+    out: std::io::BufWriter<std::fs::File>,
+}
+
+impl CsvStream {
+    fn create(path: &Path) -> Result<CsvStream> {
+        let file = std::fs::File::create(path).with_context(|| format!("cannot write {}", path.display()))?;
+        let mut s = CsvStream {
+            out: std::io::BufWriter::new(file),
+        };
+        s.write(RUNS_CSV_HEADER)?;
+        Ok(s)
+    }
+
+    fn write(&mut self, text: &str) -> Result<()> {
+        self.out.write_all(text.as_bytes())?;
+        self.out.flush()?;
+        Ok(())
+    }
 }
 
 /// Fails when a row's collision rate is significantly above its target: the one-sided
@@ -298,14 +498,25 @@ fn gate(summaries: &[Summary], g: &GateArgs) -> Result<()> {
 type Batches = [(String, String, Vec<RunOutcome>)];
 
 fn write_reports(a: &RunArgs, summaries: &[Summary], all_runs: &Batches, plant_name: &str) -> Result<()> {
-    if let Some(path) = &a.csv {
+    write_files(a.csv.as_deref(), a.json.as_deref(), summaries, all_runs, plant_name)
+}
+
+/// The per-run CSV and the JSON of summaries and runs (runs in run order per cell).
+fn write_files(
+    csv: Option<&Path>,
+    json: Option<&Path>,
+    summaries: &[Summary],
+    all_runs: &Batches,
+    plant_name: &str,
+) -> Result<()> {
+    if let Some(path) = csv {
         let mut text = String::from(RUNS_CSV_HEADER);
         for (w, p, runs) in all_runs {
             text.push_str(&runs_csv(w, p, plant_name, runs));
         }
         write_output(path, &text)?;
     }
-    if let Some(path) = &a.json {
+    if let Some(path) = json {
         let runs: Vec<_> = all_runs
             .iter()
             .map(|(w, p, r)| serde_json::json!({"world": w, "planner": p, "plant": plant_name, "runs": r}))

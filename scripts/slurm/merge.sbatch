@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+#SBATCH --job-name=bliss-merge
+#SBATCH --cpus-per-task=1
+#SBATCH --output=bliss-merge-%j.out
+# The merge step of a sharded `sim eval`: run after every task of the job array has ended
+# (submit.sh submits it with --dependency=afterok:<array job>). Writes BLISS_OUT/table.txt,
+# runs.csv and results.json: what the single-machine run writes. BLISS_MERGE_ARGS adds
+# `sim merge` flags (e.g. --gate --target 0.05).
+set -euo pipefail
+: "${BLISS_OUT:?set BLISS_OUT to the results folder}"
+sim=${BLISS_SIM:-./target/release/sim}
+# shellcheck disable=SC2086
+"$sim" merge "$BLISS_OUT"/shard-*.jsonl --csv "$BLISS_OUT/runs.csv" --json "$BLISS_OUT/results.json" \
+  ${BLISS_MERGE_ARGS:-} | tee "$BLISS_OUT/table.txt"

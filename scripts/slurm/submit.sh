@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Submits a sharded `sim eval` to SLURM: a job array of SHARDS tasks, then its merge step.
+#
+#   scripts/slurm/submit.sh SHARDS OUT EVAL-ARGS...
+#   scripts/slurm/submit.sh 100 results/narrow worlds/narrow.toml --runs 10000 --seed 1
+#
+# Prints the two job ids. Results: OUT/shard-K.jsonl per task, then OUT/table.txt,
+# OUT/runs.csv and OUT/results.json from the merge. Extra sbatch options (partition,
+# account, time) go in SBATCH_* environment variables, e.g. SBATCH_PARTITION=cpu.
+set -euo pipefail
+if [ $# -lt 3 ]; then
+  sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//'
+  exit 2
+fi
+shards=$1
+out=$2
+shift 2
+here=$(cd "$(dirname "$0")" && pwd)
+export BLISS_OUT="$out" BLISS_ARGS="$*"
+mkdir -p "$out"
+array=$(sbatch --parsable --array=0-$((shards - 1)) --export=ALL --output="$out/slurm-%A_%a.out" \
+  "$here/eval-array.sbatch")
+merge=$(sbatch --parsable --dependency=afterok:"$array" --export=ALL --output="$out/slurm-merge-%j.out" \
+  "$here/merge.sbatch")
+echo "array job $array ($shards shards), merge job $merge; results in $out"

@@ -1,6 +1,7 @@
 //! `sim`: closed-loop BLISS-TAMP episodes, batches, world generation and benchmarks.
 
 mod args;
+mod driver;
 mod experiments;
 mod physics_cmds;
 mod run;

@@ -4,24 +4,23 @@
 use std::io::Write;
 use std::path::Path;
 use std::collections::BTreeMap;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use bliss_planner::{Belief, MilpPlanner, World};
-use bliss_sim::batch::progress_bar;
 use bliss_sim::recording::McapLog;
 use bliss_sim::report::{eval_table, runs_csv, summaries_csv, table, RUNS_CSV_HEADER};
 use bliss_sim::robot::Robot;
 use bliss_sim::stats::Proportion;
-use bliss_sim::results::{CellInfo, Header, Record, ResultsFile, ResultsWriter, FORMAT};
-use bliss_sim::shard::Shard;
+use bliss_sim::results::{CellInfo, Header, ResultsFile, FORMAT};
 use bliss_sim::{
-    run_episode_until, run_episodes, run_seed, Cell, EpisodeEnd, EpisodeSettings, FullBodyPlant, Plant,
+    run_episode_until, run_seed, Cell, EpisodeEnd, EpisodeSettings, FullBodyPlant, Plant,
     PointMassParams, PointMassPlant, RunOutcome, Summary,
 };
 
 use crate::args::{GateArgs, MergeArgs, PlantKind, RunArgs};
+use crate::driver::{drive, interrupted_error, parse_shard};
 use crate::planner_of;
 
 /// What to print after the batches.
@@ -240,13 +239,7 @@ pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
     if a.replay.is_some() && (a.batch.shard.is_some() || a.batch.stream.is_some() || a.batch.resume.is_some()) {
         bail!("--replay runs one episode: it takes no --shard, --stream or --resume");
     }
-    let shard = match &a.batch.shard {
-        Some(text) => Shard::parse(text, |k| std::env::var(k).ok())?,
-        None => Shard::WHOLE,
-    };
-    if shard != Shard::WHOLE && a.batch.stream.is_none() && a.batch.resume.is_none() {
-        bail!("--shard {shard} needs --stream FILE (or --resume FILE): `sim merge` combines the shards' files");
-    }
+    let shard = parse_shard(&a.batch)?;
     let planners: Vec<Box<dyn bliss_planner::Planner>> = a.planner.iter().map(|&k| planner_of(k)).collect();
     let mut cells = Vec::new();
     let mut infos = Vec::new();
@@ -275,90 +268,26 @@ pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
         runs: runs_per_cell,
         shard,
     };
-    // Episodes already finished (--resume) and the stream the new ones go to.
-    let (mut finished, writer) = match (&a.batch.resume, &a.batch.stream) {
-        (Some(path), _) => {
-            let file = ResultsFile::read(path)?;
-            if let Some(d) = header.difference(&file.header) {
-                bail!("{} is from a different batch than this command line (command line vs file): {d}", path.display());
-            }
-            if file.header.shard != shard {
-                bail!("{} is shard {}, this command runs shard {shard}", path.display(), file.header.shard);
-            }
-            let done: BTreeMap<(usize, usize), RunOutcome> =
-                file.finished().into_iter().map(|(k, o)| (k, o.clone())).collect();
-            (done, Some(ResultsWriter::append(&file)?))
-        }
-        (None, Some(path)) => (BTreeMap::new(), Some(ResultsWriter::create(path, &header)?)),
-        (None, None) => (BTreeMap::new(), None),
-    };
-    let mine = header.episodes_of(shard);
-    let todo: Vec<(usize, usize)> = mine.iter().copied().filter(|k| !finished.contains_key(k)).collect();
-    if a.batch.resume.is_some() {
-        eprintln!("resuming: {} of {} episodes finished, {} to run", finished.len(), mine.len(), todo.len());
-    }
-    let csv_stream = match &a.csv {
-        Some(p) if p != Path::new("-") => Some(CsvStream::create(p)?),
-        _ => None,
-    };
-    let sink = Mutex::new((writer, csv_stream, None::<anyhow::Error>));
-    let no_timing = a.batch.no_timing;
-    let on_done = |c: usize, _r: usize, o: &RunOutcome| {
-        let mut o = o.clone();
-        if no_timing {
-            o.strip_timing();
-        }
-        let mut guard = sink.lock().expect("no panics while writing");
-        let (stream, csv, error) = &mut *guard;
-        if error.is_some() {
-            return;
-        }
-        let info = &header.cells[c];
-        let mut written = Ok(());
-        if let Some(w) = stream {
-            written = w.write(&Record { cell: c, run: _r, outcome: o.clone() }).map_err(anyhow::Error::from);
-        }
-        if let (Ok(()), Some(f)) = (&written, csv) {
-            written = f.write(&runs_csv(&info.world, &info.planner, &info.plant, std::slice::from_ref(&o)));
-        }
-        if let Err(e) = written {
-            // Nothing more can be kept: stop the batch.
-            crate::STOP.store(true, std::sync::atomic::Ordering::Relaxed);
-            *error = Some(e);
-        }
-    };
-    let label = match shard {
-        Shard::WHOLE => format!("{} episodes", todo.len()),
-        s => format!("shard {s}: {} episodes", todo.len()),
-    };
-    let bar = (!a.quiet && !single).then(|| progress_bar(todo.len() as u64, &label));
-    let new = match a.replay {
+    let (finished, interrupted) = match a.replay {
         // Exactly this episode seed in every cell.
-        Some(seed) => cells
-            .iter()
-            .enumerate()
-            .map(|(c, cell)| {
-                let o = run_episode_until(cell.world, cell.planner, make_plant().as_mut(), seed, &settings, &crate::STOP);
-                (c, 0, o)
-            })
-            .filter(|(_, _, o)| o.end != EpisodeEnd::Interrupted)
-            .collect(),
-        None => run_episodes(&cells, &todo, &settings, &crate::STOP, bar.as_ref(), &on_done),
-    };
-    if let Some(b) = bar {
-        b.finish_and_clear();
-    }
-    let (_, _, write_error) = sink.into_inner().expect("no panics while writing");
-    if let Some(e) = write_error {
-        return Err(e.context("writing the results stream"));
-    }
-    for (c, r, mut o) in new {
-        if no_timing {
-            o.strip_timing();
+        Some(seed) => {
+            let mut finished = BTreeMap::new();
+            for (c, cell) in cells.iter().enumerate() {
+                let mut o = run_episode_until(cell.world, cell.planner, make_plant().as_mut(), seed, &settings, &crate::STOP);
+                if a.batch.no_timing {
+                    o.strip_timing();
+                }
+                if o.end != EpisodeEnd::Interrupted {
+                    finished.insert((c, 0), o);
+                }
+            }
+            (finished, crate::STOP.load(std::sync::atomic::Ordering::Relaxed))
         }
-        finished.insert((c, r), o);
-    }
-    let interrupted = crate::STOP.load(std::sync::atomic::Ordering::Relaxed);
+        None => {
+            let d = drive(&header, &cells, &a.batch, a.csv.as_deref(), &settings, a.quiet || single, &|_, _| {})?;
+            (d.finished, d.interrupted)
+        }
+    };
     let mut summaries = Vec::new();
     let mut all_runs: Vec<(String, String, Vec<RunOutcome>)> = Vec::new();
     for (c, info) in header.cells.iter().enumerate() {
@@ -386,16 +315,7 @@ pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
     }
     write_reports(&a, &summaries, &all_runs, plant_name)?;
     if interrupted {
-        let done = header.episodes_of(shard).iter().filter(|k| finished.contains_key(k)).count();
-        let stream = a.batch.resume.as_ref().or(a.batch.stream.as_ref());
-        let how = match stream {
-            Some(p) => format!("continue with the same command and --resume {}", p.display()),
-            None => "run with --stream FILE to make a batch resumable".to_string(),
-        };
-        bail!(crate::Interrupted(format!(
-            "{done} of {} episodes finished (the table and files above cover them); {how}",
-            header.episodes_of(shard).len()
-        )));
+        return Err(interrupted_error(&header, &finished, &a.batch));
     }
     if let Mode::Eval(g) = &mode {
         if g.gate {
@@ -438,28 +358,6 @@ fn fnv1a(bytes: &[u8]) -> u64 {
         .fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
 }
 
-/// The per-run CSV, written line by line as episodes finish (rewritten in run order at
-/// the end).
-struct CsvStream {
-    out: std::io::BufWriter<std::fs::File>,
-}
-
-impl CsvStream {
-    fn create(path: &Path) -> Result<CsvStream> {
-        let file = std::fs::File::create(path).with_context(|| format!("cannot write {}", path.display()))?;
-        let mut s = CsvStream {
-            out: std::io::BufWriter::new(file),
-        };
-        s.write(RUNS_CSV_HEADER)?;
-        Ok(s)
-    }
-
-    fn write(&mut self, text: &str) -> Result<()> {
-        self.out.write_all(text.as_bytes())?;
-        self.out.flush()?;
-        Ok(())
-    }
-}
 
 /// Fails when a row's collision rate is significantly above its target: the one-sided
 /// lower confidence bound of the rate exceeds the target (by default the row's Δc).

@@ -208,3 +208,50 @@ fn an_interrupted_episode_leaves_a_readable_mcap() {
     let messages = mcap::MessageStream::new(&data).unwrap().map(|m| m.unwrap()).count();
     assert!(messages > 100, "{messages} messages");
 }
+
+#[test]
+fn sweep_shards_merge_into_the_single_sweep_with_its_plots() {
+    let d = scratch("sweep");
+    let robot = root().join("robots/eels.toml");
+    let w = world_path("standard");
+    let base = [
+        "sweep",
+        s(&w),
+        "--robot",
+        s(&robot),
+        "--risks",
+        "0.05,0.2",
+        "--plants",
+        "point-mass",
+        "--semantics",
+        "per-step",
+        "--runs",
+        "2",
+        "--seed",
+        "2",
+        "--no-timing",
+    ];
+    let single = d.join("single");
+    let mut args = base.to_vec();
+    args.extend(["--out", s(&single)]);
+    ok(&sim(&args));
+    let mut shards = Vec::new();
+    let unused = d.join("unused");
+    for k in 0..2 {
+        let file = d.join(format!("shard-{k}.jsonl"));
+        let spec = format!("{k}/2");
+        let mut args = base.to_vec();
+        args.extend(["--shard", &spec, "--stream", s(&file), "--out", s(&unused)]);
+        ok(&sim(&args));
+        shards.push(file);
+    }
+    assert!(!unused.exists(), "a shard wrote the sweep's files");
+    let merged = d.join("merged");
+    ok(&sim(&["merge", s(&shards[1]), s(&shards[0]), "--out", s(&merged)]));
+    let mut names: Vec<_> = std::fs::read_dir(&single).unwrap().map(|e| e.unwrap().file_name()).collect();
+    names.sort();
+    assert!(names.len() >= 4, "{names:?}");
+    for n in names {
+        assert_eq!(bytes(&single.join(&n)), bytes(&merged.join(&n)), "{n:?} differs");
+    }
+}

@@ -9,7 +9,10 @@ use bliss_planner::{MilpPlanner, RiskSemantics, World, WorldError};
 use indicatif::ProgressBar;
 use serde::Serialize;
 
-use crate::batch::run_batch;
+use std::sync::atomic::AtomicBool;
+
+use crate::batch::{run_episodes, Cell};
+use crate::episode::RunOutcome;
 use crate::episode::EpisodeSettings;
 use crate::full_body::FullBodyPlant;
 use crate::plant::Plant;
@@ -56,18 +59,16 @@ impl SweepSpec {
     }
 }
 
-/// Runs the sweep. `worlds` carry the planner settings to start from (Δc and the semantics
-/// are replaced per cell); every world is planned with the robot's settings. `on_cell` sees
-/// each finished cell.
-pub fn run_sweep(
-    worlds: &[World],
-    robot: Arc<Robot>,
-    spec: &SweepSpec,
-    settings: &EpisodeSettings,
-    progress: Option<&ProgressBar>,
-    mut on_cell: impl FnMut(&Summary),
-) -> Result<Vec<Summary>, WorldError> {
-    let mut rows = Vec::new();
+/// One cell of a sweep: a world with the cell's Δc and semantics (planned with the robot's
+/// settings), run on one plant.
+pub struct SweepCell {
+    pub world: World,
+    pub plant: SweepPlant,
+}
+
+/// The sweep's cells in order: worlds, then semantics, then Δc, then plants.
+pub fn sweep_cells(worlds: &[World], robot: &Robot, spec: &SweepSpec) -> Result<Vec<SweepCell>, WorldError> {
+    let mut cells = Vec::new();
     for world in worlds {
         let base = robot.planner_config(&world.planner);
         for &semantics in &spec.semantics {
@@ -77,20 +78,80 @@ pub fn run_sweep(
                 cfg.risk_semantics = semantics;
                 let cell = world.with_planner(cfg)?;
                 for &plant in &spec.plants {
-                    let r = robot.clone();
-                    let make = move || -> Box<dyn Plant> {
-                        match plant {
-                            SweepPlant::FullBody => Box::new(FullBodyPlant::new(r.clone())),
-                            SweepPlant::PointMass => Box::new(PointMassPlant::new(PointMassParams::default())),
-                        }
-                    };
-                    let runs = run_batch(&cell, &MilpPlanner, &make, spec.runs, spec.seed, settings, progress);
-                    let s = Summary::new(&cell.name, "milp", plant.label(), &cell.planner, &runs);
-                    on_cell(&s);
-                    rows.push(s);
+                    cells.push(SweepCell {
+                        world: cell.clone(),
+                        plant,
+                    });
                 }
             }
         }
     }
-    Ok(rows)
+    Ok(cells)
+}
+
+/// A plant factory for `plant` (the full body is `robot`).
+pub fn plant_maker(plant: SweepPlant, robot: Arc<Robot>) -> impl Fn() -> Box<dyn Plant> + Sync {
+    move || -> Box<dyn Plant> {
+        match plant {
+            SweepPlant::FullBody => Box::new(FullBodyPlant::new(robot.clone())),
+            SweepPlant::PointMass => Box::new(PointMassPlant::new(PointMassParams::default())),
+        }
+    }
+}
+
+/// The summary of every cell from its runs.
+pub fn sweep_summaries(cells: &[SweepCell], runs: &[Vec<RunOutcome>]) -> Vec<Summary> {
+    cells
+        .iter()
+        .zip(runs)
+        .map(|(c, r)| Summary::new(&c.world.name, "milp", c.plant.label(), &c.world.planner, r))
+        .collect()
+}
+
+/// Runs the sweep. `worlds` carry the planner settings to start from (Δc and the semantics
+/// are replaced per cell); every world is planned with the robot's settings. All cells'
+/// episodes run in one parallel pool; `on_cell` sees each cell as its last episode ends.
+pub fn run_sweep(
+    worlds: &[World],
+    robot: Arc<Robot>,
+    spec: &SweepSpec,
+    settings: &EpisodeSettings,
+    progress: Option<&ProgressBar>,
+    on_cell: impl Fn(&Summary) + Sync,
+) -> Result<Vec<Summary>, WorldError> {
+    let cells = sweep_cells(worlds, &robot, spec)?;
+    let makers: Vec<_> = cells.iter().map(|c| plant_maker(c.plant, robot.clone())).collect();
+    let jobs: Vec<Cell> = cells
+        .iter()
+        .zip(&makers)
+        .map(|(c, m)| Cell {
+            world: &c.world,
+            planner: &MilpPlanner,
+            make_plant: m,
+            seed: spec.seed,
+        })
+        .collect();
+    let episodes: Vec<(usize, usize)> = (0..cells.len()).flat_map(|c| (0..spec.runs).map(move |r| (c, r))).collect();
+    let done = std::sync::Mutex::new(vec![Vec::new(); cells.len()]);
+    let never = AtomicBool::new(false);
+    run_episodes(&jobs, &episodes, settings, &never, progress, &|c, r, o| {
+        let mut d = done.lock().expect("no panics while counting");
+        d[c].push((r, o.clone()));
+        if d[c].len() == spec.runs {
+            let mut runs = d[c].clone();
+            runs.sort_by_key(|(r, _)| *r);
+            let runs: Vec<RunOutcome> = runs.into_iter().map(|(_, o)| o).collect();
+            drop(d);
+            on_cell(&sweep_summaries(std::slice::from_ref(&cells[c]), &[runs])[0]);
+        }
+    });
+    let mut d = done.into_inner().expect("no panics while counting");
+    let runs: Vec<Vec<RunOutcome>> = d
+        .iter_mut()
+        .map(|c| {
+            c.sort_by_key(|(r, _)| *r);
+            c.iter().map(|(_, o)| o.clone()).collect()
+        })
+        .collect();
+    Ok(sweep_summaries(&cells, &runs))
 }

@@ -111,6 +111,8 @@ pub struct SweepArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub jobs: Option<usize>,
+    #[command(flatten)]
+    pub batch: BatchArgs,
 }
 
 #[derive(Debug, Args)]
@@ -437,6 +439,9 @@ pub struct MergeArgs {
     /// Write one CSV line per run to this file ('-' for standard output).
     #[arg(long)]
     pub csv: Option<PathBuf>,
+    /// For the shards of a `sim sweep`: folder of the sweep's table, CSV, JSON and plots.
+    #[arg(long, default_value = "out/sweep")]
+    pub out: PathBuf,
     #[command(flatten)]
     pub gate: GateArgs,
 }

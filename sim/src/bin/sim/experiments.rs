@@ -10,9 +10,14 @@ use bliss_sim::calibrate::{calibration_table, run_calibration, write_planner_mod
 use bliss_sim::plots::sweep_plots;
 use bliss_sim::report::{eval_table, summaries_csv};
 use bliss_sim::robot::Robot;
-use bliss_sim::sweep::{run_sweep, SweepPlant, SweepSpec};
+use bliss_planner::MilpPlanner;
+use bliss_sim::results::{CellInfo, Header, FORMAT};
+use bliss_sim::shard::Shard;
+use bliss_sim::sweep::{plant_maker, sweep_cells, sweep_summaries, SweepPlant, SweepSpec};
 use bliss_sim::tune::{episodes_needed, tune_risk, TuneSpec};
-use bliss_sim::EpisodeSettings;
+use bliss_sim::{Cell, EpisodeSettings, RunOutcome};
+
+use crate::driver::{drive, interrupted_error, parse_shard};
 
 use crate::args::{CalibrateArgs, PlantKind, SweepArgs, TuneArgs};
 
@@ -81,31 +86,101 @@ pub fn sweep_command(a: SweepArgs) -> Result<()> {
         runs: a.runs,
         seed: a.seed,
     };
-    let bar = progress_bar(spec.episodes(worlds.len()), "sweep");
-    let rows = run_sweep(&worlds, robot, &spec, &EpisodeSettings::default(), Some(&bar), |s| {
-        // Each finished cell, also when stderr is not a terminal (long unattended sweeps).
-        bar.suspend(|| {
-            eprintln!(
-                "{} {} {} Δc {}: collisions {}, ET {:.1}, CT {:.2}",
-                s.world, s.plant, s.risk_semantics, s.risk, s.collision_rate, s.execution_time, s.compute_time
-            )
+    let cells = sweep_cells(&worlds, &robot, &spec)?;
+    let makers: Vec<_> = cells.iter().map(|c| plant_maker(c.plant, robot.clone())).collect();
+    let jobs: Vec<Cell> = cells
+        .iter()
+        .zip(&makers)
+        .map(|(c, m)| Cell {
+            world: &c.world,
+            planner: &MilpPlanner,
+            make_plant: m,
+            seed: spec.seed,
         })
+        .collect();
+    let settings = EpisodeSettings::default();
+    let header = Header {
+        format: FORMAT.to_string(),
+        command: "sweep".to_string(),
+        config: serde_json::json!({
+            "version": env!("CARGO_PKG_VERSION"),
+            "worlds": worlds.iter().map(|w| w.spec()).collect::<Vec<_>>(),
+            "robot": robot_digest(&robot),
+            "risks": spec.risks,
+            "semantics": spec.semantics,
+            "plants": spec.plants,
+            "seed": spec.seed,
+            "episode": settings,
+            "no_timing": a.batch.no_timing,
+        }),
+        cells: cells
+            .iter()
+            .map(|c| CellInfo {
+                world: c.world.name.clone(),
+                planner: "milp".to_string(),
+                plant: c.plant.label().to_string(),
+                config: c.world.planner.clone(),
+            })
+            .collect(),
+        runs: spec.runs,
+        shard: parse_shard(&a.batch)?,
+    };
+    // Each finished cell, also when stderr is not a terminal (long unattended sweeps).
+    let counts = std::sync::Mutex::new(vec![0usize; cells.len()]);
+    let per_cell = header.cells.iter().enumerate().map(|(c, _)| {
+        header.episodes_of(header.shard).iter().filter(|(k, _)| *k == c).count()
+    }).collect::<Vec<_>>();
+    let driven = drive(&header, &jobs, &a.batch, None, &settings, false, &|c, _| {
+        let mut n = counts.lock().expect("no panics while counting");
+        n[c] += 1;
+        if n[c] == per_cell[c] {
+            let info = &header.cells[c];
+            eprintln!("cell done: {} {} {} Δc {}", info.world, info.plant, info.config.risk_semantics, info.config.risk);
+        }
     })?;
-    bar.finish_and_clear();
+    let runs: Vec<Vec<RunOutcome>> = (0..cells.len())
+        .map(|c| driven.finished.range((c, 0)..(c + 1, 0)).map(|(_, o)| o.clone()).collect())
+        .collect();
+    let rows = sweep_summaries(&cells, &runs);
     print!("{}", eval_table(&rows));
-    std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
-    let csv = a.out.join("sweep.csv");
-    std::fs::write(&csv, summaries_csv(&rows)).with_context(|| format!("cannot write {}", csv.display()))?;
-    let json = a.out.join("sweep.json");
-    std::fs::write(&json, serde_json::to_string_pretty(&rows)?)
+    if header.shard != Shard::WHOLE {
+        println!(
+            "shard {}: results in {}; `sim merge` of all shards writes the sweep's table, CSV, JSON and plots",
+            header.shard,
+            a.batch.stream.as_ref().or(a.batch.resume.as_ref()).map_or(String::new(), |p| p.display().to_string())
+        );
+    } else {
+        write_sweep_outputs(&rows, &a.out)?;
+    }
+    if driven.interrupted {
+        return Err(interrupted_error(&header, &driven.finished, &a.batch));
+    }
+    Ok(())
+}
+
+/// The robot in a results header: name, parameters and a digest of its model.
+pub fn robot_digest(robot: &Robot) -> serde_json::Value {
+    let digest = format!("{:?}", robot.model)
+        .bytes()
+        .fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3));
+    serde_json::json!({"name": robot.name, "params": format!("{:?}", robot.params), "model": format!("{digest:016x}")})
+}
+
+/// The sweep's files in `out`: sweep.csv, sweep.json and the plots.
+pub fn write_sweep_outputs(rows: &[bliss_sim::Summary], out: &Path) -> Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let csv = out.join("sweep.csv");
+    std::fs::write(&csv, summaries_csv(rows)).with_context(|| format!("cannot write {}", csv.display()))?;
+    let json = out.join("sweep.json");
+    std::fs::write(&json, serde_json::to_string_pretty(rows)?)
         .with_context(|| format!("cannot write {}", json.display()))?;
-    let plots = sweep_plots(&rows, &a.out)?;
+    let plots = sweep_plots(rows, out)?;
     println!(
         "wrote {}, {} and {} plots in {}",
         csv.display(),
         json.display(),
         plots.len(),
-        a.out.display()
+        out.display()
     );
     Ok(())
 }

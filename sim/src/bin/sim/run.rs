@@ -86,8 +86,8 @@ pub fn merge_command(m: MergeArgs) -> Result<()> {
     let files: Vec<ResultsFile> = m.files.iter().map(|p| ResultsFile::read(p)).collect::<Result<_, _>>()?;
     let merged = bliss_sim::results::merge(&files, m.allow_missing)?;
     let h = &merged.header;
-    if h.command != "eval" {
-        bail!("{}: results of `sim {}`; `sim merge` combines `sim eval` shards", m.files[0].display(), h.command);
+    if !matches!(h.command.as_str(), "eval" | "sweep") {
+        bail!("{}: results of `sim {}`; `sim merge` combines `sim eval` and `sim sweep` shards", m.files[0].display(), h.command);
     }
     let mut summaries = Vec::new();
     let mut all_runs: Vec<(String, String, Vec<RunOutcome>)> = Vec::new();
@@ -103,8 +103,10 @@ pub fn merge_command(m: MergeArgs) -> Result<()> {
         files[0].header.shard.count,
         if merged.missing > 0 { format!(", {} missing", merged.missing) } else { String::new() }
     );
-    let plant = h.cells.first().map_or("", |c| c.plant.as_str());
-    write_files(m.csv.as_deref(), m.json.as_deref(), &summaries, &all_runs, plant)?;
+    write_files(m.csv.as_deref(), m.json.as_deref(), &summaries, &all_runs)?;
+    if h.command == "sweep" {
+        crate::experiments::write_sweep_outputs(&summaries, &m.out)?;
+    }
     if m.gate.gate {
         gate(&summaries, &m.gate)?;
     }
@@ -231,7 +233,6 @@ pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
                     std::slice::from_ref(&run),
                 )],
                 &[(world.name.clone(), planner.name().to_string(), vec![run])],
-                plant_name,
             );
         }
     }
@@ -313,7 +314,7 @@ pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
             );
         }
     }
-    write_reports(&a, &summaries, &all_runs, plant_name)?;
+    write_reports(&a, &summaries, &all_runs)?;
     if interrupted {
         return Err(interrupted_error(&header, &finished, &a.batch));
     }
@@ -395,8 +396,8 @@ fn gate(summaries: &[Summary], g: &GateArgs) -> Result<()> {
 
 type Batches = [(String, String, Vec<RunOutcome>)];
 
-fn write_reports(a: &RunArgs, summaries: &[Summary], all_runs: &Batches, plant_name: &str) -> Result<()> {
-    write_files(a.csv.as_deref(), a.json.as_deref(), summaries, all_runs, plant_name)
+fn write_reports(a: &RunArgs, summaries: &[Summary], all_runs: &Batches) -> Result<()> {
+    write_files(a.csv.as_deref(), a.json.as_deref(), summaries, all_runs)
 }
 
 /// The per-run CSV and the JSON of summaries and runs (runs in run order per cell).
@@ -405,19 +406,20 @@ fn write_files(
     json: Option<&Path>,
     summaries: &[Summary],
     all_runs: &Batches,
-    plant_name: &str,
 ) -> Result<()> {
     if let Some(path) = csv {
         let mut text = String::from(RUNS_CSV_HEADER);
-        for (w, p, runs) in all_runs {
-            text.push_str(&runs_csv(w, p, plant_name, runs));
+        // Each batch's plant is its summary's (a sweep mixes plants).
+        for ((w, p, runs), sum) in all_runs.iter().zip(summaries) {
+            text.push_str(&runs_csv(w, p, &sum.plant, runs));
         }
         write_output(path, &text)?;
     }
     if let Some(path) = json {
         let runs: Vec<_> = all_runs
             .iter()
-            .map(|(w, p, r)| serde_json::json!({"world": w, "planner": p, "plant": plant_name, "runs": r}))
+            .zip(summaries)
+            .map(|((w, p, r), sum)| serde_json::json!({"world": w, "planner": p, "plant": sum.plant, "runs": r}))
             .collect();
         let doc =
             serde_json::json!({"summaries": summaries, "batches": runs, "summaries_csv": summaries_csv(summaries)});

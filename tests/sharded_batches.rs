@@ -255,3 +255,37 @@ fn sweep_shards_merge_into_the_single_sweep_with_its_plots() {
         assert_eq!(bytes(&single.join(&n)), bytes(&merged.join(&n)), "{n:?} differs");
     }
 }
+
+/// Wall-clock fields of a tune result (planning time) set to null: the rest must agree.
+fn without_timing(mut v: serde_json::Value) -> serde_json::Value {
+    for r in v.as_array_mut().unwrap() {
+        for p in r["points"].as_array_mut().unwrap() {
+            p["summary"]["compute_time"] = serde_json::Value::Null;
+        }
+    }
+    v
+}
+
+#[test]
+fn a_sharded_tune_merges_into_the_sequential_bisection_result() {
+    let d = scratch("tune");
+    let base = ["tune", "worlds/standard.toml", "--candidates", "0.02,0.05,0.2", "--runs", "2", "--target", "0.5", "--seed", "3"];
+    let seq = d.join("sequential.json");
+    let mut args = base.to_vec();
+    args.extend(["--json", s(&seq)]);
+    let sequential = ok(&sim(&args));
+    let shards: Vec<PathBuf> = (0..2).map(|k| d.join(format!("tune-{k}.jsonl"))).collect();
+    for (k, file) in shards.iter().enumerate() {
+        let spec = format!("{k}/2");
+        let mut args = base.to_vec();
+        args.extend(["--shard", &spec, "--stream", s(file), "--no-timing"]);
+        ok(&sim(&args));
+    }
+    let merged_json = d.join("merged.json");
+    let merged = ok(&sim(&["merge", s(&shards[0]), s(&shards[1]), "--json", s(&merged_json)]));
+    let read = |p: &Path| without_timing(serde_json::from_slice(&bytes(p)).unwrap());
+    assert_eq!(read(&seq), read(&merged_json), "the merged grid's bisection differs from the sequential one");
+    let choice = |t: &str| t.lines().find(|l| l.starts_with("=>")).map(String::from);
+    assert_eq!(choice(&sequential), choice(&merged));
+    assert!(choice(&merged).is_some_and(|c| c.contains("Δc = 0.2")), "{merged}");
+}

@@ -20,7 +20,7 @@ use crate::summary::Summary;
 /// The default candidates of `sim tune`.
 pub const DEFAULT_CANDIDATES: [f64; 8] = [0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.4];
 
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
 pub struct TuneSpec {
     /// Target collision rate (episodes with any body–obstacle contact), in (0, 1).
     pub target: f64,
@@ -54,35 +54,42 @@ pub struct TuneResult {
     pub chosen: Option<f64>,
 }
 
-/// Tunes Δc for `world` (planned with the robot's settings) on the full-body plant.
-pub fn tune_risk(
-    world: &World,
-    robot: Arc<Robot>,
-    spec: &TuneSpec,
-    settings: &EpisodeSettings,
-    progress: Option<&ProgressBar>,
-) -> Result<TuneResult, WorldError> {
+/// The candidates in evaluation order's domain: sorted ascending, duplicates dropped.
+pub fn sorted_candidates(spec: &TuneSpec) -> Vec<f64> {
     let mut candidates = spec.candidates.clone();
     candidates.sort_by(f64::total_cmp);
     candidates.dedup();
-    let base = robot.planner_config(&world.planner);
+    candidates
+}
+
+/// The world a tune evaluates at `risk`: planned with the robot's settings, Δc and the
+/// spec's semantics.
+pub fn tune_cell(world: &World, robot: &Robot, spec: &TuneSpec, risk: f64) -> Result<World, WorldError> {
+    let mut cfg = robot.planner_config(&world.planner);
+    cfg.risk = risk;
+    cfg.risk_semantics = spec.semantics;
+    world.with_planner(cfg)
+}
+
+/// Bisection over the sorted candidates with `evaluate` giving the full-body summary at a
+/// Δc (from episodes run now, or looked up in a merged grid: the same episodes give the
+/// same result).
+pub fn tune_with<E>(
+    world_name: &str,
+    spec: &TuneSpec,
+    mut evaluate: impl FnMut(f64) -> Result<Summary, E>,
+) -> Result<TuneResult, E> {
+    let candidates = sorted_candidates(spec);
     let mut points = Vec::new();
     let mut failure = None;
     let chosen = bisect_largest(&candidates, |risk| {
-        let mut cfg = base.clone();
-        cfg.risk = risk;
-        cfg.risk_semantics = spec.semantics;
-        let cell = match world.with_planner(cfg) {
-            Ok(c) => c,
+        let summary = match evaluate(risk) {
+            Ok(s) => s,
             Err(e) => {
                 failure = Some(e);
                 return false;
             }
         };
-        let r = robot.clone();
-        let make = move || -> Box<dyn Plant> { Box::new(FullBodyPlant::new(r.clone())) };
-        let runs = run_batch(&cell, &MilpPlanner, &make, spec.runs, spec.seed, settings, progress);
-        let summary = Summary::new(&cell.name, "milp", "full-body", &cell.planner, &runs);
         let p = &summary.collision_rate;
         let upper_bound = Proportion::upper_bound(p.events, p.trials, spec.confidence);
         let meets_target = p.trials > 0 && upper_bound <= spec.target;
@@ -98,10 +105,27 @@ pub fn tune_risk(
         return Err(e);
     }
     Ok(TuneResult {
-        world: world.name.clone(),
+        world: world_name.to_string(),
         spec: spec.clone(),
         points,
         chosen,
+    })
+}
+
+/// Tunes Δc for `world` (planned with the robot's settings) on the full-body plant.
+pub fn tune_risk(
+    world: &World,
+    robot: Arc<Robot>,
+    spec: &TuneSpec,
+    settings: &EpisodeSettings,
+    progress: Option<&ProgressBar>,
+) -> Result<TuneResult, WorldError> {
+    tune_with(&world.name, spec, |risk| {
+        let cell = tune_cell(world, &robot, spec, risk)?;
+        let r = robot.clone();
+        let make = move || -> Box<dyn Plant> { Box::new(FullBodyPlant::new(r.clone())) };
+        let runs = run_batch(&cell, &MilpPlanner, &make, spec.runs, spec.seed, settings, progress);
+        Ok(Summary::new(&cell.name, "milp", "full-body", &cell.planner, &runs))
     })
 }
 

@@ -179,6 +179,11 @@ pub struct TuneArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub jobs: Option<usize>,
+    /// With --shard, --stream or --resume, every candidate is evaluated (the whole grid,
+    /// streamed, shardable) and the bisection then reads the grid: the same result as the
+    /// sequential bisection, which runs fewer episodes but cannot be spread over machines.
+    #[command(flatten)]
+    pub batch: BatchArgs,
 }
 
 #[derive(Debug, Args)]

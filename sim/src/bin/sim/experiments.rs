@@ -14,7 +14,7 @@ use bliss_planner::MilpPlanner;
 use bliss_sim::results::{CellInfo, Header, FORMAT};
 use bliss_sim::shard::Shard;
 use bliss_sim::sweep::{plant_maker, sweep_cells, sweep_summaries, SweepPlant, SweepSpec};
-use bliss_sim::tune::{episodes_needed, tune_risk, TuneSpec};
+use bliss_sim::tune::{episodes_needed, sorted_candidates, tune_cell, tune_risk, tune_with, TuneResult, TuneSpec};
 use bliss_sim::{Cell, EpisodeSettings, RunOutcome};
 
 use crate::driver::{drive, interrupted_error, parse_shard};
@@ -247,19 +247,121 @@ pub fn tune_command(a: TuneArgs) -> Result<()> {
         semantics: a.risk_semantics,
         seed: a.seed,
     };
+    let grid = a.batch.shard.is_some() || a.batch.stream.is_some() || a.batch.resume.is_some();
+    if grid {
+        return tune_grid(&a, &worlds, robot, &spec);
+    }
     let mut results = Vec::new();
     for w in &worlds {
         let bar = progress_bar(0, &format!("tune {}", w.name));
         bar.set_length((spec.runs * (spec.candidates.len() as f64).log2().ceil() as usize + spec.runs) as u64);
         let r = tune_risk(w, robot.clone(), &spec, &EpisodeSettings::default(), Some(&bar))?;
         bar.finish_and_clear();
+        results.push(r);
+    }
+    print_tune(&results, a.json.as_deref())
+}
+
+/// `sim tune` over the whole grid of candidates through the batch driver (shards, stream,
+/// resume); the bisection then reads the grid.
+fn tune_grid(a: &TuneArgs, worlds: &[World], robot: Arc<Robot>, spec: &TuneSpec) -> Result<()> {
+    let candidates = sorted_candidates(spec);
+    let mut cells = Vec::new();
+    for w in worlds {
+        for &risk in &candidates {
+            cells.push(tune_cell(w, &robot, spec, risk)?);
+        }
+    }
+    let make = plant_maker(SweepPlant::FullBody, robot.clone());
+    let jobs: Vec<Cell> = cells
+        .iter()
+        .map(|c| Cell {
+            world: c,
+            planner: &MilpPlanner,
+            make_plant: &make,
+            seed: spec.seed,
+        })
+        .collect();
+    let settings = EpisodeSettings::default();
+    let header = Header {
+        format: FORMAT.to_string(),
+        command: "tune".to_string(),
+        config: serde_json::json!({
+            "version": env!("CARGO_PKG_VERSION"),
+            "worlds": worlds.iter().map(|w| w.spec()).collect::<Vec<_>>(),
+            "robot": robot_digest(&robot),
+            "tune": spec,
+            "episode": settings,
+            "no_timing": a.batch.no_timing,
+        }),
+        cells: cells
+            .iter()
+            .map(|c| CellInfo {
+                world: c.name.clone(),
+                planner: "milp".to_string(),
+                plant: "full-body".to_string(),
+                config: c.planner.clone(),
+            })
+            .collect(),
+        runs: spec.runs,
+        shard: parse_shard(&a.batch)?,
+    };
+    let driven = drive(&header, &jobs, &a.batch, None, &settings, false, &|_, _| {})?;
+    if header.shard != Shard::WHOLE {
+        println!(
+            "shard {}: {} episodes in {}; `sim merge` of all shards gives the tune result",
+            header.shard,
+            driven.finished.len(),
+            a.batch.stream.as_ref().or(a.batch.resume.as_ref()).map_or(String::new(), |p| p.display().to_string())
+        );
+    } else if !driven.interrupted {
+        let runs: Vec<Vec<RunOutcome>> = (0..cells.len())
+            .map(|c| driven.finished.range((c, 0)..(c + 1, 0)).map(|(_, o)| o.clone()).collect())
+            .collect();
+        print_tune(&tune_from_grid(&header, &runs)?, a.json.as_deref())?;
+    }
+    if driven.interrupted {
+        return Err(interrupted_error(&header, &driven.finished, &a.batch));
+    }
+    Ok(())
+}
+
+/// The tune results of a whole grid (cells: worlds × sorted candidates, in order).
+pub fn tune_from_grid(header: &Header, runs: &[Vec<RunOutcome>]) -> Result<Vec<TuneResult>> {
+    let spec: TuneSpec = serde_json::from_value(header.config["tune"].clone()).context("the header's tune settings")?;
+    let mut worlds: Vec<&str> = Vec::new();
+    for c in &header.cells {
+        if !worlds.contains(&c.world.as_str()) {
+            worlds.push(&c.world);
+        }
+    }
+    worlds
+        .iter()
+        .map(|&w| {
+            tune_with(w, &spec, |risk| {
+                let c = header
+                    .cells
+                    .iter()
+                    .position(|c| c.world == w && c.config.risk == risk)
+                    .with_context(|| format!("no cell for {w} at Δc {risk}"))?;
+                let info = &header.cells[c];
+                Ok::<_, anyhow::Error>(bliss_sim::Summary::new(&info.world, &info.planner, &info.plant, &info.config, &runs[c]))
+            })
+        })
+        .collect()
+}
+
+/// Prints each world's evaluated points and choice; writes them as JSON if asked.
+pub fn print_tune(results: &[TuneResult], json: Option<&Path>) -> Result<()> {
+    for r in results {
+        let spec = &r.spec;
         println!(
             "{}: target collision rate ≤ {:.1} % at {:.0} % confidence, {} semantics, {} runs per Δc",
             r.world,
-            100.0 * a.target,
-            100.0 * a.confidence,
-            a.risk_semantics,
-            a.runs
+            100.0 * spec.target,
+            100.0 * spec.confidence,
+            spec.semantics,
+            spec.runs
         );
         println!("     Δc  collisions % [95% CI]  upper bound %  meets");
         for p in &r.points {
@@ -276,12 +378,11 @@ pub fn tune_command(a: TuneArgs) -> Result<()> {
                 "=> use Δc = {c} on {} (largest candidate that meets the target)",
                 r.world
             ),
-            None => println!("=> no candidate meets the target on {} with {} runs", r.world, a.runs),
+            None => println!("=> no candidate meets the target on {} with {} runs", r.world, spec.runs),
         }
-        results.push(r);
     }
-    if let Some(p) = &a.json {
-        std::fs::write(p, serde_json::to_string_pretty(&results)?)
+    if let Some(p) = json {
+        std::fs::write(p, serde_json::to_string_pretty(results)?)
             .with_context(|| format!("cannot write {}", p.display()))?;
     }
     Ok(())

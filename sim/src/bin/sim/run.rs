@@ -86,8 +86,12 @@ pub fn merge_command(m: MergeArgs) -> Result<()> {
     let files: Vec<ResultsFile> = m.files.iter().map(|p| ResultsFile::read(p)).collect::<Result<_, _>>()?;
     let merged = bliss_sim::results::merge(&files, m.allow_missing)?;
     let h = &merged.header;
+    if h.command == "tune" {
+        let results = crate::experiments::tune_from_grid(h, &merged.runs)?;
+        return crate::experiments::print_tune(&results, m.json.as_deref());
+    }
     if !matches!(h.command.as_str(), "eval" | "sweep") {
-        bail!("{}: results of `sim {}`; `sim merge` combines `sim eval` and `sim sweep` shards", m.files[0].display(), h.command);
+        bail!("{}: results of `sim {}`, which `sim merge` does not know", m.files[0].display(), h.command);
     }
     let mut summaries = Vec::new();
     let mut all_runs: Vec<(String, String, Vec<RunOutcome>)> = Vec::new();

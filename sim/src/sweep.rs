@@ -99,6 +99,24 @@ pub fn plant_maker(plant: SweepPlant, robot: Arc<Robot>) -> impl Fn() -> Box<dyn
     }
 }
 
+/// The batch cells of a sweep's cells (the MILP planner, the plant of `makers[i]`, the
+/// sweep's seed).
+pub fn sweep_jobs<'a, M>(cells: &'a [SweepCell], makers: &'a [M], seed: u64) -> Vec<Cell<'a>>
+where
+    M: Fn() -> Box<dyn Plant> + Sync,
+{
+    cells
+        .iter()
+        .zip(makers)
+        .map(|(c, m)| Cell {
+            world: &c.world,
+            planner: &MilpPlanner,
+            make_plant: m,
+            seed,
+        })
+        .collect()
+}
+
 /// The summary of every cell from its runs.
 pub fn sweep_summaries(cells: &[SweepCell], runs: &[Vec<RunOutcome>]) -> Vec<Summary> {
     cells
@@ -121,16 +139,7 @@ pub fn run_sweep(
 ) -> Result<Vec<Summary>, WorldError> {
     let cells = sweep_cells(worlds, &robot, spec)?;
     let makers: Vec<_> = cells.iter().map(|c| plant_maker(c.plant, robot.clone())).collect();
-    let jobs: Vec<Cell> = cells
-        .iter()
-        .zip(&makers)
-        .map(|(c, m)| Cell {
-            world: &c.world,
-            planner: &MilpPlanner,
-            make_plant: m,
-            seed: spec.seed,
-        })
-        .collect();
+    let jobs = sweep_jobs(&cells, &makers, spec.seed);
     let episodes: Vec<(usize, usize)> = (0..cells.len()).flat_map(|c| (0..spec.runs).map(move |r| (c, r))).collect();
     let done = std::sync::Mutex::new(vec![Vec::new(); cells.len()]);
     let never = AtomicBool::new(false);

@@ -13,7 +13,7 @@ use bliss_sim::robot::Robot;
 use bliss_planner::MilpPlanner;
 use bliss_sim::results::{CellInfo, Header, FORMAT};
 use bliss_sim::shard::Shard;
-use bliss_sim::sweep::{plant_maker, sweep_cells, sweep_summaries, SweepPlant, SweepSpec};
+use bliss_sim::sweep::{plant_maker, sweep_cells, sweep_jobs, sweep_summaries, SweepPlant, SweepSpec};
 use bliss_sim::tune::{episodes_needed, sorted_candidates, tune_cell, tune_risk, tune_with, TuneResult, TuneSpec};
 use bliss_sim::{Cell, EpisodeSettings, RunOutcome};
 
@@ -88,16 +88,7 @@ pub fn sweep_command(a: SweepArgs) -> Result<()> {
     };
     let cells = sweep_cells(&worlds, &robot, &spec)?;
     let makers: Vec<_> = cells.iter().map(|c| plant_maker(c.plant, robot.clone())).collect();
-    let jobs: Vec<Cell> = cells
-        .iter()
-        .zip(&makers)
-        .map(|(c, m)| Cell {
-            world: &c.world,
-            planner: &MilpPlanner,
-            make_plant: m,
-            seed: spec.seed,
-        })
-        .collect();
+    let jobs = sweep_jobs(&cells, &makers, spec.seed);
     let settings = EpisodeSettings::default();
     let header = Header {
         format: FORMAT.to_string(),

@@ -246,6 +246,21 @@ impl ConvexPolygon {
             .fold(f64::INFINITY, f64::min)
     }
 
+    /// Distance between the closed segment `a`–`b` and the polygon (0 when it touches or
+    /// enters it), m.
+    pub fn distance_to_segment(&self, a: Vec2, b: Vec2) -> f64 {
+        if self.segment_enters(a, b, 0.0) {
+            return 0.0;
+        }
+        // Not through the inside: the closest pair has a segment end or a polygon vertex in
+        // it (a segment that grazes an edge or a vertex has a vertex on it: distance 0).
+        let to_ends = self.distance_to_point(a).min(self.distance_to_point(b));
+        self.vertices
+            .iter()
+            .map(|&v| point_segment_distance(v, a, b))
+            .fold(to_ends, f64::min)
+    }
+
     /// Does the closed segment `a`–`b` pass strictly inside the polygon (deeper than `tol`)?
     pub fn segment_enters(&self, a: Vec2, b: Vec2, tol: f64) -> bool {
         // Clip the parameter interval [0, 1] against every edge shrunk by tol (Cyrus–Beck).
@@ -315,6 +330,27 @@ pub fn point_segment_distance(p: Vec2, a: Vec2, b: Vec2) -> f64 {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn segment_distance_is_zero_touching_and_exact_apart() {
+        let sq = ConvexPolygon::new(&[Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(1.0, 1.0), Vec2::new(0.0, 1.0)]).unwrap();
+        let d = |a: (f64, f64), b: (f64, f64)| sq.distance_to_segment(Vec2::new(a.0, a.1), Vec2::new(b.0, b.1));
+        assert_eq!(d((-1.0, 0.5), (2.0, 0.5)), 0.0, "through");
+        assert_eq!(d((-1.0, 1.0), (2.0, 1.0)), 0.0, "along the top edge");
+        assert_eq!(d((0.5, 2.0), (2.0, 0.5)), (2.0f64).sqrt() / 4.0, "past the corner");
+        assert!((d((-1.0, 1.01), (2.0, 1.01)) - 0.01).abs() < 1e-12, "1 cm above");
+        assert!((d((2.0, 3.0), (3.0, 3.0)) - (5.0f64).sqrt()).abs() < 1e-12, "apart: end to vertex");
+        assert_eq!(d((0.5, 0.5), (0.6, 0.6)), 0.0, "inside");
+        // Against sampling the segment finely: never above it, and within the step.
+        for k in 0..50 {
+            let t = k as f64 * 0.37;
+            let (a, b) = (Vec2::new(2.0 * t.cos() + 0.5, 2.0 * t.sin() + 0.5), Vec2::new(-1.5 * (2.0 * t).sin() + 0.5, 1.7 * (3.0 * t).cos() + 0.5));
+            let sampled = (0..=2000).map(|i| sq.distance_to_point(a.lerp(b, i as f64 / 2000.0))).fold(f64::INFINITY, f64::min);
+            let exact = sq.distance_to_segment(a, b);
+            assert!(exact <= sampled + 1e-12 && sampled - exact <= (b - a).norm() / 2000.0 + 1e-12, "{a:?}–{b:?}: {exact} vs {sampled}");
+        }
+    }
+
     use super::*;
 
     fn square() -> ConvexPolygon {

@@ -22,6 +22,11 @@ pub struct EpisodeSettings {
     pub record_trace: bool,
     /// Recovery moves allowed per episode when no plan meets Δc. Default 5.
     pub max_recoveries: usize,
+    /// A robot–obstacle distance at or below this is a collision, for every plant, m.
+    /// Default 0: touching or penetrating (a near miss is not a collision; it shows in
+    /// `min_clearance`).
+    #[serde(default)]
+    pub collision_distance: f64,
 }
 
 impl Default for EpisodeSettings {
@@ -31,6 +36,7 @@ impl Default for EpisodeSettings {
             stop_on_collision: true,
             record_trace: false,
             max_recoveries: 5,
+            collision_distance: 0.0,
         }
     }
 }
@@ -173,6 +179,7 @@ pub fn run_episode_until(
 ) -> RunOutcome {
     let stopped = || stop.load(Ordering::Relaxed);
     let cfg = &world.planner;
+    plant.set_collision_distance(settings.collision_distance);
     let reset = plant.reset(world, seed);
     let mut out = RunOutcome {
         seed,

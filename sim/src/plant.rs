@@ -72,6 +72,11 @@ pub trait Plant {
     /// Places the robot at the world's start (truth and estimate) with fresh noise drawn
     /// from `seed`.
     fn reset(&mut self, world: &World, seed: u64) -> Result<(), PlantError>;
+    /// The collision rule, the same for every plant: the robot (its true shapes, or the
+    /// point's true path) and an obstacle at a distance ≤ `distance` (m; 0 = touching or
+    /// penetrating) is a collision; anything farther is a near miss, which only lowers the
+    /// reported clearance. Set by the episode before `reset`.
+    fn set_collision_distance(&mut self, distance: f64);
     /// Told each plan before its steps are executed (a tracking controller can look ahead;
     /// a logger can draw it). Default: ignored.
     fn observe_plan(&mut self, _plan: &Plan, _world: &World) {}

@@ -4,8 +4,9 @@
 //! drawn after every scan, b ~ N(0, (scale·σ_rate)² I), and optional white noise. So the
 //! error after t seconds blind has σ = scale·σ_rate·t: exactly the planner's model when
 //! `noise_scale` = 1. The estimate is dead-reckoned from the commands; a scan sets it to
-//! the truth plus N(0, σ_scan² I). A collision is the true segment of a step entering an
-//! obstacle (not inflated: the point has no size).
+//! the truth plus N(0, σ_scan² I). A collision is the true segment of a step coming within
+//! the collision distance of an obstacle (default 0: touching or entering it; the point has
+//! no size, obstacles are not inflated).
 
 use bliss_planner::{ConvexPolygon, UncertaintyModel, Vec2, World};
 use rand::SeedableRng;
@@ -45,6 +46,8 @@ pub struct PointMassPlant {
     estimate: Vec2,
     drift: Vec2,
     time: f64,
+    /// The collision rule (`Plant::set_collision_distance`), m.
+    collision_distance: f64,
 }
 
 impl PointMassPlant {
@@ -58,6 +61,7 @@ impl PointMassPlant {
             estimate: Vec2::ZERO,
             drift: Vec2::ZERO,
             time: 0.0,
+            collision_distance: 0.0,
         }
     }
 
@@ -77,6 +81,10 @@ impl PointMassPlant {
 impl Plant for PointMassPlant {
     fn name(&self) -> &'static str {
         "point-mass"
+    }
+
+    fn set_collision_distance(&mut self, distance: f64) {
+        self.collision_distance = distance;
     }
 
     fn reset(&mut self, world: &World, seed: u64) -> Result<(), PlantError> {
@@ -101,10 +109,17 @@ impl Plant for PointMassPlant {
         self.truth = from + commanded + self.drift.scale(duration) + white;
         self.estimate = to;
         self.time += duration;
+        let distances: Vec<f64> = self
+            .obstacles
+            .iter()
+            .map(|(_, poly)| poly.distance_to_segment(from, self.truth))
+            .collect();
         let collisions = self
             .obstacles
             .iter()
-            .filter(|(_, poly)| poly.segment_enters(from, self.truth, 0.0))
+            .zip(&distances)
+            .filter(|(_, &d)| d <= self.collision_distance)
+            .map(|(o, _)| o)
             .map(|(name, _)| Collision {
                 time: self.time,
                 link: "body".into(),
@@ -112,17 +127,7 @@ impl Plant for PointMassPlant {
                 point: self.truth,
             })
             .collect();
-        let min_clearance = self
-            .obstacles
-            .iter()
-            .map(|(_, poly)| {
-                if poly.segment_enters(from, self.truth, 0.0) {
-                    0.0
-                } else {
-                    poly.distance_to_point(from).min(poly.distance_to_point(self.truth))
-                }
-            })
-            .fold(f64::INFINITY, f64::min);
+        let min_clearance = distances.into_iter().fold(f64::INFINITY, f64::min);
         Ok(MoveResult {
             collisions,
             min_clearance,
@@ -156,6 +161,35 @@ mod tests {
             "t",
         )
         .unwrap()
+    }
+
+    #[test]
+    fn the_collision_rule_is_a_distance_a_near_miss_is_not_a_collision() {
+        // A block whose lower face is at y = 0.01; the point drives along y = `y` in truth.
+        let exact = PointMassParams {
+            noise_scale: 0.0,
+            white_noise: 0.0,
+        };
+        let pass = |rule: f64, y: f64| {
+            let w = World::from_toml_str(
+                &format!(
+                    "name='t'\nstart=[0.0,{y}]\ngoal=[10.0,{y}]\nbounds={{min=[-1.0,-1.0],max=[11.0,11.0]}}\n\
+                     [[obstacles]]\nvertices=[[2.0,0.01],[3.0,0.01],[3.0,1.0],[2.0,1.0]]\n"
+                ),
+                "t",
+            )
+            .unwrap();
+            let mut p = PointMassPlant::new(exact);
+            p.set_collision_distance(rule);
+            p.reset(&w, 1).unwrap();
+            // The scan noise moved the estimate, not the truth: command relative to it.
+            let off = p.truth() - p.estimate();
+            p.execute_move(Vec2::new(5.0, y) - off, 1.0).unwrap()
+        };
+        let a = pass(0.0, 0.0);
+        assert!(a.collisions.is_empty() && (a.min_clearance - 0.01).abs() < 1e-9, "{a:?}");
+        assert_eq!(pass(0.02, 0.0).collisions.len(), 1, "a 2 cm rule misses a 1 cm pass");
+        assert_eq!(pass(0.0, 0.01).collisions.len(), 1, "grazing the face is no collision");
     }
 
     #[test]

@@ -141,3 +141,56 @@ pub fn runs_csv(world: &str, planner: &str, plant: &str, runs: &[RunOutcome]) ->
 /// Header of [`runs_csv`].
 pub const RUNS_CSV_HEADER: &str =
     "world,planner,plant,seed,end,success,collisions,execution_time,compute_time,scans,plans,max_drift,final_goal_error,recoveries\n";
+
+/// Upper edges of the clearance bins of [`clearance_histogram`], m (the last bin is open).
+pub const CLEARANCE_BINS: [f64; 5] = [0.0, 0.01, 0.02, 0.05, 0.1];
+
+/// Episodes per bin of their minimum true clearance (robot to obstacles): a collision is
+/// the first bin (distance ≤ the collision distance, by default 0); the next ones are the
+/// near misses. One line per batch; episodes without a measured clearance are left out.
+pub fn clearance_histogram(batches: &[(String, String, Vec<RunOutcome>)]) -> String {
+    let mut s = String::from("minimum clearance per episode (episodes):        ≤0  0–1 cm  1–2 cm  2–5 cm  5–10 cm  >10 cm\n");
+    for (world, planner, runs) in batches {
+        let mut counts = [0usize; CLEARANCE_BINS.len() + 1];
+        for r in runs.iter().filter(|r| !r.min_clearance.is_nan()) {
+            let bin = CLEARANCE_BINS
+                .iter()
+                .position(|&edge| r.min_clearance <= edge)
+                .unwrap_or(CLEARANCE_BINS.len());
+            counts[bin] += 1;
+        }
+        let _ = writeln!(
+            s,
+            "  {:<44} {:>5} {:>7} {:>7} {:>7} {:>8} {:>7}",
+            format!("{world} / {planner}"),
+            counts[0],
+            counts[1],
+            counts[2],
+            counts[3],
+            counts[4],
+            counts[5]
+        );
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::batch::failed_run;
+
+    #[test]
+    fn clearances_fall_in_their_bins() {
+        let runs: Vec<RunOutcome> = [0.0, -0.01, 0.005, 0.01, 0.015, 0.03, 0.07, 0.5, f64::INFINITY, f64::NAN]
+            .iter()
+            .map(|&c| {
+                let mut r = failed_run(1, String::new());
+                r.min_clearance = c;
+                r
+            })
+            .collect();
+        let h = clearance_histogram(&[("w".into(), "p".into(), runs)]);
+        let counts: Vec<&str> = h.lines().nth(1).unwrap().split_whitespace().skip(3).collect();
+        assert_eq!(counts, ["2", "2", "1", "1", "1", "2"], "{h}");
+    }
+}

@@ -67,6 +67,8 @@ pub struct FullBodyPlant {
     episode: Option<Episode>,
     stats: PhysicsStats,
     log: Option<McapLog>,
+    /// The collision rule (`Plant::set_collision_distance`), m.
+    collision_distance: f64,
 }
 
 /// A junction frame's yaw axis (z), pitch axis (y) and the level left direction of its
@@ -110,6 +112,7 @@ impl FullBodyPlant {
             episode: None,
             stats: PhysicsStats::default(),
             log: None,
+            collision_distance: 0.0,
         }
     }
 
@@ -319,6 +322,10 @@ impl Plant for FullBodyPlant {
         "full-body"
     }
 
+    fn set_collision_distance(&mut self, distance: f64) {
+        self.collision_distance = distance;
+    }
+
     fn reset(&mut self, world: &World, seed: u64) -> Result<(), PlantError> {
         let robot = self.robot.clone();
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -327,7 +334,7 @@ impl Plant for FullBodyPlant {
         let place = placement(&robot, world.start, heading);
         let scene = build_scene(world, &robot, place);
         // The body must start clear of every obstacle (the world only checks the point).
-        let mut monitor = ContactMonitor::new();
+        let mut monitor = ContactMonitor::new(self.collision_distance);
         monitor.measure_clearance(&scene);
         let clearance = monitor.take_clearance();
         if clearance <= 0.0 {

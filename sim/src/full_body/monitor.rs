@@ -17,17 +17,23 @@ pub struct ContactMonitor {
     touching: Vec<(usize, usize)>,
     /// Smallest body–obstacle distance seen since the last `take_clearance`, m.
     clearance: f64,
+    /// A pair this close or closer is in contact (the collision rule), m.
+    collision_distance: f64,
 }
 
 impl ContactMonitor {
-    pub fn new() -> Self {
+    pub fn new(collision_distance: f64) -> Self {
         Self {
             touching: Vec::new(),
             clearance: f64::INFINITY,
+            collision_distance,
         }
     }
 
     /// New robot–obstacle contacts after a step (contacts that persist are reported once).
+    /// A pair is in contact when parry's distance between the true shapes is at most the
+    /// collision distance: rapier's narrow phase also keeps speculative contacts up to its
+    /// prediction distance (about 2 cm) apart, which are near misses, not collisions.
     pub fn new_contacts(&mut self, scene: &Scene, world: &World, link_names: &[String], time: f64) -> Vec<Collision> {
         let mut now = Vec::new();
         let mut events = Vec::new();
@@ -49,9 +55,14 @@ impl ContactMonitor {
                 if now.contains(&(bi, oi)) {
                     continue;
                 }
+                let o = &colliders[oh];
+                let apart = query::distance(c.position(), c.shape(), o.position(), o.shape())
+                    .map_or(0.0, |d| d.distance as f64);
+                if apart > self.collision_distance {
+                    continue;
+                }
                 now.push((bi, oi));
                 if !self.touching.contains(&(bi, oi)) {
-                    let o = &colliders[oh];
                     let point = match query::contact(c.position(), c.shape(), o.position(), o.shape(), 0.05) {
                         Ok(Some(k)) => Vec2::new(k.point2.x as f64, k.point2.y as f64),
                         // Separated again by more than the query margin: the link's centre.

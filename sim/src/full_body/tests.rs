@@ -173,3 +173,39 @@ fn a_body_laid_out_into_an_obstacle_is_an_invalid_start() {
     let e = plant.reset(&world, 1).unwrap_err();
     assert!(matches!(e, PlantError::InvalidStart(_)), "{e}");
 }
+
+/// The body lying 1 cm beside a wall after settling: inside rapier's speculative margin,
+/// but not touching. The collision rule (distance ≤ collision_distance) makes it a near
+/// miss at the default 0 and a collision with a 2 cm rule.
+#[test]
+fn a_one_centimetre_pass_is_a_near_miss_and_a_touch_is_a_collision() {
+    let robot = eels();
+    let r = robot.body_radius();
+    let wall = |gap: f64| {
+        format!(
+            "[[obstacles]]\nname = \"wall\"\nvertices = [[-1.6, {a}], [0.6, {a}], [0.6, {b}], [-1.6, {b}]]\n",
+            a = r + gap,
+            b = r + gap + 0.3
+        )
+    };
+    let settle = |gap: f64, rule: f64| {
+        let world = world_with([0.0, 0.0], [5.0, 0.0], &wall(gap));
+        let mut plant = FullBodyPlant::new(robot.clone());
+        plant.set_collision_distance(rule);
+        plant.reset(&world, 1).unwrap();
+        let ep = plant.episode.as_mut().unwrap();
+        ep.monitor.measure_clearance(&ep.scene);
+        (ep.pending.len(), ep.monitor.take_clearance())
+    };
+    let (hits, clearance) = settle(0.01, 0.0);
+    assert!((clearance - 0.01).abs() < 0.004, "the body lies {clearance} m from the wall");
+    assert_eq!(hits, 0, "a 1 cm gap counted as a collision");
+    assert!(settle(0.01, 0.02).0 > 0, "a 2 cm rule misses a body 1 cm away");
+    // Driving along the wall while pressed into it: contact, whatever the rule.
+    let world = world_with([0.0, 0.0], [5.0, 0.0], &wall(-0.0005).replace("-1.6", "0.3"));
+    let mut plant = FullBodyPlant::new(robot.clone());
+    plant.set_collision_distance(0.0);
+    plant.reset(&world, 1).unwrap();
+    let results = drive_straight(&mut plant, 3, 2.0);
+    assert!(results.iter().any(|m| !m.collisions.is_empty()), "touching the wall is no collision");
+}

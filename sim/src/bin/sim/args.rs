@@ -383,6 +383,11 @@ pub struct RunArgs {
     /// Point-mass drift relative to the planner's model (1 = the model is exact).
     #[arg(long, default_value_t = 1.0)]
     pub noise_scale: f64,
+    /// The collision rule of both plants, m: the robot (its true shapes, or the point's
+    /// path) within this distance of an obstacle is a collision; 0 = touching or
+    /// penetrating. Farther passes are near misses (see the clearance histogram of eval).
+    #[arg(long, default_value_t = 0.0)]
+    pub collision_distance: f64,
     /// Write the summaries and every run as JSON to this file ('-' for standard output).
     #[arg(long)]
     pub json: Option<PathBuf>,

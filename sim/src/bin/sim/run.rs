@@ -10,7 +10,7 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use bliss_planner::{Belief, MilpPlanner, World};
 use bliss_sim::recording::McapLog;
-use bliss_sim::report::{eval_table, runs_csv, summaries_csv, table, RUNS_CSV_HEADER};
+use bliss_sim::report::{clearance_histogram, eval_table, runs_csv, summaries_csv, table, RUNS_CSV_HEADER};
 use bliss_sim::robot::Robot;
 use bliss_sim::stats::Proportion;
 use bliss_sim::results::{CellInfo, Header, ResultsFile, FORMAT};
@@ -100,6 +100,7 @@ pub fn merge_command(m: MergeArgs) -> Result<()> {
         all_runs.push((info.world.clone(), info.planner.clone(), runs));
     }
     print!("{}", eval_table(&summaries));
+    print!("{}", clearance_histogram(&all_runs));
     let episodes: usize = all_runs.iter().map(|(_, _, r)| r.len()).sum();
     println!(
         "{episodes} episodes from {} files ({} shards){}",
@@ -165,7 +166,13 @@ pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
             bail!("--target must be in [0, 1], got {t}");
         }
     }
-    let settings = EpisodeSettings::default();
+    if !(a.collision_distance.is_finite() && a.collision_distance >= 0.0) {
+        bail!("--collision-distance must be a finite number >= 0 m, got {}", a.collision_distance);
+    }
+    let settings = EpisodeSettings {
+        collision_distance: a.collision_distance,
+        ..EpisodeSettings::default()
+    };
     let started = Instant::now();
     let params = PointMassParams {
         noise_scale: a.noise_scale,
@@ -311,6 +318,7 @@ pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
         Mode::Table => print!("{}", table(&summaries)),
         Mode::Eval(_) => {
             print!("{}", eval_table(&summaries));
+            print!("{}", clearance_histogram(&all_runs));
             println!(
                 "{episodes} episodes in {wall:.1} s wall on {} threads: {:.2} episodes/s (planning included)",
                 rayon::current_num_threads(),

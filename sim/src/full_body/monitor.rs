@@ -117,11 +117,23 @@ impl ContactMonitor {
     }
 }
 
-/// Fails when any body is NaN, moves implausibly fast, or has sunk into the ground by
-/// more than `sink_limit` metres.
+/// Fails when any body is NaN, was quarantined by rapier, moves implausibly fast, or has
+/// sunk into the ground by more than `sink_limit` metres.
+///
+/// rapier contains non-finite state itself: it rolls the body back to its last valid pose,
+/// zeroes its velocity and disables it, so a blow-up would otherwise pass as a frozen
+/// segment. Its quarantine report (and any disabled body) ends the episode here.
 pub fn check_sane(scene: &Scene, time: f64, sink_limit: f32) -> Result<(), PlantError> {
+    let quarantine = scene.physics.quarantine();
     for (i, b) in scene.bodies.iter().enumerate() {
         let rb = &scene.physics.bodies[b.body];
+        let colliders_hit = b.colliders.iter().any(|c| quarantine.colliders().contains(c));
+        if quarantine.bodies().contains(&b.body) || colliders_hit || !rb.is_enabled() {
+            return Err(PlantError::Unstable {
+                time,
+                what: format!("body {i} was quarantined by rapier (its state became non-finite)"),
+            });
+        }
         let p = rb.translation();
         let v = rb.linvel();
         if !(p.is_finite() && v.is_finite() && rb.angvel().is_finite()) {

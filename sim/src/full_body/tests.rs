@@ -209,3 +209,19 @@ fn a_one_centimetre_pass_is_a_near_miss_and_a_touch_is_a_collision() {
     let results = drive_straight(&mut plant, 3, 2.0);
     assert!(results.iter().any(|m| !m.collisions.is_empty()), "touching the wall is no collision");
 }
+
+/// rapier rolls a body with a non-finite state back, zeroes and disables it: the episode
+/// must end as unstable, not go on with a frozen segment.
+#[test]
+fn a_quarantined_body_ends_the_episode_as_unstable() {
+    let mut plant = FullBodyPlant::new(eels());
+    plant.reset(&open_world(), 1).unwrap();
+    let ep = plant.episode.as_mut().unwrap();
+    let body = ep.scene.bodies[3].body;
+    ep.scene.physics.bodies[body].set_linvel(rapier3d::prelude::Vector::new(f32::NAN, 0.0, 0.0), true);
+    let e = plant.step().unwrap_err();
+    assert!(
+        matches!(&e, PlantError::Unstable { what, .. } if what.contains("body 3 was quarantined")),
+        "{e}"
+    );
+}

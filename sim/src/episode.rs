@@ -330,7 +330,7 @@ pub fn run_episode_until(
                     }
                 }
                 Step::Scan => {
-                    let measured = match plant.execute_scan(cfg.scan_time) {
+                    let scan = match plant.execute_scan(cfg.scan_time) {
                         Ok(m) => m,
                         Err(e) => {
                             out.end = plant_failed(e);
@@ -340,8 +340,16 @@ pub fn run_episode_until(
                     time += cfg.scan_time;
                     out.scans += 1;
                     out.execution_time += cfg.scan_time;
-                    belief = Belief::scanned_at(measured);
+                    belief = Belief::scanned_at(scan.measured);
                     record(&mut out, plant, time, cfg.uncertainty.sigma(0.0), true);
+                    // Contacts while scanning count like a Move's (the final scan's too).
+                    out.min_clearance = out.min_clearance.min(scan.min_clearance);
+                    let hit = !scan.collisions.is_empty();
+                    out.collisions.extend(scan.collisions);
+                    if hit && settings.stop_on_collision {
+                        out.end = EpisodeEnd::Collided;
+                        break 'episode;
+                    }
                     // Receding horizon: re-plan from the new belief.
                     continue 'episode;
                 }
@@ -355,4 +363,102 @@ pub fn run_episode_until(
     out.physics = plant.physics_stats();
     out.success = out.end == EpisodeEnd::Reached && out.collisions.is_empty();
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plant::{Collision, MoveResult, ScanResult};
+    use bliss_planner::{Plan, PlanReport, PlannerError};
+
+    /// Goes straight to the goal set, scans there (the final scan), then is done.
+    struct FinalScan;
+
+    impl Planner for FinalScan {
+        fn name(&self) -> &'static str {
+            "final-scan"
+        }
+        fn plan(&self, world: &World, belief: &Belief) -> Result<PlanReport, PlannerError> {
+            let cfg = &world.planner;
+            let steps = if belief.time_since_scan == 0.0 && (belief.position - world.goal).norm() < 1e-9 {
+                Vec::new()
+            } else {
+                vec![
+                    Step::Move {
+                        to: world.goal,
+                        sigma: cfg.uncertainty.sigma(cfg.step_time),
+                    },
+                    Step::Scan,
+                ]
+            };
+            Ok(PlanReport {
+                status: PlanStatus::Feasible,
+                plan: Some(Plan {
+                    start: *belief,
+                    steps,
+                    horizon: 2,
+                    objective: 0.0,
+                }),
+                stats: SolveStats::default(),
+            })
+        }
+    }
+
+    /// Exact, and touches an obstacle while it scans.
+    struct TouchesWhileScanning {
+        at: Vec2,
+    }
+
+    impl Plant for TouchesWhileScanning {
+        fn name(&self) -> &'static str {
+            "toucher"
+        }
+        fn reset(&mut self, world: &World, _seed: u64) -> Result<(), PlantError> {
+            self.at = world.start;
+            Ok(())
+        }
+        fn set_collision_distance(&mut self, _distance: f64) {}
+        fn execute_move(&mut self, to: Vec2, _duration: f64) -> Result<MoveResult, PlantError> {
+            self.at = to;
+            Ok(MoveResult::default())
+        }
+        fn execute_scan(&mut self, _duration: f64) -> Result<ScanResult, PlantError> {
+            Ok(ScanResult {
+                measured: self.at,
+                collisions: vec![Collision {
+                    time: 1.0,
+                    link: "head".into(),
+                    obstacle: "rock".into(),
+                    point: self.at,
+                }],
+                min_clearance: 0.0,
+            })
+        }
+        fn estimate(&self) -> Vec2 {
+            self.at
+        }
+        fn truth(&self) -> Vec2 {
+            self.at
+        }
+    }
+
+    #[test]
+    fn contacts_during_the_final_scan_are_counted() {
+        let w = World::from_toml_str(
+            "name='t'\nstart=[0.0,0.0]\ngoal=[0.3,0.0]\nbounds={min=[-1.0,-1.0],max=[1.0,1.0]}\n",
+            "t",
+        )
+        .unwrap();
+        let mut plant = TouchesWhileScanning { at: Vec2::ZERO };
+        let settings = EpisodeSettings {
+            stop_on_collision: false,
+            ..Default::default()
+        };
+        let r = run_episode(&w, &FinalScan, &mut plant, 1, &settings);
+        assert_eq!(r.scans, 1);
+        assert_eq!(r.collisions.len(), 1, "the final scan's contact was lost: {r:?}");
+        assert!(!r.success && r.min_clearance == 0.0);
+        let stop = run_episode(&w, &FinalScan, &mut plant, 1, &EpisodeSettings::default());
+        assert_eq!(stop.end, EpisodeEnd::Collided);
+    }
 }

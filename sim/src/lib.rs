@@ -26,6 +26,6 @@ pub mod tune;
 pub use batch::{run_batch, run_episodes, run_seed, Cell};
 pub use episode::{run_episode, run_episode_until, EpisodeEnd, EpisodeSettings, RunOutcome};
 pub use full_body::FullBodyPlant;
-pub use plant::{Collision, MoveResult, PhysicsStats, Plant, PlantError};
+pub use plant::{Collision, MoveResult, PhysicsStats, Plant, PlantError, ScanResult};
 pub use point_mass::{PointMassParams, PointMassPlant};
 pub use summary::{MeanSd, Summary};

@@ -36,6 +36,18 @@ impl Default for MoveResult {
     }
 }
 
+/// Result of a Scan.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ScanResult {
+    /// The measured position (truth plus scan noise): the new estimate.
+    pub measured: Vec2,
+    /// Contacts made while scanning (raising and lowering the head), by the same rule as
+    /// a Move's.
+    pub collisions: Vec<Collision>,
+    /// Smallest robot–obstacle distance during the scan, m (∞ without obstacles).
+    pub min_clearance: f64,
+}
+
 /// How fast a physics plant ran.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct PhysicsStats {
@@ -84,8 +96,9 @@ pub trait Plant {
     /// `duration` seconds.
     fn execute_move(&mut self, to: Vec2, duration: f64) -> Result<MoveResult, PlantError>;
     /// Stops and scans for `duration` seconds; returns the measured position (truth plus
-    /// scan noise), which becomes the new estimate.
-    fn execute_scan(&mut self, duration: f64) -> Result<Vec2, PlantError>;
+    /// scan noise, where the next move starts), which becomes the new estimate, and the
+    /// contacts made meanwhile.
+    fn execute_scan(&mut self, duration: f64) -> Result<ScanResult, PlantError>;
     /// Current estimated position (odometry).
     fn estimate(&self) -> Vec2;
     /// Current true position.

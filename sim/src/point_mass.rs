@@ -14,7 +14,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
-use crate::plant::{Collision, MoveResult, Plant, PlantError};
+use crate::plant::{Collision, MoveResult, Plant, PlantError, ScanResult};
 
 /// Noise settings of the point-mass plant.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -134,12 +134,22 @@ impl Plant for PointMassPlant {
         })
     }
 
-    fn execute_scan(&mut self, duration: f64) -> Result<Vec2, PlantError> {
+    fn execute_scan(&mut self, duration: f64) -> Result<ScanResult, PlantError> {
         self.time += duration;
         let noise = self.gaussian2(self.model.sigma_scan);
         self.estimate = self.truth + noise;
         self.draw_drift();
-        Ok(self.estimate)
+        // The point stands still while it scans.
+        let min_clearance = self
+            .obstacles
+            .iter()
+            .map(|(_, poly)| poly.distance_to_point(self.truth))
+            .fold(f64::INFINITY, f64::min);
+        Ok(ScanResult {
+            measured: self.estimate,
+            collisions: Vec::new(),
+            min_clearance,
+        })
     }
 
     fn estimate(&self) -> Vec2 {
@@ -224,7 +234,7 @@ mod tests {
             p.execute_move(Vec2::new(0.25 * i as f64, 0.0), 0.5).unwrap();
         }
         assert!((p.truth() - p.estimate()).norm() > 0.2);
-        let measured = p.execute_scan(100.0).unwrap();
+        let measured = p.execute_scan(100.0).unwrap().measured;
         assert_eq!(measured, p.estimate());
         assert!((p.truth() - p.estimate()).norm() < 5.0 * w.planner.uncertainty.sigma_scan * 2.0);
     }

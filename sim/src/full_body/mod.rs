@@ -26,7 +26,7 @@ use self::build::{build_scene, placement, Scene};
 use self::controller::{Command, TrackingController};
 use self::monitor::{check_sane, ContactMonitor};
 use self::odometry::Odometry;
-use crate::plant::{Collision, MoveResult, PhysicsStats, Plant, PlantError};
+use crate::plant::{Collision, MoveResult, PhysicsStats, Plant, PlantError, ScanResult};
 use crate::recording::McapLog;
 use crate::robot::Robot;
 
@@ -441,7 +441,7 @@ impl Plant for FullBodyPlant {
         })
     }
 
-    fn execute_scan(&mut self, duration: f64) -> Result<Vec2, PlantError> {
+    fn execute_scan(&mut self, duration: f64) -> Result<ScanResult, PlantError> {
         let robot = self.robot.clone();
         let dt = robot.params.physics.dt;
         let sp = &robot.params.scan;
@@ -459,13 +459,17 @@ impl Plant for FullBodyPlant {
             ep.time += hold;
             ep.next_log_time = ep.time;
         }
-        // The fix: truth plus scan noise, position and heading.
-        let truth = self.truth();
-        let heading = self.true_heading();
         let ep = self.episode.as_mut().unwrap();
         let nx: f64 = ep.rng.sample(StandardNormal);
         let ny: f64 = ep.rng.sample(StandardNormal);
         let nh: f64 = ep.rng.sample(StandardNormal);
+        hits.extend(self.ramp_lift(n_raise, &up, &zero)?);
+        // The fix: truth plus scan noise, position and heading, of the pose after the head
+        // is lowered (where the next move starts: the lowering's head motion is known from
+        // the joints, so the fix is carried to it).
+        let truth = self.truth();
+        let heading = self.true_heading();
+        let ep = self.episode.as_mut().unwrap();
         let measured = truth + Vec2::new(nx, ny) * sp.position_sigma;
         ep.odometry.reset(measured, heading + nh * sp.heading_sigma);
         ep.controller.clear_path();
@@ -473,10 +477,13 @@ impl Plant for FullBodyPlant {
         if let Some(log) = &mut self.log {
             log.scan(time, measured, truth);
         }
-        hits.extend(self.ramp_lift(n_raise, &up, &zero)?);
-        // Contacts while scanning are reported with the next Move.
-        self.episode.as_mut().unwrap().pending.extend(hits);
-        Ok(self.estimate())
+        let ep = self.episode.as_mut().unwrap();
+        ep.monitor.measure_clearance(&ep.scene);
+        Ok(ScanResult {
+            measured: self.estimate(),
+            collisions: hits,
+            min_clearance: self.episode.as_mut().unwrap().monitor.take_clearance(),
+        })
     }
 
     fn estimate(&self) -> Vec2 {

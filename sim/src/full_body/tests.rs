@@ -105,7 +105,7 @@ fn drift_grows_while_blind_and_a_scan_resets_it_after_raising_the_head() {
     // The servos give under the front's weight, so the angle reached is below the target.
     assert!(lifts[0].1 > 0.5 * up[0], "pitch encoder reads the raise: {lifts:?}");
     plant.ramp_lift(n, &up, &zero).unwrap();
-    let measured = plant.execute_scan(10.0).unwrap();
+    let measured = plant.execute_scan(10.0).unwrap().measured;
     let after = (measured - plant.truth()).norm();
     let sigma = plant.robot().params.scan.position_sigma;
     assert!(after < 5.0 * sigma, "scan fix error {after} vs σ {sigma}");

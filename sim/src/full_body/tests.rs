@@ -225,3 +225,31 @@ fn a_quarantined_body_ends_the_episode_as_unstable() {
         "{e}"
     );
 }
+
+/// The shipped URDF with every joint axis reversed (−z yaw, −y pitch): the same robot, so
+/// it must drive bit for bit the same.
+#[test]
+fn a_urdf_with_mirrored_joint_axes_drives_the_same() {
+    let dir = std::env::temp_dir().join(format!("bliss-mirrored-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let robots = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../robots"));
+    let urdf = std::fs::read_to_string(robots.join("eels.urdf")).unwrap();
+    let mirrored = urdf.replace(r#"<axis xyz="0 0 1"/>"#, r#"<axis xyz="0 0 -1"/>"#).replace(r#"<axis xyz="0 1 0"/>"#, r#"<axis xyz="0 -1 0"/>"#);
+    assert_ne!(mirrored, urdf);
+    std::fs::write(dir.join("eels.urdf"), mirrored).unwrap();
+    std::fs::copy(robots.join("eels.toml"), dir.join("eels.toml")).unwrap();
+    let flipped = Arc::new(Robot::load(dir.join("eels.toml")).unwrap());
+    assert!(flipped.model.junctions.iter().all(|j| j.yaw.unwrap().sign < 0.0 && j.pitch.unwrap().sign < 0.0));
+    let run = |robot: Arc<Robot>| {
+        let mut plant = FullBodyPlant::new(robot);
+        plant.reset(&open_world(), 5).unwrap();
+        // A turn (yaw servos) and a scan (pitch servos).
+        let v = plant.robot().params.controller.cruise_speed;
+        for k in 1..=4 {
+            plant.execute_move(Vec2::new(v * 2.0 * k as f64, 0.1 * (k * k) as f64), 2.0).unwrap();
+        }
+        plant.execute_scan(6.0).unwrap();
+        plant.snapshot().poses.iter().map(|p| (p.translation.x, p.translation.y, p.translation.z)).collect::<Vec<_>>()
+    };
+    assert_eq!(run(eels()), run(flipped));
+}

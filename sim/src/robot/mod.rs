@@ -78,7 +78,8 @@ impl Robot {
                     reason: "a junction that raises the head has no pitch joint",
                 });
             };
-            let q = a as f32 * p.sign;
+            // Limits are about the robot-frame axis, as the raise angles are.
+            let q = a as f32;
             if q < p.limits[0] || q > p.limits[1] {
                 return Err(RobotErrorKind::Param {
                     field: "scan.raise_angles",

@@ -48,12 +48,13 @@ pub struct BodyModel {
 pub struct JointAxisModel {
     /// URDF joint name.
     pub name: &'static str,
-    /// Joint limits [lower, upper], rad.
+    /// Joint limits [lower, upper] about the robot-frame axis (+z yaw, +y pitch), rad: the
+    /// URDF's, mirrored when its axis points the other way (`sign` −1).
     pub limits: [f32; 2],
     /// Largest motor torque, N m.
     pub effort: f32,
-    /// +1 when a positive joint angle turns the child left (yaw) or lifts the parent (pitch)
-    /// in the robot frame, −1 when the URDF axis points the other way.
+    /// +1 when the URDF's axis is the robot-frame one, −1 when it points the other way (a
+    /// URDF angle θ is then the robot-frame angle −θ).
     pub sign: f32,
 }
 
@@ -427,19 +428,27 @@ fn build_model(urdf: &urdf_rs::Robot, scale: f64, sensor_link: &str) -> Result<R
                 effort: (lim.effort * s.powi(4)) as f32,
                 sign: 1.0,
             };
+            // An axis along −z (−y) is the same joint as one along +z (+y) with the angle
+            // negated: the junction frame is built from the sign-corrected axis and the
+            // limits are mirrored, so a mirrored URDF drives exactly like the original.
+            let mirrored = |sign: f32| JointAxisModel {
+                sign,
+                limits: if sign < 0.0 {
+                    [-model.limits[1], -model.limits[0]]
+                } else {
+                    model.limits
+                },
+                ..model
+            };
             if in_root.z.abs() > 0.9 && yaw.is_none() {
-                yaw_dir = in_first;
-                yaw = Some(JointAxisModel {
-                    sign: in_root.z.signum(),
-                    ..model
-                });
+                let sign = in_root.z.signum();
+                yaw_dir = in_first * sign;
+                yaw = Some(mirrored(sign));
             } else if in_root.y.abs() > 0.9 && pitch.is_none() {
-                pitch_dir = in_first;
+                let sign = in_root.y.signum();
+                pitch_dir = in_first * sign;
                 // A child pitched by +θ about +y lifts the parent's front.
-                pitch = Some(JointAxisModel {
-                    sign: in_root.y.signum(),
-                    ..model
-                });
+                pitch = Some(mirrored(sign));
             } else {
                 return Err(RobotErrorKind::BadJoint {
                     joint: j.name.clone(),

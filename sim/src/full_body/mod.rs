@@ -71,6 +71,19 @@ pub struct FullBodyPlant {
     collision_distance: f64,
 }
 
+/// Whether one of the body's colliders has a ground contact point within `tolerance` (m,
+/// signed distance) after the last step.
+fn touches_ground(scene: &Scene, body: &build::BodyHandles, tolerance: f64) -> bool {
+    let tolerance = tolerance as f32;
+    body.colliders.iter().any(|&c| {
+        scene
+            .physics
+            .narrow_phase
+            .contact_pair(scene.ground, c)
+            .is_some_and(|p| p.manifolds().iter().any(|m| m.points.iter().any(|pt| pt.dist <= tolerance)))
+    })
+}
+
 /// A junction frame's yaw axis (z), pitch axis (y) and the level left direction of its
 /// forward (x) axis, all in the world.
 fn junction_axes(frame: &Pose) -> (Vector, Vector, Vector) {
@@ -226,16 +239,11 @@ impl FullBodyPlant {
                 }
             }
         }
-        // Screw drive on every segment touching the ground.
-        let ground = ep.scene.ground;
+        // Screw drive on every segment touching the ground: a contact point within
+        // `drive.contact_tolerance` (rapier also keeps speculative points up to its
+        // prediction distance, about 2 cm, above the ground: those do not push).
         for b in &ep.scene.bodies {
-            let touching = b.colliders.iter().any(|&c| {
-                ep.scene
-                    .physics
-                    .narrow_phase
-                    .contact_pair(ground, c)
-                    .is_some_and(|p| p.has_any_active_contact())
-            });
+            let touching = touches_ground(&ep.scene, b, drive_params.contact_tolerance);
             let rb = &mut ep.scene.physics.bodies[b.body];
             rb.reset_forces(false);
             if touching {

@@ -253,3 +253,29 @@ fn a_urdf_with_mirrored_joint_axes_drives_the_same() {
     };
     assert_eq!(run(eels()), run(flipped));
 }
+
+/// The screws push only through ground contacts within `drive.contact_tolerance`: a body
+/// hovering 1.5 cm up has only speculative ground contacts (rapier keeps them), which
+/// must not count; resting on the ground does.
+#[test]
+fn screws_push_only_through_contacts_within_the_tolerance() {
+    let mut plant = FullBodyPlant::new(eels());
+    plant.reset(&open_world(), 1).unwrap();
+    let tolerance = plant.robot().params.drive.contact_tolerance;
+    let ep = plant.episode.as_mut().unwrap();
+    assert!(ep.scene.bodies.iter().all(|b| touches_ground(&ep.scene, b, tolerance)), "resting segments drive");
+    for b in &ep.scene.bodies {
+        let rb = &mut ep.scene.physics.bodies[b.body];
+        let mut p = *rb.position();
+        p.translation.z += 0.015;
+        rb.set_position(p, true);
+        rb.set_linvel(rapier3d::prelude::Vector::ZERO, true);
+    }
+    ep.scene.physics.step();
+    let b = &ep.scene.bodies[2];
+    let speculative = b.colliders.iter().any(|&c| {
+        ep.scene.physics.narrow_phase.contact_pair(ep.scene.ground, c).is_some_and(|p| p.has_any_active_contact())
+    });
+    assert!(speculative, "rapier keeps a contact for a body 1.5 cm up (the test's premise)");
+    assert!(!touches_ground(&ep.scene, b, tolerance), "a hovering segment drives");
+}

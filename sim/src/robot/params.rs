@@ -67,8 +67,8 @@ pub struct DriveParams {
     pub axial_gain: f64,
     /// Lateral resistance gain: N per m/s of sideways motion, per segment. Default 45.
     pub lateral_gain: f64,
-    /// A segment drives only when it is within this distance of the ground, m.
-    /// Default 0.01.
+    /// A segment's screw pushes only when one of its ground contact points is within this
+    /// distance of the ground (signed: ≤ 0 is touching), m. Default 0.01.
     pub contact_tolerance: f64,
 }
 

@@ -52,6 +52,9 @@ struct Episode {
     lift: Vec<f64>,
     /// Last command.
     command: Command,
+    /// The servos' current targets (yaw, pitch) per junction, rad: they follow the wanted
+    /// angles at no more than each joint's velocity limit.
+    servo_targets: Vec<[f32; 2]>,
     steps_since_clearance: usize,
     next_log_time: f64,
     /// Contacts made outside a Move (settling, scanning), reported with the next Move.
@@ -231,9 +234,13 @@ impl FullBodyPlant {
                 (JointAxis::AngZ, j.yaw, w.dot(z_axis)),
                 (JointAxis::AngY, j.pitch, w.dot(y_axis)),
             ];
-            for (axis, model, angle) in targets {
+            for (i, (axis, model, angle)) in targets.into_iter().enumerate() {
                 if let Some(a) = model {
-                    let q = angle.clamp(a.limits[0], a.limits[1]);
+                    let wanted = angle.clamp(a.limits[0], a.limits[1]);
+                    let last = &mut ep.servo_targets[k][i];
+                    let reach = a.velocity * dt as f32;
+                    let q = *last + (wanted - *last).clamp(-reach, reach);
+                    *last = q;
                     let (stiffness, damping) = build::servo_gains(robot, a.effort);
                     joint.data.set_motor_position(axis, q, stiffness, damping);
                 }
@@ -385,6 +392,7 @@ impl Plant for FullBodyPlant {
             steps_since_clearance: 0,
             next_log_time: 0.0,
             pending: Vec::new(),
+            servo_targets: vec![[0.0; 2]; n],
         });
         if let Some(log) = &mut self.log {
             log.world(world, seed);

@@ -279,3 +279,30 @@ fn screws_push_only_through_contacts_within_the_tolerance() {
     assert!(speculative, "rapier keeps a contact for a body 1.5 cm up (the test's premise)");
     assert!(!touches_ground(&ep.scene, b, tolerance), "a hovering segment drives");
 }
+
+/// The URDF's joint velocity limit (1 rad/s on the shipped snake) bounds how fast a servo
+/// follows a step in the wanted bend; without it the stiff servo would jump.
+#[test]
+fn servos_follow_a_bend_step_no_faster_than_the_velocity_limit() {
+    let bend_after = |robot: Arc<Robot>| {
+        let mut plant = FullBodyPlant::new(robot);
+        plant.reset(&open_world(), 1).unwrap();
+        plant.episode.as_mut().unwrap().command.bend[0] = -0.5;
+        for _ in 0..10 {
+            plant.step().unwrap();
+        }
+        plant.encoders()[0].0.abs()
+    };
+    let limited = bend_after(eels());
+    let v = eels().model.junctions[0].yaw.unwrap().velocity as f64;
+    assert!((v - 1.0).abs() < 1e-9, "the shipped URDF says 1 rad/s");
+    assert!(limited <= v * 0.1 + 0.02, "the joint turned {limited} rad in 0.1 s");
+    let mut fast = (*eels()).clone();
+    for j in &mut fast.model.junctions {
+        if let Some(y) = &mut j.yaw {
+            y.velocity = 100.0;
+        }
+    }
+    let free = bend_after(Arc::new(fast));
+    assert!(free > limited + 0.05, "a 100 rad/s limit turned {free} rad, 1 rad/s {limited} rad");
+}

@@ -53,6 +53,9 @@ pub struct JointAxisModel {
     pub limits: [f32; 2],
     /// Largest motor torque, N m.
     pub effort: f32,
+    /// Largest joint speed (the URDF limit's `velocity`), rad/s: the servo's target moves
+    /// no faster.
+    pub velocity: f32,
     /// +1 when the URDF's axis is the robot-frame one, −1 when it points the other way (a
     /// URDF angle θ is then the robot-frame angle −θ).
     pub sign: f32,
@@ -416,6 +419,12 @@ fn build_model(urdf: &urdf_rs::Robot, scale: f64, sensor_link: &str) -> Result<R
                     ),
                 });
             }
+            if !(lim.velocity.is_finite() && lim.velocity > 0.0) {
+                return Err(RobotErrorKind::BadJoint {
+                    joint: j.name.clone(),
+                    reason: format!("velocity {} must be > 0 rad/s", lim.velocity),
+                });
+            }
             if !(lim.effort.is_finite() && lim.effort > 0.0) {
                 return Err(RobotErrorKind::BadJoint {
                     joint: j.name.clone(),
@@ -426,6 +435,7 @@ fn build_model(urdf: &urdf_rs::Robot, scale: f64, sensor_link: &str) -> Result<R
                 name: leak(&j.name),
                 limits: [lim.lower as f32, lim.upper as f32],
                 effort: (lim.effort * s.powi(4)) as f32,
+                velocity: lim.velocity as f32,
                 sign: 1.0,
             };
             // An axis along −z (−y) is the same joint as one along +z (+y) with the angle

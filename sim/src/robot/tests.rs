@@ -126,6 +126,10 @@ fn malformed_xml_and_missing_file() {
 fn other_structural_errors() {
     let e = load(&GOOD.replace(r#"<axis xyz="0 1 0"/>"#, r#"<axis xyz="1 0 0"/>"#)).unwrap_err();
     assert!(matches!(e, RobotErrorKind::BadJoint { .. }), "{e}");
+    let e = load(&GOOD.replace(r#"effort="10" velocity="1"/></joint>
+  <joint name="p""#, r#"effort="10" velocity="0"/></joint>
+  <joint name="p""#)).unwrap_err();
+    assert!(e.to_string().contains("velocity 0 must be > 0 rad/s"), "{e}");
     let e = load(&GOOD.replace(
         r#"lower="-0.5" upper="0.5" effort="10" velocity="1"/></joint>
   <joint name="p""#,

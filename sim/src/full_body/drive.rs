@@ -13,10 +13,7 @@
 //! moves at the thread's ground speed; the lateral term is the threads' resistance to being
 //! dragged sideways, which makes the body follow its head like a train on rails. Ground
 //! Coulomb friction (the world's `ground_friction`) acts on top through rapier's contacts.
-//! Each linear law is applied in its exact step form: over a step of `dt` the force
-//! `m/dt · (1 − e^(−k·dt/m)) · (target − v)` moves the velocity exactly as the continuous
-//! law `m·dv/dt = k·(target − v)` would (alone), so the drive neither overshoots at large
-//! steps nor changes with `dt` (for k·dt/m ≪ 1 it is k·(target − v)).
+//! The gains are capped at half of `m/dt` so the explicit force cannot overshoot in one step.
 
 use rapier3d::prelude::*;
 
@@ -50,46 +47,16 @@ pub fn screw_force(
     }
     let a = a / len;
     let n = Vector::new(-a.y, a.x, 0.0);
-    let k_axial = exact_step_gain(params.axial_gain as f32, mass, dt);
-    let k_lateral = exact_step_gain(params.lateral_gain as f32, mass, dt);
+    let cap = 0.5 * mass / dt;
+    let k_axial = (params.axial_gain as f32).min(cap);
+    let k_lateral = (params.lateral_gain as f32).min(cap);
     let ground_speed = (params.efficiency * terrain * thread_speed) as f32;
     a * (k_axial * (ground_speed - velocity.dot(a))) - n * (k_lateral * velocity.dot(n))
-}
-
-/// The gain that applies the linear law with gain `k` exactly over one step of `dt` on a
-/// body of `mass`: m/dt · (1 − e^(−k·dt/m)) (→ k for small steps; below m/dt always).
-fn exact_step_gain(k: f32, mass: f32, dt: f32) -> f32 {
-    if k <= 0.0 || mass <= 0.0 {
-        return 0.0;
-    }
-    let x = (k as f64) * (dt as f64) / (mass as f64);
-    ((mass as f64) / (dt as f64) * -(-x).exp_m1()) as f32
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// A light segment pulled from rest by the drive alone: the speed after 0.5 s is the
-    /// continuous law's v·(1 − e^(−k t/m)) at a coarse and a fine step alike.
-    #[test]
-    fn the_drive_does_not_change_with_the_step() {
-        let p = DriveParams::default();
-        let (u, mass) = (0.3, 0.2f32);
-        let speed_after = |dt: f32| {
-            let mut v = Vector::ZERO;
-            for _ in 0..(0.5 / dt).round() as usize {
-                v += screw_force(&p, 1.0, u, Vector::X, v, mass, dt) * (dt / mass);
-            }
-            v.x as f64
-        };
-        let target = p.efficiency * u;
-        let exact = target * (1.0 - (-p.axial_gain * 0.5 / mass as f64).exp());
-        for dt in [0.02, 0.01, 0.0005] {
-            let v = speed_after(dt);
-            assert!((v - exact).abs() < 1e-4 * target, "dt {dt}: {v} vs {exact}");
-        }
-    }
 
     #[test]
     fn pulls_to_the_thread_ground_speed_and_resists_sideways_motion() {
@@ -104,8 +71,7 @@ mod tests {
         assert!(screw_force(&p, 1.0, u, axis, v, 100.0, 0.01).length() < 1e-5);
         // Sliding sideways: pushed back.
         let f = screw_force(&p, 1.0, 0.0, axis, Vector::new(0.0, 0.2, 0.0), 100.0, 0.01);
-        // (the exact step gain is within 0.3 % of the gain for this heavy segment)
-        assert!(f.y < 0.0 && (f.y / (p.lateral_gain as f32 * 0.2) + 1.0).abs() < 3e-3, "{f:?}");
+        assert!(f.y < 0.0 && (f.y + p.lateral_gain as f32 * 0.2).abs() < 1e-4);
         // Vertical axis: no drive.
         assert_eq!(
             screw_force(&p, 1.0, u, Vector::Z, Vector::ZERO, 1.0, 0.01),
@@ -114,13 +80,13 @@ mod tests {
     }
 
     #[test]
-    fn a_huge_gain_stops_the_motion_in_one_step_without_overshoot() {
+    fn gains_are_capped_for_light_segments() {
         let p = DriveParams {
             lateral_gain: 1e6,
             ..Default::default()
         };
         let f = screw_force(&p, 1.0, 0.0, Vector::X, Vector::new(0.0, 1.0, 0.0), 1.0, 0.01);
-        // m/dt = 100 N per m/s: the step's impulse takes the 1 m/s away, no more.
-        assert!((f.y + 100.0).abs() < 1e-3, "{f:?}");
+        // cap = 0.5 · m/dt = 50 N per m/s.
+        assert!((f.y + 50.0).abs() < 1e-3, "{f:?}");
     }
 }

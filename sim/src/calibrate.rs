@@ -93,7 +93,8 @@ pub fn fit_line(points: &[(f64, f64)]) -> (f64, f64) {
     }
 }
 
-fn open_world() -> World {
+/// Open ground, no obstacles: the world of the calibration legs.
+pub fn open_world() -> World {
     let text = "name = \"calibration\"\nstart = [0.0, 0.0]\ngoal = [1.0, 0.0]\nbounds = { min = [-200.0, -200.0], max = [200.0, 200.0] }\n";
     World::from_toml_str(text, "<calibration>").expect("valid calibration world")
 }

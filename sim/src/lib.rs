@@ -7,6 +7,7 @@
 pub mod batch;
 pub mod bench;
 pub mod calibrate;
+pub mod convergence;
 pub mod episode;
 pub mod full_body;
 pub mod physics_bench;

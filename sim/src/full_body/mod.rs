@@ -518,4 +518,4 @@ impl Plant for FullBodyPlant {
 }
 
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;

@@ -48,6 +48,9 @@ pub enum Command {
     Bench(BenchArgs),
     /// Benchmark the full-body physics: simulated seconds per wall second on one core.
     PhysicsBench(PhysicsBenchArgs),
+    /// Rerun the same blind legs (and episodes) at several physics time steps and solver
+    /// iteration counts: drift model, end-of-leg errors, collision rates per setting.
+    PhysicsConvergence(ConvergenceArgs),
     /// Run full-body episodes and check the physics stayed sane (no NaN, explosion or
     /// sinking); prints one line per episode and fails if any went unstable.
     Stability(StabilityArgs),
@@ -197,6 +200,41 @@ pub struct PhysicsBenchArgs {
     /// Repeats (the table shows each and the median).
     #[arg(long, default_value_t = 3)]
     pub repeats: usize,
+}
+
+#[derive(Debug, Args)]
+pub struct ConvergenceArgs {
+    /// Robot parameter file.
+    #[arg(long, default_value = "robots/eels.toml")]
+    pub robot: PathBuf,
+    /// Physics time steps to compare, s.
+    #[arg(long, value_delimiter = ',', default_values_t = [0.02, 0.01, 0.005])]
+    pub dts: Vec<f64>,
+    /// Solver iterations per step to compare.
+    #[arg(long, value_delimiter = ',', default_values_t = [2, 4, 8])]
+    pub iterations: Vec<usize>,
+    /// Blind legs on open ground per setting (the same seeds at every setting).
+    #[arg(long, default_value_t = 20)]
+    pub legs: usize,
+    /// Blind time per leg, s.
+    #[arg(long, default_value_t = 40.0)]
+    pub leg_time: f64,
+    /// Heading change between the legs' waypoints, 1σ, rad.
+    #[arg(long, default_value_t = 0.1)]
+    pub turn_sigma: f64,
+    /// Also run closed-loop full-body MILP episodes on this world at every setting
+    /// (collision rate with its interval, drift).
+    #[arg(long)]
+    pub world: Option<PathBuf>,
+    /// Episodes per setting with --world.
+    #[arg(long, default_value_t = 10)]
+    pub episodes: usize,
+    /// Seed of the legs and the episodes.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Also write the rows as JSON to this file.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]

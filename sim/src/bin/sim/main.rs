@@ -49,6 +49,7 @@ fn main() {
         Some(Command::World { kind }) => world_command(kind),
         Some(Command::Bench(b)) => bench_command(b),
         Some(Command::PhysicsBench(b)) => physics_cmds::physics_bench_command(b),
+        Some(Command::PhysicsConvergence(a)) => physics_cmds::convergence_command(a),
         Some(Command::Stability(a)) => physics_cmds::stability_command(a),
         Some(Command::Sweep(a)) => experiments::sweep_command(a),
         Some(Command::Calibrate(a)) => experiments::calibrate_command(a),

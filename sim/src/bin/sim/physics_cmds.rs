@@ -1,16 +1,18 @@
-//! `sim physics-bench` and `sim stability`.
+//! `sim physics-bench`, `sim physics-convergence` and `sim stability`.
 
 use std::sync::Arc;
 
 use anyhow::{bail, Context, Result};
 use bliss_planner::World;
 use bliss_sim::batch::progress_bar;
+use bliss_sim::calibrate::CalibrationSpec;
+use bliss_sim::convergence::{convergence_table, run_convergence, ConvergenceSpec};
 use bliss_sim::physics_bench::{physics_bench_table, run_physics_bench};
 use bliss_sim::robot::Robot;
 use bliss_sim::{run_episode, run_seed, EpisodeEnd, EpisodeSettings, FullBodyPlant};
 use rayon::prelude::*;
 
-use crate::args::{PhysicsBenchArgs, PlannerKind, StabilityArgs};
+use crate::args::{ConvergenceArgs, PhysicsBenchArgs, PlannerKind, StabilityArgs};
 use crate::planner_of;
 
 pub fn physics_bench_command(b: PhysicsBenchArgs) -> Result<()> {
@@ -20,6 +22,48 @@ pub fn physics_bench_command(b: PhysicsBenchArgs) -> Result<()> {
     let robot = Arc::new(Robot::load(&b.robot)?);
     let rows = run_physics_bench(robot.clone(), b.seconds, b.repeats)?;
     print!("{}", physics_bench_table(&robot, &rows));
+    Ok(())
+}
+
+pub fn convergence_command(a: ConvergenceArgs) -> Result<()> {
+    if a.dts.is_empty() || a.dts.iter().any(|&d| !(d.is_finite() && d > 0.0 && d <= 0.1)) {
+        bail!("--dts must be time steps in (0, 0.1] s");
+    }
+    if a.iterations.is_empty() || a.iterations.contains(&0) || a.legs == 0 || !(a.leg_time > 0.0) {
+        bail!("--iterations must be >= 1, --legs >= 1 and --leg-time > 0");
+    }
+    let robot = Robot::load(&a.robot)?;
+    let world = a.world.as_ref().map(World::load).transpose()?;
+    let spec = ConvergenceSpec {
+        dts: a.dts.clone(),
+        iterations: a.iterations.clone(),
+        legs: CalibrationSpec {
+            legs: a.legs,
+            leg_time: a.leg_time,
+            turn_sigma: a.turn_sigma,
+            seed: a.seed,
+        },
+        world,
+        episodes: a.episodes,
+        seed: a.seed,
+    };
+    let bar = progress_bar((spec.dts.len() * spec.iterations.len()) as u64, "settings");
+    let rows = run_convergence(&robot, &spec, |r| {
+        bar.inc(1);
+        bar.suspend(|| eprintln!("  dt {} s, {} iterations: σ_rate {:.5} m/s", r.dt, r.iterations, r.sigma_rate));
+    })?;
+    bar.finish_and_clear();
+    println!(
+        "{} blind legs of {} s per setting (seed {}){}",
+        a.legs,
+        a.leg_time,
+        a.seed,
+        a.world.as_ref().map_or(String::new(), |w| format!(", {} episodes on {}", a.episodes, w.display()))
+    );
+    print!("{}", convergence_table(&rows));
+    if let Some(p) = &a.json {
+        std::fs::write(p, serde_json::to_string_pretty(&rows)?).with_context(|| format!("cannot write {}", p.display()))?;
+    }
     Ok(())
 }
 

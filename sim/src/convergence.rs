@@ -1,0 +1,167 @@
+//! Physics convergence study: the same blind legs (and, optionally, the same closed-loop
+//! episodes) rerun at several time steps and solver iteration counts. If the statistics that
+//! decide the Δc check (odometry drift growth, collision rate) change with dt or the
+//! iterations, the defaults are too coarse; if they do not, a coarser setting is faster.
+
+use std::sync::Arc;
+
+use bliss_planner::{MilpPlanner, World};
+use serde::Serialize;
+
+use crate::batch::run_batch;
+use crate::calibrate::{run_calibration, CalibrationSpec};
+use crate::episode::EpisodeSettings;
+use crate::full_body::FullBodyPlant;
+use crate::plant::{Plant, PlantError};
+use crate::robot::{Robot, RobotError};
+use crate::summary::Summary;
+
+/// What to rerun.
+#[derive(Debug, Clone)]
+pub struct ConvergenceSpec {
+    /// Physics time steps, s.
+    pub dts: Vec<f64>,
+    /// Solver iterations per step.
+    pub iterations: Vec<usize>,
+    /// The blind legs (same seeds at every setting).
+    pub legs: CalibrationSpec,
+    /// Closed-loop full-body episodes per setting on this world (none without one).
+    pub world: Option<World>,
+    pub episodes: usize,
+    pub seed: u64,
+}
+
+/// One physics setting's statistics.
+#[derive(Debug, Clone, Serialize)]
+pub struct ConvergenceRow {
+    pub dt: f64,
+    pub iterations: usize,
+    /// Fitted drift model σ(t) = σ_scan + σ_rate·t over the legs.
+    pub sigma_scan: f64,
+    pub sigma_rate: f64,
+    /// RMS along- and cross-track error at the end of the legs, m.
+    pub along: f64,
+    pub cross: f64,
+    /// Physics steps stepped per simulated second in the legs (1/dt plus the untimed
+    /// settling), and the legs' wall time per simulated second.
+    pub steps_per_second: f64,
+    /// The closed-loop episodes, if a world was given.
+    pub episodes: Option<Summary>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ConvergenceError {
+    #[error(transparent)]
+    Robot(#[from] RobotError),
+    #[error(transparent)]
+    Plant(#[from] PlantError),
+}
+
+/// `robot` with the physics time step and solver iterations replaced.
+pub fn with_physics(robot: &Robot, dt: f64, iterations: usize) -> Result<Robot, RobotError> {
+    let mut params = robot.params.clone();
+    params.physics.dt = dt;
+    params.physics.solver_iterations = iterations;
+    let dir = robot.source.parent().unwrap_or_else(|| std::path::Path::new("."));
+    Robot::from_params(params, dir, &robot.source)
+}
+
+/// Runs every (dt, iterations) pair in order; `on_row` sees each as it is done.
+pub fn run_convergence(
+    robot: &Robot,
+    spec: &ConvergenceSpec,
+    mut on_row: impl FnMut(&ConvergenceRow),
+) -> Result<Vec<ConvergenceRow>, ConvergenceError> {
+    let mut rows = Vec::new();
+    for &dt in &spec.dts {
+        for &iterations in &spec.iterations {
+            let r = Arc::new(with_physics(robot, dt, iterations)?);
+            let cal = run_calibration(r.clone(), &spec.legs)?;
+            let last = cal.bins.last();
+            let steps = probe_steps(&r)?;
+            let episodes = spec.world.as_ref().map(|w| {
+                let cfg = r.planner_config(&w.planner);
+                let w = w.with_planner(cfg).expect("robot settings validated");
+                let rc = r.clone();
+                let make = move || -> Box<dyn Plant> { Box::new(FullBodyPlant::new(rc.clone())) };
+                let runs = run_batch(&w, &MilpPlanner, &make, spec.episodes, spec.seed, &EpisodeSettings::default(), None);
+                Summary::new(&w.name, "milp", "full-body", &w.planner, &runs)
+            });
+            let row = ConvergenceRow {
+                dt,
+                iterations,
+                sigma_scan: cal.sigma_scan,
+                sigma_rate: cal.sigma_rate,
+                along: last.map_or(f64::NAN, |b| b.along),
+                cross: last.map_or(f64::NAN, |b| b.cross),
+                steps_per_second: steps,
+                episodes,
+            };
+            on_row(&row);
+            rows.push(row);
+        }
+    }
+    Ok(rows)
+}
+
+/// Physics steps per simulated second of one 10 s move (counts what dt really is).
+fn probe_steps(robot: &Arc<Robot>) -> Result<f64, PlantError> {
+    let world = crate::calibrate::open_world();
+    let mut plant = FullBodyPlant::new(robot.clone());
+    plant.reset(&world, 0)?;
+    let before = plant.physics_stats().map_or(0, |s| s.steps);
+    plant.execute_move(bliss_planner::Vec2::new(2.0, 0.0), 10.0)?;
+    let after = plant.physics_stats().map_or(0, |s| s.steps);
+    Ok((after - before) as f64 / 10.0)
+}
+
+/// The table of a study.
+pub fn convergence_table(rows: &[ConvergenceRow]) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::from(
+        "    dt  iters  steps/s   σ_scan [m]  σ_rate [m/s]  along [m]  cross [m]  episodes: collision % [95% CI]  drift [m]\n",
+    );
+    for r in rows {
+        let ep = r.episodes.as_ref().map_or_else(
+            || "-".to_string(),
+            |e| format!("{} ({} runs)   {:.2}", e.collision_rate, e.runs, e.max_drift.mean),
+        );
+        let _ = writeln!(
+            s,
+            "{:>6} {:>6} {:>8.0} {:>12.4} {:>13.5} {:>10.3} {:>10.3}  {ep}",
+            r.dt, r.iterations, r.steps_per_second, r.sigma_scan, r.sigma_rate, r.along, r.cross
+        );
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_setting_runs_with_its_own_time_step_and_iterations() {
+        let robot = crate::full_body::tests::eels();
+        let spec = ConvergenceSpec {
+            dts: vec![0.02, 0.01],
+            iterations: vec![2, 4],
+            legs: CalibrationSpec {
+                legs: 2,
+                leg_time: 4.0,
+                turn_sigma: 0.1,
+                seed: 3,
+            },
+            world: None,
+            episodes: 0,
+            seed: 0,
+        };
+        let rows = run_convergence(&robot, &spec, |_| {}).unwrap();
+        assert_eq!(rows.iter().map(|r| (r.dt, r.iterations)).collect::<Vec<_>>(), [(0.02, 2), (0.02, 4), (0.01, 2), (0.01, 4)]);
+        // The step really changes: 50 vs 100 physics steps per simulated second.
+        assert_eq!(rows[0].steps_per_second, 50.0);
+        assert_eq!(rows[2].steps_per_second, 100.0);
+        // The iterations reach the solver: the same legs drift differently.
+        assert_ne!(rows[2].along.to_bits(), rows[3].along.to_bits());
+        assert!(convergence_table(&rows).lines().count() == 5);
+    }
+}

@@ -115,6 +115,10 @@ fn merge_refuses_other_batches_and_missing_shards() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("7 of 14 episodes are missing") && err.contains("1/2"), "{err}");
     assert!(sim(&["merge", s(&a), "--allow-missing"]).status.success());
+    let o = sim(&["merge", s(&a), "--allow-missing", "--gate", "--confidence", "1.5"]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--confidence must be in (0, 1)"));
+    let o = sim(&["merge", s(&d.join("absent.jsonl"))]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("absent.jsonl"));
     // A shard without a results file is refused up front.
     let o = sim(&["eval", s(&world_path("standard")), "--plant", "point-mass", "--shard", "0/2"]);
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("needs --stream"));

@@ -83,6 +83,7 @@ fn write_output(path: &Path, text: &str) -> Result<()> {
 
 /// `sim merge`: the table, CSV and JSON of the whole batch from its shards' files.
 pub fn merge_command(m: MergeArgs) -> Result<()> {
+    check_gate_args(&m.gate)?;
     let files: Vec<ResultsFile> = m.files.iter().map(|p| ResultsFile::read(p)).collect::<Result<_, _>>()?;
     let merged = bliss_sim::results::merge(&files, m.allow_missing)?;
     let h = &merged.header;
@@ -159,12 +160,7 @@ pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
             .context("thread pool")?;
     }
     if let Mode::Eval(g) = &mode {
-        if !(g.confidence > 0.0 && g.confidence < 1.0) {
-            bail!("--confidence must be in (0, 1), got {}", g.confidence);
-        }
-        if let Some(t) = g.target.filter(|t| !(0.0..=1.0).contains(t)) {
-            bail!("--target must be in [0, 1], got {t}");
-        }
+        check_gate_args(g)?;
     }
     if !(a.collision_distance.is_finite() && a.collision_distance >= 0.0) {
         bail!("--collision-distance must be a finite number >= 0 m, got {}", a.collision_distance);
@@ -371,6 +367,17 @@ fn fnv1a(bytes: &[u8]) -> u64 {
         .fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
 }
 
+
+/// The gate's options in range.
+fn check_gate_args(g: &GateArgs) -> Result<()> {
+    if !(g.confidence > 0.0 && g.confidence < 1.0) {
+        bail!("--confidence must be in (0, 1), got {}", g.confidence);
+    }
+    if let Some(t) = g.target.filter(|t| !(0.0..=1.0).contains(t)) {
+        bail!("--target must be in [0, 1], got {t}");
+    }
+    Ok(())
+}
 
 /// Fails when a row's collision rate is significantly above its target: the one-sided
 /// lower confidence bound of the rate exceeds the target (by default the row's Δc).

@@ -8,6 +8,7 @@ pub mod batch;
 pub mod bench;
 pub mod calibrate;
 pub mod convergence;
+pub mod drift_sources;
 pub mod episode;
 pub mod full_body;
 pub mod physics_bench;

@@ -139,6 +139,12 @@ pub struct CalibrateArgs {
     /// Write the fitted σ_scan and σ_rate into the robot file's [planner] table.
     #[arg(long)]
     pub write: bool,
+    /// Also print where the drift comes from: the legs rerun with each modelled source
+    /// switched off in turn (terrain factor, gyro bias, gyro noise, speed noise) and with
+    /// all off (what the physics adds), with each one's share of the squared error at 30 s
+    /// and at the legs' end.
+    #[arg(long)]
+    pub ablation: bool,
     /// Also write the result as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,

@@ -202,6 +202,12 @@ pub fn calibrate_command(a: CalibrateArgs) -> Result<()> {
         std::fs::write(p, serde_json::to_string_pretty(&c)?)
             .with_context(|| format!("cannot write {}", p.display()))?;
     }
+    if a.ablation {
+        let times: Vec<f64> = if spec.leg_time > 30.0 { vec![30.0, spec.leg_time] } else { vec![spec.leg_time] };
+        eprintln!("drift ablation: {} more calibration runs", bliss_sim::drift_sources::DriftSource::ALL.len() + 2);
+        let rows = bliss_sim::drift_sources::drift_ablation(&robot, &spec, &times)?;
+        print!("{}", bliss_sim::drift_sources::ablation_table(&rows, &times));
+    }
     if a.write {
         write_planner_model(Path::new(&a.robot), c.sigma_scan, c.sigma_rate)?;
         println!("wrote the fit into [planner] of {}", a.robot.display());

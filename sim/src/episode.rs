@@ -64,6 +64,19 @@ pub enum EpisodeEnd {
     Interrupted,
 }
 
+/// Adds a step's contacts and clearance to the outcome; true when the episode must end at
+/// this collision (`stop_on_collision`), with its end set.
+fn take_contacts(out: &mut RunOutcome, collisions: Vec<Collision>, clearance: f64, settings: &EpisodeSettings) -> bool {
+    out.min_clearance = out.min_clearance.min(clearance);
+    let hit = !collisions.is_empty();
+    out.collisions.extend(collisions);
+    if hit && settings.stop_on_collision {
+        out.end = EpisodeEnd::Collided;
+        return true;
+    }
+    false
+}
+
 fn plant_failed(e: PlantError) -> EpisodeEnd {
     match e {
         PlantError::Unstable { .. } => EpisodeEnd::Unstable { message: e.to_string() },
@@ -271,11 +284,7 @@ pub fn run_episode_until(
                 time_since_scan: belief.time_since_scan + cfg.step_time,
             };
             record(&mut out, plant, time, cfg.uncertainty.sigma(belief.time_since_scan), false);
-            out.min_clearance = out.min_clearance.min(r.min_clearance);
-            let hit = !r.collisions.is_empty();
-            out.collisions.extend(r.collisions);
-            if hit && settings.stop_on_collision {
-                out.end = EpisodeEnd::Collided;
+            if take_contacts(&mut out, r.collisions, r.min_clearance, settings) {
                 break;
             }
             continue;
@@ -321,11 +330,7 @@ pub fn run_episode_until(
                     out.moves += 1;
                     out.execution_time += cfg.step_time;
                     record(&mut out, plant, time, cfg.uncertainty.sigma(t_blind), false);
-                    out.min_clearance = out.min_clearance.min(r.min_clearance);
-                    let hit = !r.collisions.is_empty();
-                    out.collisions.extend(r.collisions);
-                    if hit && settings.stop_on_collision {
-                        out.end = EpisodeEnd::Collided;
+                    if take_contacts(&mut out, r.collisions, r.min_clearance, settings) {
                         break 'episode;
                     }
                 }
@@ -343,11 +348,7 @@ pub fn run_episode_until(
                     belief = Belief::scanned_at(scan.measured);
                     record(&mut out, plant, time, cfg.uncertainty.sigma(0.0), true);
                     // Contacts while scanning count like a Move's (the final scan's too).
-                    out.min_clearance = out.min_clearance.min(scan.min_clearance);
-                    let hit = !scan.collisions.is_empty();
-                    out.collisions.extend(scan.collisions);
-                    if hit && settings.stop_on_collision {
-                        out.end = EpisodeEnd::Collided;
+                    if take_contacts(&mut out, scan.collisions, scan.min_clearance, settings) {
                         break 'episode;
                     }
                     // Receding horizon: re-plan from the new belief.

@@ -91,7 +91,7 @@ fn a_job_array_of_shards_merges_into_the_single_machine_result() {
         .collect::<Vec<_>>()
         .join("\n");
     for k in 0..2 {
-        assert!(out.join(format!("shard-{k}.jsonl")).exists(), "shard {k} wrote nothing: {logs}");
+        assert!(out.join(format!("shard-{k}-of-2.jsonl")).exists(), "shard {k} wrote nothing: {logs}");
     }
     let table = std::fs::read_to_string(out.join("table.txt")).unwrap_or_else(|_| panic!("no merge output: {logs}"));
     assert!(table.contains("18 episodes from 2 files (2 shards)"), "{table}");

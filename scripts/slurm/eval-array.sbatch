@@ -9,7 +9,7 @@
 #   sbatch --array=0-99 --export=ALL,BLISS_OUT=results/narrow,BLISS_ARGS="worlds/narrow.toml --runs 10000 --seed 1" \
 #       scripts/slurm/eval-array.sbatch
 #
-# BLISS_OUT   folder of the shards' results files (shard-K.jsonl), shared by all nodes
+# BLISS_OUT   folder of the shards' results files (shard-K-of-N.jsonl), shared by all nodes
 # BLISS_ARGS  the `sim eval` arguments (split on spaces) of the whole batch
 # BLISS_SIM   the sim binary (default ./target/release/sim, relative to the submit folder)
 #
@@ -19,8 +19,10 @@ set -euo pipefail
 : "${BLISS_ARGS:?set BLISS_ARGS to the sim eval arguments}"
 sim=${BLISS_SIM:-./target/release/sim}
 mkdir -p "$BLISS_OUT"
-file="$BLISS_OUT/shard-${SLURM_ARRAY_TASK_ID}.jsonl"
-if [ -s "$file" ]; then
+file="$BLISS_OUT/shard-${SLURM_ARRAY_TASK_ID}-of-${SLURM_ARRAY_TASK_COUNT}.jsonl"
+# Resume only a file whose header line is complete (a task killed while writing it left
+# nothing worth keeping).
+if [ -s "$file" ] && [ "$(wc -l <"$file")" -ge 1 ]; then
   results=(--resume "$file")
 else
   results=(--stream "$file")

@@ -8,7 +8,8 @@
 # `sim merge` flags (e.g. --gate --target 0.05).
 set -euo pipefail
 : "${BLISS_OUT:?set BLISS_OUT to the results folder}"
+: "${BLISS_SHARDS:?set BLISS_SHARDS to the number of shards}"
 sim=${BLISS_SIM:-./target/release/sim}
 # shellcheck disable=SC2086
-"$sim" merge "$BLISS_OUT"/shard-*.jsonl --csv "$BLISS_OUT/runs.csv" --json "$BLISS_OUT/results.json" \
+"$sim" merge "$BLISS_OUT"/shard-*-of-"$BLISS_SHARDS".jsonl --csv "$BLISS_OUT/runs.csv" --json "$BLISS_OUT/results.json" \
   ${BLISS_MERGE_ARGS:-} | tee "$BLISS_OUT/table.txt"

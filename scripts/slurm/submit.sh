@@ -4,7 +4,7 @@
 #   scripts/slurm/submit.sh SHARDS OUT EVAL-ARGS...
 #   scripts/slurm/submit.sh 100 results/narrow worlds/narrow.toml --runs 10000 --seed 1
 #
-# Prints the two job ids. Results: OUT/shard-K.jsonl per task, then OUT/table.txt,
+# Prints the two job ids. Results: OUT/shard-K-of-N.jsonl per task, then OUT/table.txt,
 # OUT/runs.csv and OUT/results.json from the merge. Extra sbatch options (partition,
 # account, time) go in SBATCH_* environment variables, e.g. SBATCH_PARTITION=cpu.
 set -euo pipefail
@@ -16,7 +16,12 @@ shards=$1
 out=$2
 shift 2
 here=$(cd "$(dirname "$0")" && pwd)
-export BLISS_OUT="$out" BLISS_ARGS="$*"
+# Shard files of an earlier batch in OUT would be resumed (and refused if the batch differs).
+if compgen -G "$out/shard-*-of-$shards.jsonl" >/dev/null && [ "${BLISS_CONTINUE:-0}" != 1 ]; then
+  echo "$out already has shard files of $shards shards: use a new folder, or BLISS_CONTINUE=1 to resume them" >&2
+  exit 1
+fi
+export BLISS_OUT="$out" BLISS_ARGS="$*" BLISS_SHARDS="$shards"
 mkdir -p "$out"
 array=$(sbatch --parsable --array=0-$((shards - 1)) --export=ALL --output="$out/slurm-%A_%a.out" \
   "$here/eval-array.sbatch")

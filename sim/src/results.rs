@@ -281,8 +281,9 @@ pub fn merge(files: &[ResultsFile], allow_missing: bool) -> Result<Merged, Resul
     let total = h.cells.len() * h.runs;
     let missing = slots.iter().flatten().filter(|s| s.is_none()).count();
     if missing > 0 && !allow_missing {
-        let absent: Vec<String> = (0..count).filter(|k| !seen.contains_key(k)).map(|k| format!("{k}/{count}")).collect();
-        let in_absent = absent.len() * total / count.max(1);
+        let absent: Vec<usize> = (0..count).filter(|k| !seen.contains_key(k)).collect();
+        let in_absent: usize = absent.iter().map(|&k| h.episodes_of(Shard { index: k, count }).len()).sum();
+        let absent: Vec<String> = absent.iter().map(|k| format!("{k}/{count}")).collect();
         return Err(ResultsError::Missing {
             missing,
             total,

@@ -119,6 +119,7 @@ fn shards_merge_into_the_whole_batch_in_run_order() {
     // One shard alone: refused, then allowed.
     let e = merge(&shards[..1], false).unwrap_err();
     assert!(e.to_string().contains("3 of 6 episodes are missing") && e.to_string().contains("1/2"), "{e}");
+    assert!(e.to_string().contains("unfinished episodes: 0"), "{e}");
     assert_eq!(merge(&shards[..1], true).unwrap().missing, 3);
     // The same shard twice.
     assert!(matches!(merge(&[shards[0].clone(), shards[0].clone()], false), Err(ResultsError::SameShard(..))));

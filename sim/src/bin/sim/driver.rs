@@ -73,8 +73,17 @@ pub fn drive(
     if batch.resume.is_some() {
         eprintln!("resuming: {} of {} episodes finished, {} to run", finished.len(), mine.len(), todo.len());
     }
+    // The CSV starts with the episodes already finished, so it never holds less than the
+    // results file.
     let csv_stream = match csv {
-        Some(p) if p != Path::new("-") => Some(CsvStream::create(p)?),
+        Some(p) if p != Path::new("-") => {
+            let mut f = CsvStream::create(p)?;
+            for (&(c, _), o) in &finished {
+                let info = &header.cells[c];
+                f.write(&runs_csv(&info.world, &info.planner, &info.plant, std::slice::from_ref(o)))?;
+            }
+            Some(f)
+        }
         _ => None,
     };
     let sink = Mutex::new((writer, csv_stream, None::<anyhow::Error>));

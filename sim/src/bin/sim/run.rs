@@ -186,7 +186,9 @@ pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
         PlantKind::FullBody => "full-body",
         PlantKind::PointMass => "point-mass",
     };
-    let single = worlds.len() == 1 && a.planner.len() == 1 && a.runs == 1;
+    // A sharded, streamed or resumed run is a batch, even of one episode.
+    let batch_flags = a.batch.shard.is_some() || a.batch.stream.is_some() || a.batch.resume.is_some();
+    let single = !batch_flags && worlds.len() == 1 && a.planner.len() == 1 && a.runs == 1;
     if a.mcap.is_some() && !(single && robot.is_some()) {
         bail!("--mcap logs a single full-body episode: one world, one planner, --runs 1, --plant full-body");
     }
@@ -310,7 +312,12 @@ pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
     let wall = started.elapsed().as_secs_f64();
     let episodes: usize = all_runs.iter().map(|(_, _, r)| r.len()).sum();
     match &mode {
-        Mode::Table if single => print_episode(&worlds[0], &all_runs[0].2[0]),
+        // (An interrupted single episode has no outcome: the interrupt is reported below.)
+        Mode::Table if single => {
+            if let Some(run) = all_runs[0].2.first() {
+                print_episode(&worlds[0], run);
+            }
+        }
         Mode::Table => print!("{}", table(&summaries)),
         Mode::Eval(_) => {
             print!("{}", eval_table(&summaries));

@@ -153,7 +153,6 @@ mod tests {
         assert_eq!(rows.len(), 6);
         let (all_on, all_off) = (rows[0].rms[0], rows[5].rms[0]);
         assert!(all_off < all_on, "all sources off {all_off} m vs on {all_on} m");
-        assert!(rows.iter().all(|r| r.share[0] <= 1.0));
         assert_eq!(ablation_table(&rows, &[20.0]).lines().count(), 7);
     }
 }

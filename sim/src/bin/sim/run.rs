@@ -354,11 +354,7 @@ fn batch_config(
         "worlds": worlds.iter().map(|w| w.spec()).collect::<Vec<_>>(),
         "planners": a.planner.iter().map(|&k| planner_of(k).name()).collect::<Vec<_>>(),
         "plant": plant,
-        "robot": robot.map(|r| serde_json::json!({
-            "name": r.name,
-            "params": format!("{:?}", r.params),
-            "model": format!("{:016x}", fnv1a(format!("{:?}", r.model).as_bytes())),
-        })),
+        "robot": robot.map(crate::experiments::robot_digest),
         "seed": a.seed,
         "replay": a.replay,
         "noise_scale": a.noise_scale,
@@ -366,14 +362,6 @@ fn batch_config(
         "no_timing": a.batch.no_timing,
     })
 }
-
-/// FNV-1a, 64 bit: a stable digest of the robot model for the header.
-fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes
-        .iter()
-        .fold(0xcbf2_9ce4_8422_2325, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
-}
-
 
 /// The gate's options in range.
 fn check_gate_args(g: &GateArgs) -> Result<()> {

@@ -110,6 +110,10 @@ pub struct SolverSettings {
     /// Scan-staged only: start at the scan count proven necessary by the grid relaxation
     /// (`milp::relaxation`) instead of trying every smaller count. Default true.
     pub scan_bound: bool,
+    /// On a re-plan after a scan, offer the rest of the previous plan (re-anchored at the
+    /// fix, `warm_start`) as a start; it is used only once certified against the MILP's
+    /// rows, so the optimum is unchanged. Default true.
+    pub warm_start: bool,
 }
 
 impl Default for SolverSettings {
@@ -121,6 +125,7 @@ impl Default for SolverSettings {
             threads: 1,
             algorithm: MilpAlgorithm::ScanStaged,
             scan_bound: true,
+            warm_start: true,
         }
     }
 }

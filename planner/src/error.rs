@@ -47,6 +47,8 @@ pub enum WorldErrorKind {
     },
     #[error("ground_friction {0} must be in [0, 2]")]
     GroundFriction(f64),
+    #[error("gravity {0} m/s² must be in (0, 100]")]
+    Gravity(f64),
     #[error("{0}")]
     Config(#[from] ConfigError),
 }

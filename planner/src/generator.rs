@@ -123,6 +123,7 @@ pub fn random_world(seed: u64, params: &RandomWorldParams) -> Result<WorldSpec, 
             })
             .collect(),
         ground_friction: None,
+        gravity: None,
         planner: PlannerConfig::default(),
     })
 }

@@ -23,6 +23,7 @@ pub mod risk;
 pub mod serde_float;
 pub mod two_stage;
 pub mod verify;
+pub mod warm_start;
 pub mod world;
 
 pub use config::{MilpAlgorithm, PlannerConfig, PomdpSettings, RiskSemantics, SolverSettings, UncertaintyModel};

@@ -2,7 +2,7 @@
 
 use crate::error::PlannerError;
 use crate::grid_path::shortest_path;
-use crate::plan::{Belief, PlanReport};
+use crate::plan::{Belief, Plan, PlanReport};
 use crate::world::World;
 
 /// A long-range planner: from a belief to a plan into the goal set, or an outcome saying
@@ -13,6 +13,20 @@ pub trait Planner: Send + Sync {
     /// Plans from `belief`. Infeasibility and time-outs are outcomes in the report; `Err`
     /// is reserved for failures of the machinery (e.g. the solver rejecting the model).
     fn plan(&self, world: &World, belief: &Belief) -> Result<PlanReport, PlannerError>;
+    /// Re-plans from `belief`, the fix of the first scan of `previous` (the plan being
+    /// executed). A planner that can start from the rest of `previous` overrides this (the
+    /// MILP does: `warm_start`); the result must not depend on it beyond ties between
+    /// equally good plans. The default plans from scratch.
+    fn replan(&self, world: &World, belief: &Belief, previous: &Plan) -> Result<PlanReport, PlannerError> {
+        let _ = previous;
+        self.plan(world, belief)
+    }
+    /// Whether `plan` is a function of the world and the belief alone (no randomness, no
+    /// wall-clock budget that decides the result in normal operation), so that a batch may
+    /// compute a call once and share it between episodes. Default false.
+    fn deterministic(&self) -> bool {
+        false
+    }
 }
 
 /// Number of steps N to plan with from `belief`: the configured horizon, or

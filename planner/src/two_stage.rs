@@ -21,6 +21,10 @@ impl Planner for TwoStagePlanner {
         "two-stage"
     }
 
+    fn deterministic(&self) -> bool {
+        true
+    }
+
     fn plan(&self, world: &World, belief: &Belief) -> Result<PlanReport, PlannerError> {
         let t0 = Instant::now();
         let horizon = planning_horizon(world, belief);

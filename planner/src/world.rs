@@ -18,6 +18,8 @@ pub const DEFAULT_OBSTACLE_HEIGHT: f64 = 1.0;
 /// Default Coulomb friction coefficient of the ground (ice), dimensionless. Used by the
 /// full-body plant; the point mass and the planners ignore it.
 pub const DEFAULT_GROUND_FRICTION: f64 = 0.1;
+/// Gravity when a world file gives none, m/s² (Earth).
+pub const DEFAULT_GRAVITY: f64 = 9.81;
 
 /// Axis-aligned map bounds; the robot's mean must stay inside.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -76,6 +78,11 @@ pub struct WorldSpec {
     /// Coulomb friction coefficient between robot and ground. Default 0.1 (ice).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ground_friction: Option<f64>,
+    /// Gravitational acceleration, m/s², pointing along −z. Default 9.81 (Earth);
+    /// Enceladus, EELS's target, has 0.113. The planner ignores it; the full body feels it
+    /// (its weight presses the screws into the ground, so traction scales with it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gravity: Option<f64>,
     #[serde(default, skip_serializing_if = "is_default")]
     pub planner: PlannerConfig,
 }
@@ -103,6 +110,8 @@ pub struct World {
     pub obstacles: Vec<Obstacle>,
     /// Coulomb friction coefficient of the ground.
     pub ground_friction: f64,
+    /// Gravitational acceleration (along −z), m/s².
+    pub gravity: f64,
     pub planner: PlannerConfig,
     spec: WorldSpec,
 }
@@ -153,6 +162,10 @@ impl World {
         let ground_friction = spec.ground_friction.unwrap_or(DEFAULT_GROUND_FRICTION);
         if !(ground_friction.is_finite() && (0.0..=2.0).contains(&ground_friction)) {
             return Err(err(WorldErrorKind::GroundFriction(ground_friction)));
+        }
+        let gravity = spec.gravity.unwrap_or(DEFAULT_GRAVITY);
+        if !(gravity.is_finite() && gravity > 0.0 && gravity <= 100.0) {
+            return Err(err(WorldErrorKind::Gravity(gravity)));
         }
 
         let mut obstacles = Vec::with_capacity(spec.obstacles.len());
@@ -206,6 +219,7 @@ impl World {
             bounds: b,
             obstacles,
             ground_friction,
+            gravity,
             planner: spec.planner.clone(),
             spec,
         })
@@ -271,5 +285,18 @@ bounds = { min = [-1.0, -1.0], max = [11.0, 11.0] }
         let w = load("[[obstacles]]\nname = \"a\"\nvertices = [[3.0,3.0],[4.0,3.0],[4.0,4.0]]\n").unwrap();
         let again = World::from_toml_str(&w.to_toml(), "again").unwrap();
         assert_eq!(again.obstacles, w.obstacles);
+    }
+
+    #[test]
+    fn gravity_defaults_to_earth_and_must_be_positive() {
+        assert_eq!(load("").unwrap().gravity, DEFAULT_GRAVITY);
+        let enceladus = load("gravity = 0.113\n").unwrap();
+        assert_eq!(enceladus.gravity, 0.113);
+        assert_eq!(World::from_toml_str(&enceladus.to_toml(), "again").unwrap().gravity, 0.113);
+        for bad in ["0.0", "-9.81", "nan", "inf", "1000.0"] {
+            let e = load(&format!("gravity = {bad}\n")).unwrap_err();
+            assert!(matches!(e.kind, WorldErrorKind::Gravity(_)), "{bad}: {e}");
+            assert!(e.to_string().contains("test.toml") && e.to_string().contains("gravity"), "{e}");
+        }
     }
 }

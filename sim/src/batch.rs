@@ -12,6 +12,7 @@ use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::episode::{run_episode_until, EpisodeEnd, EpisodeSettings, RunOutcome};
+use crate::plan_cache::PlanCache;
 use crate::plant::Plant;
 
 /// Seed of run `index` in a batch seeded with `base` (SplitMix64 of both).
@@ -67,6 +68,8 @@ pub fn run_episodes(
     progress: Option<&ProgressBar>,
     on_done: &(dyn Fn(usize, usize, &RunOutcome) + Sync),
 ) -> Vec<(usize, usize, RunOutcome)> {
+    // The first plan of a cell is the same in every episode: computed once (`plan_cache`).
+    let planners: Vec<PlanCache> = cells.iter().map(|c| PlanCache::new(c.planner)).collect();
     episodes
         .par_iter()
         .filter_map(|&(c, r)| {
@@ -77,7 +80,7 @@ pub fn run_episodes(
             let seed = run_seed(cell.seed, r as u64);
             let result = std::panic::catch_unwind(AssertUnwindSafe(|| {
                 let mut plant = (cell.make_plant)();
-                run_episode_until(cell.world, cell.planner, plant.as_mut(), seed, settings, stop)
+                run_episode_until(cell.world, &planners[c], plant.as_mut(), seed, settings, stop)
             }));
             let outcome = result.unwrap_or_else(|panic| {
                 let message = panic
@@ -146,5 +149,66 @@ mod tests {
         assert_eq!(sorted.len(), 1000);
         assert_eq!(run_seed(42, 0), s[0]);
         assert_ne!(run_seed(43, 0), s[0]);
+    }
+
+    /// Counts the planning calls that reach the MILP.
+    struct Counted {
+        calls: std::sync::atomic::AtomicUsize,
+    }
+
+    impl Planner for Counted {
+        fn name(&self) -> &'static str {
+            "counted-milp"
+        }
+        fn deterministic(&self) -> bool {
+            true
+        }
+        fn plan(&self, world: &World, belief: &bliss_planner::Belief) -> Result<bliss_planner::PlanReport, bliss_planner::PlannerError> {
+            self.calls.fetch_add(1, Ordering::SeqCst);
+            bliss_planner::MilpPlanner.plan(world, belief)
+        }
+        fn replan(
+            &self,
+            world: &World,
+            belief: &bliss_planner::Belief,
+            previous: &bliss_planner::Plan,
+        ) -> Result<bliss_planner::PlanReport, bliss_planner::PlannerError> {
+            bliss_planner::MilpPlanner.replan(world, belief, previous)
+        }
+    }
+
+    /// The episodes of a batch share their first plan (computed once, `plan_cache`), and
+    /// each episode is bit for bit the one run alone with its seed (CT aside).
+    #[test]
+    fn a_batch_plans_its_common_start_once_and_changes_no_result() {
+        let w = World::from_toml_str(
+            "name = \"t\"\nstart = [0.0, 0.0]\ngoal = [6.0, 0.0]\nbounds = { min = [-1.0, -3.0], max = [7.0, 3.0] }\n\
+             [[obstacles]]\nvertices = [[2.5, -0.8], [3.5, -0.8], [3.5, 0.8], [2.5, 0.8]]\n",
+            "t",
+        )
+        .unwrap();
+        let planner = Counted {
+            calls: std::sync::atomic::AtomicUsize::new(0),
+        };
+        let make = || -> Box<dyn Plant> { Box::new(crate::point_mass::PointMassPlant::new(Default::default())) };
+        let settings = EpisodeSettings::default();
+        let runs = run_batch(&w, &planner, &make, 4, 9, &settings, None);
+        // `plan` is called for each episode's first plan only (re-plans go to `replan`).
+        assert!(runs.iter().all(|r| r.plans >= 1 && r.recoveries == 0));
+        assert_eq!(planner.calls.load(Ordering::SeqCst), 1, "the first plan was computed more than once");
+        let strip = |r: &RunOutcome| {
+            let mut r = r.clone();
+            r.compute_time = 0.0;
+            for e in &mut r.plan_log {
+                e.stats.wall_time = 0.0;
+            }
+            r
+        };
+        for (i, batched) in runs.iter().enumerate() {
+            let mut plant = crate::point_mass::PointMassPlant::new(Default::default());
+            let alone = crate::episode::run_episode(&w, &bliss_planner::MilpPlanner, &mut plant, run_seed(9, i as u64), &settings);
+            assert_eq!(strip(batched), strip(&alone), "run {i}");
+            assert!(batched.compute_time >= batched.plan_log[0].stats.wall_time, "CT counts the shared call");
+        }
     }
 }

@@ -2,7 +2,7 @@
 //! belief (receding horizon), on any [`Plant`].
 
 use bliss_planner::recovery::recovery_plan;
-use bliss_planner::{verify_plan, Belief, PlanStatus, Planner, SolveStats, Step, Vec2, World};
+use bliss_planner::{verify_plan, Belief, Plan, PlanStatus, Planner, SolveStats, Step, Vec2, World};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use serde::{Deserialize, Serialize};
@@ -233,6 +233,8 @@ pub fn run_episode_until(
     };
     record(&mut out, plant, time, cfg.uncertainty.sigma(0.0), true);
 
+    // The plan whose scan the robot just made (the next call re-plans from its fix).
+    let mut previous: Option<Plan> = None;
     'episode: while out.plans < settings.max_plans {
         if stopped() {
             out.end = EpisodeEnd::Interrupted;
@@ -240,13 +242,21 @@ pub fn run_episode_until(
         }
         out.plans += 1;
         let t0 = std::time::Instant::now();
-        let mut report = match planner.plan(world, &belief) {
+        // After a scan the rest of the plan being executed is a warm start.
+        let replanned = match previous.take() {
+            Some(p) => planner.replan(world, &belief, &p),
+            None => planner.plan(world, &belief),
+        };
+        let mut report = match replanned {
             Ok(r) => r,
             Err(e) => {
                 out.end = EpisodeEnd::Error { message: e.to_string() };
                 break;
             }
         };
+        // A call answered from a batch's plan cache took its original wall time for the
+        // robot: CT counts that, not the copy's (zero for a call computed here).
+        out.compute_time += (report.stats.wall_time - t0.elapsed().as_secs_f64()).max(0.0);
         // No plan meets Δc from here (e.g. a scan fix right at a wall): back away, re-plan.
         let recovering = matches!(report.status, PlanStatus::Infeasible | PlanStatus::NoSolution)
             && out.recoveries < settings.max_recoveries;
@@ -352,6 +362,7 @@ pub fn run_episode_until(
                         break 'episode;
                     }
                     // Receding horizon: re-plan from the new belief.
+                    previous = Some(plan.clone());
                     continue 'episode;
                 }
             }

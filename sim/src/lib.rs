@@ -12,6 +12,7 @@ pub mod drift_sources;
 pub mod episode;
 pub mod full_body;
 pub mod physics_bench;
+pub mod plan_cache;
 pub mod plant;
 pub mod plots;
 pub mod point_mass;

@@ -17,7 +17,8 @@ use super::formulation::{build_stage, ScanCount};
 use super::highs_backend::{solve, SolveOptions};
 use super::move_bound::MoveBounds;
 use super::relaxation::{scan_lower_bound, ScanBound, Tube, COARSE_CELLS, FINE_CELLS};
-use super::search::{extract_plan, search};
+use super::search::{extract_plan, search, search_from};
+use crate::geometry::Vec2;
 
 /// A small world: 1–3 random quadrilaterals between (0, 0) and (4.5, 3.5), with an
 /// uncertainty growth that makes 0, 1 or 2 scans optimal depending on the seed.
@@ -53,7 +54,11 @@ fn plain_optimum(world: &World, n: usize, risk_horizon: usize) -> Result<Option<
 }
 
 fn plain_plan(world: &World, n: usize, risk_horizon: usize) -> Result<Option<Plan>, Unfinished> {
-    let belief = Belief::scanned_at(world.start);
+    plain_plan_from(world, &Belief::scanned_at(world.start), n, risk_horizon)
+}
+
+fn plain_plan_from(world: &World, belief: &Belief, n: usize, risk_horizon: usize) -> Result<Option<Plan>, Unfinished> {
+    let belief = *belief;
     let f = build_stage(world, &belief, n, risk_horizon, ScanCount::AtLeast(0), None);
     if f.unreachable {
         return Ok(None);
@@ -86,6 +91,10 @@ fn searched(world: &World, algorithm: MilpAlgorithm) -> Result<Option<f64>, Unfi
     cfg.solver.algorithm = algorithm;
     let w = world.with_planner(cfg).unwrap();
     let out = search(&w, &Belief::scanned_at(w.start)).unwrap();
+    if let Some(p) = &out.plan {
+        let check = crate::verify::verify_plan(&w, p);
+        assert!(check.is_valid(), "{algorithm} search returned a plan the verifier rejects: {check:?}");
+    }
     match out.status {
         PlanStatus::Optimal => Ok(Some(out.plan.unwrap().objective)),
         PlanStatus::Infeasible => Ok(None),
@@ -200,6 +209,58 @@ proptest! {
         } else {
             // A longer horizon can only make a plan possible, never impossible.
             prop_assert!(a.is_none(), "seed {seed}: feasible at N = {n_full} but not with {extra} more steps");
+        }
+    }
+
+    /// A re-plan after a scan whose fix is off the planned scan point: with the rest of the
+    /// previous plan offered as starts (`warm_start::continuations`) the search reaches the
+    /// plain formulation's optimum from the fix, never below it (an uncertified start that
+    /// cuts a corner or jumps too far would be).
+    #[test]
+    fn warm_starts_keep_the_optimum(
+        seed in 0u64..10_000,
+        obstacles in 1usize..=3,
+        sigma_rate in prop::sample::select(vec![0.1, 0.15, 0.2]),
+        dx in -0.15f64..0.15,
+        dy in -0.15f64..0.15,
+    ) {
+        let Some(w) = small_world(seed, obstacles, sigma_rate, RiskSemantics::PerStep) else {
+            return Ok(());
+        };
+        let first = search(&w, &Belief::scanned_at(w.start)).unwrap();
+        let Some(previous) = first.plan.filter(|_| first.status == PlanStatus::Optimal) else {
+            return Ok(());
+        };
+        let Some(k) = previous.steps.iter().position(|s| matches!(s, crate::plan::Step::Scan)) else {
+            return Ok(());
+        };
+        if k + 1 == previous.steps.len() {
+            return Ok(()); // only the final scan: nothing to continue
+        }
+        let fix = Belief::scanned_at(previous.waypoints()[k] + Vec2::new(dx, dy));
+        let n_full = planning_horizon(&w, &fix);
+        let Ok(plain) = plain_plan_from(&w, &fix, n_full, n_full) else {
+            eprintln!("seed {seed}: plain formulation hit the wall clock; case skipped");
+            return Ok(());
+        };
+        let step = super::seed::inscribed_step(&w.planner);
+        let starts = crate::warm_start::continuations(&w, &fix, &previous, step, n_full);
+        let out = search_from(&w, &fix, &starts).unwrap();
+        if matches!(out.status, PlanStatus::TimeLimit { .. }) {
+            eprintln!("seed {seed}: the re-plan hit the wall clock; case skipped");
+            return Ok(());
+        }
+        if let Some(q) = &out.plan {
+            let check = crate::verify::verify_plan(&w, q);
+            prop_assert!(check.is_valid(), "seed {seed}: the warm re-plan fails the verifier: {check:?}");
+        }
+        match (&plain, &out.plan) {
+            (Some(p), Some(q)) => prop_assert!(
+                (p.objective - q.objective).abs() < 1e-6 && out.status == PlanStatus::Optimal,
+                "seed {seed}: warm re-plan {} ({:?}) vs plain {}", q.objective, out.status, p.objective
+            ),
+            (None, q) => prop_assert!(q.is_none(), "seed {seed}: plain infeasible, warm re-plan found {q:?}"),
+            (Some(p), None) => prop_assert!(false, "seed {seed}: plain {} but no warm re-plan ({:?})", p.objective, out.status),
         }
     }
 }

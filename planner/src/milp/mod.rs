@@ -18,7 +18,7 @@ use crate::planner::{planning_horizon, Planner};
 use crate::world::World;
 
 use formulation::{build_stage, min_scans, Formulation, ScanCount};
-pub use search::{search, steps_to_beat, SearchOutcome};
+pub use search::{search, search_from, steps_to_beat, SearchOutcome};
 
 /// The paper's planner: a chance-constrained MILP over Move/Scan steps.
 #[derive(Debug, Clone, Copy, Default)]
@@ -37,7 +37,7 @@ impl MilpPlanner {
         let n_full = planning_horizon(world, belief);
         let at_least = min_scans(world, belief);
         let seed = seed::heuristic_plan(world, belief, n_full)
-            .filter(|p| seed::certify(world, belief, p, n_full).unwrap_or(false));
+            .and_then(|p| seed::certify(world, belief, &p, n_full).ok().flatten());
         let n = match &seed {
             Some(p) => n_full.min(steps_to_beat(cfg, p.objective, at_least)).max(p.steps.len()),
             None => n_full,
@@ -67,8 +67,32 @@ impl Planner for MilpPlanner {
     }
 
     fn plan(&self, world: &World, belief: &Belief) -> Result<PlanReport, PlannerError> {
+        self.plan_from(world, belief, &[])
+    }
+
+    /// Deterministic: work is bounded by branch-and-bound nodes; the wall clock is only a
+    /// safety net (a call it ends says `time-limit`).
+    fn deterministic(&self) -> bool {
+        true
+    }
+
+    /// The rest of `previous` (three variants, `warm_start::continuations`) are candidate
+    /// incumbents when `solver.warm_start` is on.
+    fn replan(&self, world: &World, belief: &Belief, previous: &Plan) -> Result<PlanReport, PlannerError> {
+        let cfg = &world.planner;
+        if !cfg.solver.warm_start {
+            return self.plan(world, belief);
+        }
+        let starts =
+            crate::warm_start::continuations(world, belief, previous, seed::inscribed_step(cfg), planning_horizon(world, belief));
+        self.plan_from(world, belief, &starts)
+    }
+}
+
+impl MilpPlanner {
+    fn plan_from(&self, world: &World, belief: &Belief, starts: &[Plan]) -> Result<PlanReport, PlannerError> {
         let t0 = Instant::now();
-        let out = search(world, belief)?;
+        let out = search::search_from(world, belief, starts)?;
         let stats = SolveStats {
             wall_time: t0.elapsed().as_secs_f64(),
             horizon: out.horizon,
@@ -228,6 +252,33 @@ mod tests {
         let before = p.waypoints()[first_scan];
         assert!(before.x < 6.0, "scan before entering the gap, at x = {}", before.x);
         assert!(verify_plan(&w, &p).is_valid());
+    }
+
+    /// After the scan before the gap, the fix lies 3 cm off the planned scan point: the
+    /// re-plan certifies the rest of the plan as its start (`warm_started`) and still
+    /// returns the optimum from the fix (the same objective as a search from scratch).
+    #[test]
+    fn a_replan_starts_from_the_rest_of_the_plan() {
+        let obstacles = "[[obstacles]]\nvertices = [[6.0, 0.3], [6.5, 0.3], [6.5, 3.0], [6.0, 3.0]]\n\
+                         [[obstacles]]\nvertices = [[6.0, -3.0], [6.5, -3.0], [6.5, -0.3], [6.0, -0.3]]\n";
+        let w = world([8.0, 0.0], obstacles, "");
+        let previous = plan(&w).plan.unwrap();
+        let k = previous.steps.iter().position(|s| matches!(s, Step::Scan)).unwrap();
+        let fix = Belief::scanned_at(previous.waypoints()[k] + Vec2::new(0.02, -0.022));
+        let n = planning_horizon(&w, &fix);
+        let starts = crate::warm_start::continuations(&w, &fix, &previous, seed::inscribed_step(&w.planner), n);
+        let warm = search::search_from(&w, &fix, &starts).unwrap();
+        assert!(warm.warm_started, "the rest of the plan was not used");
+        let cold = search(&w, &fix).unwrap();
+        assert!(!cold.warm_started);
+        assert_eq!(warm.status, PlanStatus::Optimal);
+        assert_eq!(cold.status, PlanStatus::Optimal);
+        let (wp, cp) = (warm.plan.unwrap(), cold.plan.unwrap());
+        assert!((wp.objective - cp.objective).abs() < 1e-9, "{} vs {}", wp.objective, cp.objective);
+        assert!(verify_plan(&w, &wp).is_valid());
+        // The planner's re-plan does the same, and only when warm starts are on.
+        let r = MilpPlanner.replan(&w, &fix, &previous).unwrap();
+        assert_eq!(r.plan.unwrap().objective, wp.objective);
     }
 
     #[test]

@@ -49,6 +49,8 @@ pub struct SearchOutcome {
     pub bound_time: f64,
     /// One entry per MILP solved, in order.
     pub stages: Vec<StageLog>,
+    /// A caller's start (`search_from`) was certified and became the incumbent.
+    pub warm_started: bool,
 }
 
 /// One MILP solve of a search.
@@ -222,7 +224,7 @@ impl Search<'_> {
     fn try_multi_scan(&mut self, scans: usize) -> Result<(), PlannerError> {
         let step = inscribed_step(&self.world.planner);
         if let Some(p) = multi_scan_plan(self.world, self.belief, step, self.risk_horizon, scans) {
-            if certify(self.world, self.belief, &p, self.risk_horizon)? {
+            if let Some(p) = certify(self.world, self.belief, &p, self.risk_horizon)? {
                 self.offer(Some(p));
             }
         }
@@ -274,6 +276,14 @@ impl Search<'_> {
 
 /// Runs the configured search from `belief`.
 pub fn search(world: &World, belief: &Belief) -> Result<SearchOutcome, PlannerError> {
+    search_from(world, belief, &[])
+}
+
+/// Runs the configured search from `belief` with `starts` as candidate incumbents (e.g. the
+/// rest of the previous plan, `warm_start::continuations`). A candidate is used only once
+/// certified against the MILP's rows, so the optimum does not depend on them; a good one
+/// shortens every stage's horizon and lets stages close without a MILP.
+pub fn search_from(world: &World, belief: &Belief, starts: &[Plan]) -> Result<SearchOutcome, PlannerError> {
     let cfg = &world.planner;
     let n_full = planning_horizon(world, belief);
     let mut s = Search {
@@ -297,16 +307,24 @@ pub fn search(world: &World, belief: &Belief) -> Result<SearchOutcome, PlannerEr
             scan_bound: None,
             bound_time: 0.0,
             stages: Vec::new(),
+            warm_started: false,
         },
         time_limited: false,
     };
     let heuristic = heuristic_plan(world, belief, n_full);
     let mut verified_only = None;
     if let Some(p) = heuristic {
-        if certify(world, belief, &p, n_full)? {
-            s.best = Some(p);
-        } else {
-            verified_only = Some(p);
+        match certify(world, belief, &p, n_full)? {
+            Some(certified) => s.best = Some(certified),
+            None => verified_only = Some(p),
+        }
+    }
+    for p in starts.iter().filter(|p| p.start == *belief && p.steps.len() <= n_full) {
+        if s.best.as_ref().is_none_or(|b| p.objective < b.objective - 1e-9) {
+            if let Some(certified) = certify(world, belief, p, n_full)? {
+                s.offer(Some(certified));
+                s.out.warm_started = true;
+            }
         }
     }
     let mut out = match cfg.solver.algorithm {

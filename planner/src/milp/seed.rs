@@ -47,9 +47,20 @@ pub fn certified_start(f: &Formulation, world: &World, plan: &Plan) -> Result<Op
 }
 
 /// `plan` certified against the stage model with its own scan count and length (risk
-/// allocated over `risk_horizon`): `Some(plan)` when it is a feasible point of the MILP.
-pub fn certify(world: &World, belief: &Belief, plan: &Plan, risk_horizon: usize) -> Result<bool, PlannerError> {
+/// allocated over `risk_horizon`): the plan read from a feasible point of the MILP with
+/// `plan`'s binaries (its scans, goal indicators and edge choices), or `None` when there
+/// is none. Where `plan` itself satisfies every row that is `plan`; otherwise the LP with
+/// those binaries fixed has moved its means (e.g. a warm start whose first move was too
+/// long from the fix), and the plan returned is the repaired one: never `plan` as given.
+pub fn certify(world: &World, belief: &Belief, plan: &Plan, risk_horizon: usize) -> Result<Option<Plan>, PlannerError> {
     let n = plan.steps.len().max(1);
     let f = build_stage(world, belief, n, risk_horizon, ScanCount::Exactly(plan.scans()), None);
-    Ok(!f.unreachable && certified_start(&f, world, plan)?.is_some())
+    if f.unreachable {
+        return Ok(None);
+    }
+    Ok(certified_start(&f, world, plan)?.map(|v| {
+        let mut certified = super::search::extract_plan(world, belief, &f, &v, plan.objective);
+        certified.horizon = plan.horizon;
+        certified
+    }))
 }

@@ -1,6 +1,6 @@
 //! Builds the rapier3d scene of one episode: ground, obstacles extruded from the world
 //! file, and the snake from its [`RobotModel`] (one rigid body per segment, one impulse
-//! joint per junction with its yaw and pitch rotations free). Z-up; gravity −9.81 m/s² on z.
+//! joint per junction with its yaw and pitch rotations free). Z-up; gravity the world's (default 9.81 m/s²) along −z.
 
 use std::f32::consts::FRAC_PI_2;
 
@@ -103,7 +103,7 @@ pub fn servo_gains(robot: &Robot, effort: f32) -> (f32, f32) {
 pub fn build_scene(world: &World, robot: &Robot, place: Pose) -> Scene {
     let params = &robot.params.physics;
     let mut physics = PhysicsWorld::new();
-    physics.gravity = Vector::new(0.0, 0.0, -9.81);
+    physics.gravity = Vector::new(0.0, 0.0, -world.gravity as f32);
     physics.integration_parameters.dt = params.dt as f32;
     physics.integration_parameters.num_solver_iterations = params.solver_iterations;
     let friction = world.ground_friction as f32;

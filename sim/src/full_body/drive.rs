@@ -14,6 +14,11 @@
 //! dragged sideways, which makes the body follow its head like a train on rails. Ground
 //! Coulomb friction (the world's `ground_friction`) acts on top through rapier's contacts.
 //! The gains are capped at half of `m/dt` so the explicit force cannot overshoot in one step.
+//!
+//! Traction: the threads grip only as hard as the segment presses on the ground. The
+//! force's magnitude is capped at `traction · N`, N the segment's ground normal force (from
+//! the contact impulses rapier's solver applied in the last step), so a segment that is
+//! lifted, light (low gravity) or asked for more than its grip slips instead of pushing.
 
 use rapier3d::prelude::*;
 
@@ -29,7 +34,10 @@ pub fn max_thread_speed(params: &DriveParams) -> f64 {
     thread_speed(params, params.max_screw_rate)
 }
 
-/// The drive force on one segment, N (world frame, in the ground plane).
+/// The drive force on one segment, N (world frame, in the ground plane), at most
+/// `traction · normal_force` in magnitude (`normal_force`: the segment's ground normal
+/// force, N).
+#[allow(clippy::too_many_arguments)]
 pub fn screw_force(
     params: &DriveParams,
     terrain: f64,
@@ -38,6 +46,7 @@ pub fn screw_force(
     velocity: Vector,
     mass: f32,
     dt: f32,
+    normal_force: f32,
 ) -> Vector {
     let a = Vector::new(axis.x, axis.y, 0.0);
     let len = a.length();
@@ -51,7 +60,14 @@ pub fn screw_force(
     let k_axial = (params.axial_gain as f32).min(cap);
     let k_lateral = (params.lateral_gain as f32).min(cap);
     let ground_speed = (params.efficiency * terrain * thread_speed) as f32;
-    a * (k_axial * (ground_speed - velocity.dot(a))) - n * (k_lateral * velocity.dot(n))
+    let f = a * (k_axial * (ground_speed - velocity.dot(a))) - n * (k_lateral * velocity.dot(n));
+    let grip = params.traction as f32 * normal_force.max(0.0);
+    let magnitude = f.length();
+    if magnitude > grip {
+        f * (grip / magnitude)
+    } else {
+        f
+    }
 }
 
 #[cfg(test)]
@@ -64,17 +80,17 @@ mod tests {
         let u = 0.3;
         let axis = Vector::X;
         // At rest: forward pull.
-        let f = screw_force(&p, 1.0, u, axis, Vector::ZERO, 100.0, 0.01);
+        let f = screw_force(&p, 1.0, u, axis, Vector::ZERO, 100.0, 0.01, 1e6);
         assert!(f.x > 0.0 && f.y.abs() < 1e-6);
         // Moving at the ground speed: no axial force.
         let v = Vector::new((p.efficiency * u) as f32, 0.0, 0.0);
-        assert!(screw_force(&p, 1.0, u, axis, v, 100.0, 0.01).length() < 1e-5);
+        assert!(screw_force(&p, 1.0, u, axis, v, 100.0, 0.01, 1e6).length() < 1e-5);
         // Sliding sideways: pushed back.
-        let f = screw_force(&p, 1.0, 0.0, axis, Vector::new(0.0, 0.2, 0.0), 100.0, 0.01);
+        let f = screw_force(&p, 1.0, 0.0, axis, Vector::new(0.0, 0.2, 0.0), 100.0, 0.01, 1e6);
         assert!(f.y < 0.0 && (f.y + p.lateral_gain as f32 * 0.2).abs() < 1e-4);
         // Vertical axis: no drive.
         assert_eq!(
-            screw_force(&p, 1.0, u, Vector::Z, Vector::ZERO, 1.0, 0.01),
+            screw_force(&p, 1.0, u, Vector::Z, Vector::ZERO, 1.0, 0.01, 1e6),
             Vector::ZERO
         );
     }
@@ -85,8 +101,25 @@ mod tests {
             lateral_gain: 1e6,
             ..Default::default()
         };
-        let f = screw_force(&p, 1.0, 0.0, Vector::X, Vector::new(0.0, 1.0, 0.0), 1.0, 0.01);
+        let f = screw_force(&p, 1.0, 0.0, Vector::X, Vector::new(0.0, 1.0, 0.0), 1.0, 0.01, 1e6);
         // cap = 0.5 · m/dt = 50 N per m/s.
         assert!((f.y + 50.0).abs() < 1e-3, "{f:?}");
+    }
+
+    #[test]
+    fn the_force_is_capped_by_traction_times_the_normal_force() {
+        let p = DriveParams::default();
+        let unloaded = screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, 100.0, 0.01, 1e6);
+        // A light load: the pull is cut to traction · N, in the same direction.
+        let n = 2.0;
+        let light = screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, 100.0, 0.01, n);
+        let grip = p.traction as f32 * n;
+        assert!(unloaded.length() > grip, "the test needs a pull above the grip");
+        assert!((light.length() - grip).abs() < 1e-5, "{light:?}");
+        assert!((light.normalize() - unloaded.normalize()).length() < 1e-6);
+        // Lifted off the ground: nothing.
+        assert_eq!(screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, 100.0, 0.01, 0.0), Vector::ZERO);
+        // Below the grip the slip law is unchanged.
+        assert_eq!(screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, 100.0, 0.01, 1e3), unloaded);
     }
 }

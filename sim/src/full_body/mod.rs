@@ -74,17 +74,27 @@ pub struct FullBodyPlant {
     collision_distance: f64,
 }
 
-/// Whether one of the body's colliders has a ground contact point within `tolerance` (m,
-/// signed distance) after the last step.
-fn touches_ground(scene: &Scene, body: &build::BodyHandles, tolerance: f64) -> bool {
+/// The body's ground normal force (N) over its contact points within `tolerance` (m,
+/// signed distance) after the last step, from the normal impulses the solver applied;
+/// `None` when no point is that close (rapier also keeps speculative points up to its
+/// prediction distance, about 2 cm, above the ground).
+fn ground_normal_force(scene: &Scene, body: &build::BodyHandles, tolerance: f64) -> Option<f32> {
     let tolerance = tolerance as f32;
-    body.colliders.iter().any(|&c| {
-        scene
-            .physics
-            .narrow_phase
-            .contact_pair(scene.ground, c)
-            .is_some_and(|p| p.manifolds().iter().any(|m| m.points.iter().any(|pt| pt.dist <= tolerance)))
-    })
+    let dt = scene.physics.integration_parameters.dt;
+    let mut touching = false;
+    let mut impulse = 0.0;
+    for &c in &body.colliders {
+        let Some(pair) = scene.physics.narrow_phase.contact_pair(scene.ground, c) else {
+            continue;
+        };
+        for pt in pair.manifolds().iter().flat_map(|m| m.points.iter()) {
+            if pt.dist <= tolerance {
+                touching = true;
+                impulse += pt.data.impulse.abs();
+            }
+        }
+    }
+    touching.then_some(impulse / dt)
 }
 
 /// A junction frame's yaw axis (z), pitch axis (y) and the level left direction of its
@@ -249,13 +259,14 @@ impl FullBodyPlant {
         // Screw drive on every segment touching the ground: a contact point within
         // `drive.contact_tolerance` (rapier also keeps speculative points up to its
         // prediction distance, about 2 cm, above the ground: those do not push).
+        // The grip is traction × the normal force of the last step.
         for b in &ep.scene.bodies {
-            let touching = touches_ground(&ep.scene, b, drive_params.contact_tolerance);
+            let normal = ground_normal_force(&ep.scene, b, drive_params.contact_tolerance);
             let rb = &mut ep.scene.physics.bodies[b.body];
             rb.reset_forces(false);
-            if touching {
+            if let Some(normal) = normal {
                 let axis = rb.rotation() * Vector::X;
-                let f = drive::screw_force(drive_params, ep.terrain, u, axis, rb.linvel(), rb.mass(), dt as f32);
+                let f = drive::screw_force(drive_params, ep.terrain, u, axis, rb.linvel(), rb.mass(), dt as f32, normal);
                 rb.add_force(f, true);
             }
         }

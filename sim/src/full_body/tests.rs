@@ -263,7 +263,7 @@ fn screws_push_only_through_contacts_within_the_tolerance() {
     plant.reset(&open_world(), 1).unwrap();
     let tolerance = plant.robot().params.drive.contact_tolerance;
     let ep = plant.episode.as_mut().unwrap();
-    assert!(ep.scene.bodies.iter().all(|b| touches_ground(&ep.scene, b, tolerance)), "resting segments drive");
+    assert!(ep.scene.bodies.iter().all(|b| ground_normal_force(&ep.scene, b, tolerance).is_some()), "resting segments drive");
     for b in &ep.scene.bodies {
         let rb = &mut ep.scene.physics.bodies[b.body];
         let mut p = *rb.position();
@@ -277,7 +277,7 @@ fn screws_push_only_through_contacts_within_the_tolerance() {
         ep.scene.physics.narrow_phase.contact_pair(ep.scene.ground, c).is_some_and(|p| p.has_any_active_contact())
     });
     assert!(speculative, "rapier keeps a contact for a body 1.5 cm up (the test's premise)");
-    assert!(!touches_ground(&ep.scene, b, tolerance), "a hovering segment drives");
+    assert!(ground_normal_force(&ep.scene, b, tolerance).is_none(), "a hovering segment drives");
 }
 
 /// The URDF's joint velocity limit (1 rad/s on the shipped snake) bounds how fast a servo
@@ -305,4 +305,57 @@ fn servos_follow_a_bend_step_no_faster_than_the_velocity_limit() {
     }
     let free = bend_after(Arc::new(fast));
     assert!(free > limited + 0.05, "a 100 rad/s limit turned {free} rad, 1 rad/s {limited} rad");
+}
+
+fn world_with_gravity(gravity: f64) -> World {
+    let text = format!(
+        "name = \"test\"\nstart = [0.0, 0.0]\ngoal = [10.0, 0.0]\ngravity = {gravity}\nbounds = {{ min = [-20.0, -20.0], max = [20.0, 20.0] }}\n"
+    );
+    World::from_toml_str(&text, "<test>").unwrap()
+}
+
+/// The normal forces the grip is computed from are the body's weight at rest, at Earth's
+/// gravity and at Enceladus's.
+#[test]
+fn resting_segments_carry_the_weight() {
+    for gravity in [9.81, 0.113] {
+        let mut plant = FullBodyPlant::new(eels());
+        plant.reset(&world_with_gravity(gravity), 1).unwrap();
+        for _ in 0..50 {
+            plant.step().unwrap();
+        }
+        let tolerance = plant.robot().params.drive.contact_tolerance;
+        let ep = plant.episode.as_ref().unwrap();
+        let mass: f32 = ep.scene.bodies.iter().map(|b| ep.scene.physics.bodies[b.body].mass()).sum();
+        let normal: f32 = ep
+            .scene
+            .bodies
+            .iter()
+            .map(|b| ground_normal_force(&ep.scene, b, tolerance).unwrap_or(0.0))
+            .sum();
+        let weight = mass * gravity as f32;
+        assert!((normal - weight).abs() < 0.1 * weight, "g {gravity}: normal force {normal} N, weight {weight} N");
+    }
+}
+
+/// Traction-limited screws: at Enceladus's gravity (0.113 m/s²) each segment presses on
+/// the ground with 1/87 of its Earth weight, the screws slip and the snake covers far less
+/// ground in the same 4 s than on Earth; with an unlimited grip it would not.
+#[test]
+fn low_gravity_slips_the_screws() {
+    let travelled = |robot: Arc<Robot>, gravity: f64| {
+        let mut plant = FullBodyPlant::new(robot);
+        plant.reset(&world_with_gravity(gravity), 3).unwrap();
+        let x0 = plant.truth().x;
+        drive_straight(&mut plant, 2, 2.0);
+        plant.truth().x - x0
+    };
+    let earth = travelled(eels(), 9.81);
+    let enceladus = travelled(eels(), 0.113);
+    assert!(earth > 0.6, "on Earth the snake drives: {earth} m");
+    assert!(enceladus < 0.7 * earth, "Enceladus {enceladus} m vs Earth {earth} m");
+    let mut grippy = (*eels()).clone();
+    grippy.params.drive.traction = 1e6;
+    let unlimited = travelled(Arc::new(grippy), 0.113);
+    assert!(unlimited > 0.9 * earth, "an unlimited grip at low gravity: {unlimited} m vs Earth {earth} m");
 }

@@ -70,6 +70,11 @@ pub struct DriveParams {
     /// A segment's screw pushes only when one of its ground contact points is within this
     /// distance of the ground (signed: ≤ 0 is touching), m. Default 0.01.
     pub contact_tolerance: f64,
+    /// Traction coefficient of the threads: a segment's drive force is at most this × its
+    /// ground normal force. Default 0.6 (**unsourced** estimate for screw threads biting
+    /// into ice or packed snow; at Earth gravity it binds only in hard pushes, at
+    /// Enceladus's 0.113 m/s² it limits every start and turn).
+    pub traction: f64,
 }
 
 impl Default for DriveParams {
@@ -82,6 +87,7 @@ impl Default for DriveParams {
             axial_gain: 25.0,
             lateral_gain: 45.0,
             contact_tolerance: 0.01,
+            traction: 0.6,
         }
     }
 }
@@ -271,6 +277,7 @@ impl RobotParams {
             d.contact_tolerance >= 0.0,
             nonneg,
         )?;
+        check("drive.traction", d.traction, d.traction > 0.0, pos)?;
         let m = &self.motors;
         check(
             "motors.saturation_angle",

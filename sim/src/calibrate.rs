@@ -32,6 +32,10 @@ pub struct CalibrationSpec {
     /// Heading change between waypoints, 1σ, rad.
     pub turn_sigma: f64,
     pub seed: u64,
+    /// Gravity of the ground the legs drive on, m/s² (`World::gravity`).
+    pub gravity: f64,
+    /// Coulomb friction of that ground (`World::ground_friction`).
+    pub ground_friction: f64,
 }
 
 impl Default for CalibrationSpec {
@@ -41,6 +45,8 @@ impl Default for CalibrationSpec {
             leg_time: 80.0,
             turn_sigma: 0.1,
             seed: 0,
+            gravity: bliss_planner::world::DEFAULT_GRAVITY,
+            ground_friction: bliss_planner::world::DEFAULT_GROUND_FRICTION,
         }
     }
 }
@@ -93,15 +99,24 @@ pub fn fit_line(points: &[(f64, f64)]) -> (f64, f64) {
     }
 }
 
-/// Open ground, no obstacles: the world of the calibration legs.
+/// Open ground, no obstacles, Earth's gravity and ice.
 pub fn open_world() -> World {
-    let text = "name = \"calibration\"\nstart = [0.0, 0.0]\ngoal = [1.0, 0.0]\nbounds = { min = [-200.0, -200.0], max = [200.0, 200.0] }\n";
-    World::from_toml_str(text, "<calibration>").expect("valid calibration world")
+    open_ground(bliss_planner::world::DEFAULT_GRAVITY, bliss_planner::world::DEFAULT_GROUND_FRICTION)
+        .expect("valid calibration world")
+}
+
+/// Open ground, no obstacles, with this gravity (m/s²) and friction: the world of the
+/// calibration legs. Out-of-range values are the world file's errors.
+pub fn open_ground(gravity: f64, ground_friction: f64) -> Result<World, bliss_planner::WorldError> {
+    let text = format!(
+        "name = \"calibration\"\nstart = [0.0, 0.0]\ngoal = [1.0, 0.0]\ngravity = {gravity:?}\nground_friction = {ground_friction:?}\nbounds = {{ min = [-200.0, -200.0], max = [200.0, 200.0] }}\n"
+    );
+    World::from_toml_str(&text, "<calibration ground>")
 }
 
 /// (time since scan, along error, cross error) after every step of one leg.
 fn drive_leg(robot: &Arc<Robot>, seed: u64, spec: &CalibrationSpec) -> Result<Vec<(f64, f64, f64)>, PlantError> {
-    let world = open_world();
+    let world = open_ground(spec.gravity, spec.ground_friction).map_err(|e| PlantError::InvalidStart(e.to_string()))?;
     let cfg = robot.planner_config(&world.planner);
     let step_time = cfg.step_time;
     let step_len = cfg.max_speed * step_time;
@@ -217,6 +232,39 @@ mod tests {
         let (a, b) = fit_line(&pts);
         assert_eq!(a, 0.0);
         assert!(b > 0.0);
+    }
+
+    /// The legs drive on the ground they are given. On Earth's ice about half of the
+    /// squared blind error comes from the modelled sources (mostly the terrain factor);
+    /// at Enceladus's gravity the body presses on the ground with 1/87 of its weight (the
+    /// screws' grip and the ground friction shrink with it) and the odometry's
+    /// Earth-calibrated speed factor no longer holds: the error grows faster than
+    /// linearly (here 1.6 m against 0.8 m after 60 s) and most of it stays with every
+    /// modelled source off (it comes from the physics). Fails if the legs ignore the
+    /// ground they are given.
+    #[test]
+    fn at_low_gravity_the_drift_comes_from_the_physics() {
+        use crate::drift_sources::{without, DriftSource};
+        let robot = crate::full_body::tests::eels();
+        let quiet = std::sync::Arc::new(without(&robot, &DriftSource::ALL).unwrap());
+        let along_at_end = |robot: &std::sync::Arc<crate::robot::Robot>, gravity: f64| {
+            let spec = CalibrationSpec {
+                legs: 6,
+                leg_time: 60.0,
+                seed: 4,
+                gravity,
+                ..Default::default()
+            };
+            run_calibration(robot.clone(), &spec).unwrap().bins.last().unwrap().along
+        };
+        let (earth_on, earth_off) = (along_at_end(&robot, 9.81), along_at_end(&quiet, 9.81));
+        let (low_on, low_off) = (along_at_end(&robot, 0.113), along_at_end(&quiet, 0.113));
+        // Measured (6 legs of 60 s): Earth 0.58 of 0.80 m left, g = 0.113 1.42 of 1.59 m.
+        let (earth_left, low_left) = (earth_off / earth_on, low_off / low_on);
+        assert!(earth_left < 0.8, "Earth: {earth_off} m without the modelled sources, {earth_on} m with");
+        assert!(low_left > earth_left + 0.1, "g = 0.113: {low_off} m without, {low_on} m with; Earth keeps {earth_left}");
+        assert!(low_on > 1.5 * earth_on, "blind error after 60 s: {low_on} m at g = 0.113, {earth_on} m on Earth");
+        assert!(open_ground(0.0, 0.1).is_err() && open_ground(0.113, 3.0).is_err());
     }
 
     #[test]

@@ -150,6 +150,7 @@ mod tests {
                 leg_time: 4.0,
                 turn_sigma: 0.1,
                 seed: 3,
+                ..Default::default()
             },
             world: None,
             episodes: 0,

@@ -148,6 +148,7 @@ mod tests {
             leg_time: 20.0,
             turn_sigma: 0.1,
             seed: 1,
+            ..Default::default()
         };
         let rows = drift_ablation(&robot, &spec, &[20.0]).unwrap();
         assert_eq!(rows.len(), 6);

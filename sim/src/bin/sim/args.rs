@@ -136,6 +136,12 @@ pub struct CalibrateArgs {
     /// Seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Gravity of the open ground the legs drive on, m/s² (Enceladus: 0.113).
+    #[arg(long, default_value_t = bliss_planner::world::DEFAULT_GRAVITY)]
+    pub gravity: f64,
+    /// Coulomb friction of that ground (ice: 0.1).
+    #[arg(long, default_value_t = bliss_planner::world::DEFAULT_GROUND_FRICTION)]
+    pub ground_friction: f64,
     /// Write the fitted σ_scan and σ_rate into the robot file's [planner] table.
     #[arg(long)]
     pub write: bool,

@@ -182,15 +182,20 @@ pub fn calibrate_command(a: CalibrateArgs) -> Result<()> {
     }
     set_jobs(a.jobs)?;
     let robot = Arc::new(Robot::load(&a.robot)?);
+    // The ground is validated like a world file's.
+    bliss_sim::calibrate::open_ground(a.gravity, a.ground_friction)
+        .map_err(|e| anyhow::anyhow!("--gravity {} / --ground-friction {}: {e}", a.gravity, a.ground_friction))?;
     let spec = CalibrationSpec {
         legs: a.legs,
         leg_time: a.leg_time,
         turn_sigma: a.turn_sigma,
         seed: a.seed,
+        gravity: a.gravity,
+        ground_friction: a.ground_friction,
     };
     eprintln!(
-        "calibrating {}: {} blind legs of {} s (heading random walk {} rad per step)",
-        robot.name, spec.legs, spec.leg_time, spec.turn_sigma
+        "calibrating {}: {} blind legs of {} s (heading random walk {} rad per step) at g = {} m/s², friction {}",
+        robot.name, spec.legs, spec.leg_time, spec.turn_sigma, spec.gravity, spec.ground_friction
     );
     let c = run_calibration(robot.clone(), &spec)?;
     print!("{}", calibration_table(&c));

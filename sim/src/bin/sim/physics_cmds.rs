@@ -42,6 +42,7 @@ pub fn convergence_command(a: ConvergenceArgs) -> Result<()> {
             leg_time: a.leg_time,
             turn_sigma: a.turn_sigma,
             seed: a.seed,
+            ..Default::default()
         },
         world,
         episodes: a.episodes,

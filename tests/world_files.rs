@@ -111,6 +111,20 @@ fn empty_bounds_and_bad_height() {
 }
 
 #[test]
+fn bad_terrain_and_gravity() {
+    let m = error_of("[[terrain.patches]]\nname = \"bog\"\nvertices = [[2.0, 2.0], [5.0, 2.0], [3.0, 3.0], [5.0, 5.0], [2.0, 5.0]]\n");
+    assert_mentions(&m, &["terrain patch", "'bog'", "not convex"]);
+    let m = error_of("[[terrain.patches]]\nname = \"bog\"\nvertices = [[1.0, 1.0], [2.0, 1.0], [2.0, 2.0]]\ntraction = -1.0\n");
+    assert_mentions(&m, &["'bog'", "traction -1", "(0, 2]"]);
+    let m = error_of("[[terrain.patches]]\nvertices = [[1.0, 1.0], [2.0, 1.0], [2.0, 2.0]]\nfriction = 5.0\n");
+    assert_mentions(&m, &["'#0'", "friction 5"]);
+    let m = error_of("[terrain]\nheightfield = 1\n");
+    assert_mentions(&m, &["unknown field `heightfield`"]);
+    let m = error_of("gravity = -9.81\n");
+    assert_mentions(&m, &["gravity -9.81"]);
+}
+
+#[test]
 fn missing_file() {
     let m = World::load("no/such/world.toml").unwrap_err().to_string();
     assert!(m.starts_with("no/such/world.toml: cannot read file"), "{m}");
@@ -126,5 +140,10 @@ fn shipped_worlds_all_load() {
             n += 1;
         }
     }
-    assert!(n >= 13, "standard, entrapped, narrow and ten random maps; found {n}");
+    assert!(n >= 15, "standard, entrapped, narrow, ten random maps and two terrain worlds; found {n}");
+    let snow = World::load(common::root().join("worlds/snowfield.toml")).unwrap();
+    assert_eq!(snow.terrain.patches.len(), 2);
+    assert_eq!(snow.terrain.ground_at(bliss_planner::Vec2::new(6.5, 3.0), snow.ground_friction), (0.15, 0.8));
+    let enceladus = World::load(common::root().join("worlds/enceladus.toml")).unwrap();
+    assert_eq!(enceladus.gravity, 0.113);
 }

@@ -71,13 +71,21 @@ fn random_quad(rng: &mut ChaCha8Rng, p: &RandomWorldParams) -> Option<ConvexPoly
     ConvexPolygon::new(&corners).ok().filter(|q| q.vertices().len() == 4)
 }
 
+/// Failed placements in a row after which the remaining quadrilaterals are drawn 10 %
+/// smaller (down to a third of the configured size), so crowded maps (12 obstacles on the
+/// default 12 m × 12 m bounds) still fill up.
+const SHRINK_AFTER: usize = 2_000;
+
 /// A world of `params.obstacles` random convex quadrilaterals, non-overlapping (at least
-/// `min_gap` apart) and `keep_clear` away from start and goal.
+/// `min_gap` apart) and `keep_clear` away from start and goal. When the map gets crowded
+/// the remaining quadrilaterals shrink (`SHRINK_AFTER`); same seed, same world.
 pub fn random_world(seed: u64, params: &RandomWorldParams) -> Result<WorldSpec, GeneratorError> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut placed: Vec<ConvexPolygon> = Vec::new();
-    let max_tries = 20_000;
+    let max_tries = 40_000;
     let mut tries = 0;
+    let mut failures_in_a_row = 0;
+    let mut sized = params.clone();
     while placed.len() < params.obstacles {
         tries += 1;
         if tries > max_tries {
@@ -87,7 +95,12 @@ pub fn random_world(seed: u64, params: &RandomWorldParams) -> Result<WorldSpec, 
                 tries: max_tries,
             });
         }
-        let Some(q) = random_quad(&mut rng, params) else {
+        failures_in_a_row += 1;
+        if failures_in_a_row > SHRINK_AFTER && sized.half_size.1 > params.half_size.1 / 3.0 {
+            sized.half_size = (sized.half_size.0 * 0.9, sized.half_size.1 * 0.9);
+            failures_in_a_row = 0;
+        }
+        let Some(q) = random_quad(&mut rng, &sized) else {
             continue;
         };
         let clear_of_ends = [params.start, params.goal]
@@ -101,6 +114,7 @@ pub fn random_world(seed: u64, params: &RandomWorldParams) -> Result<WorldSpec, 
         });
         if clear_of_ends && apart {
             placed.push(q);
+            failures_in_a_row = 0;
         }
     }
     let round = |v: Vec2| [(v.x * 1000.0).round() / 1000.0, (v.y * 1000.0).round() / 1000.0];
@@ -124,6 +138,7 @@ pub fn random_world(seed: u64, params: &RandomWorldParams) -> Result<WorldSpec, 
             .collect(),
         ground_friction: None,
         gravity: None,
+        terrain: Default::default(),
         planner: PlannerConfig::default(),
     })
 }
@@ -141,6 +156,27 @@ mod tests {
         assert_ne!(a, random_world(8, &p).unwrap());
         let w = World::from_spec(a, "gen").unwrap();
         assert_eq!(w.obstacles.len(), 6);
+    }
+
+    /// Twelve quadrilaterals do not fit at the configured size on most seeds (sequential
+    /// placement stalls at ten); the remaining ones shrink until they do.
+    #[test]
+    fn crowded_maps_fill_up_with_smaller_quadrilaterals() {
+        let p = RandomWorldParams {
+            obstacles: 12,
+            ..Default::default()
+        };
+        for seed in 1..=6 {
+            let spec = random_world(seed, &p).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+            let w = World::from_spec(spec, "gen").unwrap();
+            assert_eq!(w.obstacles.len(), 12);
+            let smallest = w
+                .obstacles
+                .iter()
+                .map(|o| o.polygon.area())
+                .fold(f64::INFINITY, f64::min);
+            assert!(smallest > 0.05, "seed {seed}: a sliver of {smallest} m²");
+        }
     }
 
     #[test]

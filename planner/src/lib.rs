@@ -21,6 +21,7 @@ pub mod recovery;
 pub mod pomdp;
 pub mod risk;
 pub mod serde_float;
+pub mod terrain;
 pub mod two_stage;
 pub mod verify;
 pub mod warm_start;

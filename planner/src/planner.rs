@@ -15,8 +15,9 @@ pub trait Planner: Send + Sync {
     fn plan(&self, world: &World, belief: &Belief) -> Result<PlanReport, PlannerError>;
     /// Re-plans from `belief`, the fix of the first scan of `previous` (the plan being
     /// executed). A planner that can start from the rest of `previous` overrides this (the
-    /// MILP does: `warm_start`); the result must not depend on it beyond ties between
-    /// equally good plans. The default plans from scratch.
+    /// MILP does: `warm_start`); a proven optimum must not depend on it (the plan may, among
+    /// equally good ones, and so may a result the work limit ended). The default plans
+    /// from scratch.
     fn replan(&self, world: &World, belief: &Belief, previous: &Plan) -> Result<PlanReport, PlannerError> {
         let _ = previous;
         self.plan(world, belief)

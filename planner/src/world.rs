@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::PlannerConfig;
 use crate::error::{WorldError, WorldErrorKind};
+use crate::terrain::{Terrain, TerrainSpec};
 use crate::geometry::{ConvexPolygon, Vec2};
 
 /// Default obstacle height, m.
@@ -83,8 +84,15 @@ pub struct WorldSpec {
     /// (its weight presses the screws into the ground, so traction scales with it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gravity: Option<f64>,
+    /// Ground patches with their own friction and screw traction (`terrain`). Default none.
+    #[serde(default, skip_serializing_if = "is_flat")]
+    pub terrain: TerrainSpec,
     #[serde(default, skip_serializing_if = "is_default")]
     pub planner: PlannerConfig,
+}
+
+fn is_flat(t: &TerrainSpec) -> bool {
+    t.patches.is_empty()
 }
 
 fn is_default(c: &PlannerConfig) -> bool {
@@ -112,6 +120,8 @@ pub struct World {
     pub ground_friction: f64,
     /// Gravitational acceleration (along −z), m/s².
     pub gravity: f64,
+    /// Ground patches (none: the whole ground is `ground_friction` ice).
+    pub terrain: Terrain,
     pub planner: PlannerConfig,
     spec: WorldSpec,
 }
@@ -167,6 +177,7 @@ impl World {
         if !(gravity.is_finite() && gravity > 0.0 && gravity <= 100.0) {
             return Err(err(WorldErrorKind::Gravity(gravity)));
         }
+        let terrain = Terrain::from_spec(&spec.terrain, ground_friction).map_err(err)?;
 
         let mut obstacles = Vec::with_capacity(spec.obstacles.len());
         for (i, o) in spec.obstacles.iter().enumerate() {
@@ -220,6 +231,7 @@ impl World {
             obstacles,
             ground_friction,
             gravity,
+            terrain,
             planner: spec.planner.clone(),
             spec,
         })

@@ -127,7 +127,7 @@ fn measure(algorithm: MilpAlgorithm, obstacles: usize, horizon: Option<usize>, w
     }
     times.sort_by(f64::total_cmp);
     if !times.is_empty() {
-        row.median_time = times[times.len() / 2];
+        row.median_time = median(&times);
         row.max_time = times[times.len() - 1];
     }
     row.others = others.iter().map(|(s, n)| format!("{s} ×{n}")).collect::<Vec<_>>().join(", ");
@@ -165,6 +165,16 @@ pub fn run_bench(s: &BenchSettings, mut on_row: impl FnMut(&BenchRow)) -> Result
         }
     }
     Ok(rows)
+}
+
+/// Median of sorted values (the mean of the middle two for an even count).
+fn median(sorted: &[f64]) -> f64 {
+    let mid = sorted.len() / 2;
+    if sorted.len() % 2 == 1 {
+        sorted[mid]
+    } else {
+        0.5 * (sorted[mid - 1] + sorted[mid])
+    }
 }
 
 /// Text table of bench rows.
@@ -320,7 +330,7 @@ pub fn first_plan_table(rows: &[FirstPlanRow]) -> String {
             s,
             "{a}: {} calls, median {:.3} s, max {:.3} s, {optimal} proven optimal",
             t.len(),
-            t[t.len() / 2],
+            median(&t),
             t[t.len() - 1]
         );
     }

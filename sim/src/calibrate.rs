@@ -185,7 +185,9 @@ pub fn run_calibration(robot: Arc<Robot>, spec: &CalibrationSpec) -> Result<Cali
 
 /// Writes the fitted model into the robot parameter file's `[planner]` table, keeping the
 /// rest of the file (comments included) as it is.
-pub fn write_planner_model(path: &Path, sigma_scan: f64, sigma_rate: f64) -> Result<(), RobotError> {
+/// `note`, when given, is written as a comment after σ_rate (e.g. the ground it was
+/// calibrated on).
+pub fn write_planner_model(path: &Path, sigma_scan: f64, sigma_rate: f64, note: Option<&str>) -> Result<(), RobotError> {
     let err = |kind| RobotError {
         path: path.display().to_string(),
         kind,
@@ -200,6 +202,9 @@ pub fn write_planner_model(path: &Path, sigma_scan: f64, sigma_rate: f64) -> Res
     }
     doc["planner"]["sigma_scan"] = toml_edit::value(round(sigma_scan));
     doc["planner"]["sigma_rate"] = toml_edit::value(round(sigma_rate));
+    if let (Some(note), Some(v)) = (note, doc["planner"]["sigma_rate"].as_value_mut()) {
+        v.decor_mut().set_suffix(format!(" # {note}"));
+    }
     std::fs::write(path, doc.to_string()).map_err(|e| err(RobotErrorKind::Io(e.to_string())))
 }
 
@@ -273,12 +278,13 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let p = dir.join("r.toml");
         std::fs::write(&p, "# my robot\nscale = 0.5\n\n[planner]\nsigma_scan = 0.1 # old\n").unwrap();
-        write_planner_model(&p, 0.0312, 0.012346).unwrap();
+        write_planner_model(&p, 0.0312, 0.012346, Some("calibrated at g = 0.113 m/s²")).unwrap();
         let text = std::fs::read_to_string(&p).unwrap();
         assert!(text.starts_with("# my robot\nscale = 0.5"), "{text}");
         let v: toml::Value = toml::from_str(&text).unwrap();
         assert_eq!(v["planner"]["sigma_scan"].as_float(), Some(0.0312));
         assert_eq!(v["planner"]["sigma_rate"].as_float(), Some(0.01235));
+        assert!(text.contains("sigma_rate = 0.01235 # calibrated at g = 0.113 m/s²"), "{text}");
         std::fs::remove_dir_all(&dir).ok();
     }
 }

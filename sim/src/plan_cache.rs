@@ -12,12 +12,13 @@
 //! planning; the saving shows in the batch's wall time. Only `plan` is cached (the first
 //! call and the call after a recovery move), not `replan`, whose beliefs differ between
 //! episodes. Planners that are not deterministic (`Planner::deterministic`) and errors are
-//! passed through uncached.
+//! passed through uncached, and so are calls the wall-clock safety net ended (`time-limit`:
+//! machine-dependent, each episode computes its own).
 
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, OnceLock};
 
-use bliss_planner::{Belief, Plan, PlanReport, Planner, PlannerError, World};
+use bliss_planner::{Belief, Plan, PlanReport, PlanStatus, Planner, PlannerError, World};
 
 type Key = (u64, u64, u64);
 
@@ -70,10 +71,17 @@ impl Planner for PlanCache<'_> {
         };
         let mut error = None;
         let mut computed = false;
+        let mut time_limited = None;
         // The first episode to get here computes; the others block until it is done.
         let cached = slot.get_or_init(|| {
             computed = true;
             match self.inner.plan(world, belief) {
+                // The wall clock decided this one: not shared (each episode would have
+                // drawn its own), the others compute for themselves.
+                Ok(r) if matches!(r.status, PlanStatus::TimeLimit { .. }) => {
+                    time_limited = Some(r);
+                    None
+                }
                 Ok(r) => Some(r),
                 Err(e) => {
                     error = Some(e);
@@ -83,6 +91,9 @@ impl Planner for PlanCache<'_> {
         });
         if let Some(e) = error {
             return Err(e);
+        }
+        if let Some(r) = time_limited {
+            return Ok(r);
         }
         match cached {
             Some(r) => {
@@ -104,12 +115,13 @@ impl Planner for PlanCache<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use bliss_planner::{PlanStatus, SolveStats, Vec2};
+    use bliss_planner::{SolveStats, Vec2};
     use std::sync::atomic::{AtomicUsize, Ordering};
 
     struct Counting {
         calls: AtomicUsize,
         deterministic: bool,
+        status: PlanStatus,
     }
 
     impl Planner for Counting {
@@ -122,7 +134,7 @@ mod tests {
         fn plan(&self, _world: &World, belief: &Belief) -> Result<PlanReport, PlannerError> {
             let n = self.calls.fetch_add(1, Ordering::SeqCst);
             Ok(PlanReport {
-                status: PlanStatus::Feasible,
+                status: self.status,
                 plan: None,
                 stats: SolveStats {
                     wall_time: 7.0 + n as f64,
@@ -146,6 +158,7 @@ mod tests {
         let inner = Counting {
             calls: AtomicUsize::new(0),
             deterministic: true,
+            status: PlanStatus::Feasible,
         };
         let cache = PlanCache::new(&inner);
         let w = world();
@@ -169,6 +182,7 @@ mod tests {
         let inner = Counting {
             calls: AtomicUsize::new(0),
             deterministic: false,
+            status: PlanStatus::Feasible,
         };
         let cache = PlanCache::new(&inner);
         let w = world();
@@ -177,5 +191,23 @@ mod tests {
         cache.plan(&w, &start).unwrap();
         assert_eq!(inner.calls.load(Ordering::SeqCst), 2);
         assert_eq!(cache.hits(), 0);
+    }
+
+    /// A call the wall clock ended depends on the machine: every episode computes its own.
+    #[test]
+    fn a_time_limited_call_is_not_shared() {
+        let inner = Counting {
+            calls: AtomicUsize::new(0),
+            deterministic: true,
+            status: PlanStatus::TimeLimit { gap: 0.5 },
+        };
+        let cache = PlanCache::new(&inner);
+        let w = world();
+        let start = Belief::scanned_at(Vec2::new(0.0, 0.0));
+        let first = cache.plan(&w, &start).unwrap();
+        let second = cache.plan(&w, &start).unwrap();
+        assert_eq!(inner.calls.load(Ordering::SeqCst), 2);
+        assert_eq!(cache.hits(), 0);
+        assert!(matches!(first.status, PlanStatus::TimeLimit { .. }) && second.stats.wall_time == 8.0);
     }
 }

@@ -52,6 +52,8 @@ pub struct Scene {
     pub obstacles: Vec<ColliderHandle>,
     pub bodies: Vec<BodyHandles>,
     pub junctions: Vec<ImpulseJointHandle>,
+    /// Gives ground contacts their terrain patch's friction (pass to every step).
+    pub hooks: super::terrain::TerrainHooks,
 }
 
 /// Friction between the robot and obstacles (rock or ice walls), dimensionless.
@@ -109,13 +111,24 @@ pub fn build_scene(world: &World, robot: &Robot, place: Pose) -> Scene {
     let friction = world.ground_friction as f32;
 
     // Ground: the half-space z ≤ 0.
+    let patches = !world.terrain.patches.is_empty();
     let ground = physics.colliders.insert(
         ColliderBuilder::new(SharedShape::halfspace(Vector::Z))
             .friction(friction)
             .friction_combine_rule(CoefficientCombineRule::Min)
             .user_data(ColliderTag::Ground.encode())
+            .active_hooks(if patches {
+                ActiveHooks::MODIFY_SOLVER_CONTACTS
+            } else {
+                ActiveHooks::empty()
+            })
             .build(),
     );
+    let hooks = super::terrain::TerrainHooks {
+        terrain: world.terrain.clone(),
+        ground_friction: world.ground_friction,
+        ground,
+    };
     let obstacles = world
         .obstacles
         .iter()
@@ -205,5 +218,6 @@ pub fn build_scene(world: &World, robot: &Robot, place: Pose) -> Scene {
         obstacles,
         bodies,
         junctions,
+        hooks,
     }
 }

@@ -12,6 +12,7 @@ pub mod controller;
 pub mod drive;
 pub mod monitor;
 pub mod odometry;
+pub mod terrain;
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -87,7 +88,9 @@ fn ground_normal_force(scene: &Scene, body: &build::BodyHandles, tolerance: f64)
         let Some(pair) = scene.physics.narrow_phase.contact_pair(scene.ground, c) else {
             continue;
         };
-        for pt in pair.manifolds().iter().flat_map(|m| m.points.iter()) {
+        // The solver writes impulses into the manifolds it solved: contact clusters when
+        // rapier clustered the pair, the plain manifolds otherwise.
+        for pt in pair.solver_manifolds().iter().flat_map(|m| m.points.iter()) {
             if pt.dist <= tolerance {
                 touching = true;
                 impulse += pt.data.impulse.abs();
@@ -266,12 +269,17 @@ impl FullBodyPlant {
             rb.reset_forces(false);
             if let Some(normal) = normal {
                 let axis = rb.rotation() * Vector::X;
-                let f = drive::screw_force(drive_params, ep.terrain, u, axis, rb.linvel(), rb.mass(), dt as f32, normal);
+                // The patch under the segment scales the grip and the efficiency (at most
+                // the whole thread speed reaches the ground).
+                let bite = ep.scene.hooks.traction_at(rb.translation());
+                let efficiency = ep.terrain * bite.min(1.0 / drive_params.efficiency);
+                let grip = normal * bite as f32;
+                let f = drive::screw_force(drive_params, efficiency, u, axis, rb.linvel(), rb.mass(), dt as f32, grip);
                 rb.add_force(f, true);
             }
         }
         let head_yaw_before = yaw_of(*ep.scene.physics.bodies[ep.scene.bodies[0].body].rotation());
-        ep.scene.physics.step();
+        ep.scene.physics.step_with_events(&ep.scene.hooks, &());
         // Proprioception. The gyro senses the head's actual rotation over the step (the
         // solver's position corrections included, which its end-of-step velocity misses).
         let head_yaw_after = yaw_of(*ep.scene.physics.bodies[ep.scene.bodies[0].body].rotation());

@@ -271,7 +271,7 @@ fn screws_push_only_through_contacts_within_the_tolerance() {
         rb.set_position(p, true);
         rb.set_linvel(rapier3d::prelude::Vector::ZERO, true);
     }
-    ep.scene.physics.step();
+    ep.scene.physics.step_with_events(&ep.scene.hooks, &());
     let b = &ep.scene.bodies[2];
     let speculative = b.colliders.iter().any(|&c| {
         ep.scene.physics.narrow_phase.contact_pair(ep.scene.ground, c).is_some_and(|p| p.has_any_active_contact())
@@ -359,3 +359,58 @@ fn low_gravity_slips_the_screws() {
     let unlimited = travelled(Arc::new(grippy), 0.113);
     assert!(unlimited > 0.9 * earth, "an unlimited grip at low gravity: {unlimited} m vs Earth {earth} m");
 }
+
+/// A world whose ground is one patch around the start (the snake lies on it), `patch` the
+/// patch's keys.
+fn world_on_patch(patch: &str) -> World {
+    let text = format!(
+        "name = \"test\"\nstart = [0.0, 0.0]\ngoal = [10.0, 0.0]\nbounds = {{ min = [-20.0, -20.0], max = [20.0, 20.0] }}\n\
+         [[terrain.patches]]\nname = \"p\"\nvertices = [[-5.0, -5.0], [5.0, -5.0], [5.0, 5.0], [-5.0, 5.0]]\n{patch}\n"
+    );
+    World::from_toml_str(&text, "<test>").unwrap()
+}
+
+/// Ground contacts on a patch get the patch's friction (through the solver-contact hook),
+/// elsewhere the world's.
+#[test]
+fn ground_contacts_take_the_friction_of_their_patch() {
+    let frictions = |world: &World| {
+        let mut plant = FullBodyPlant::new(eels());
+        plant.reset(world, 1).unwrap();
+        for _ in 0..5 {
+            plant.step().unwrap();
+        }
+        let ep = plant.episode.as_ref().unwrap();
+        ep.scene
+            .bodies
+            .iter()
+            .flat_map(|b| b.colliders.iter())
+            .filter_map(|&c| ep.scene.physics.narrow_phase.contact_pair(ep.scene.ground, c))
+            .flat_map(|p| p.manifolds().iter().map(|m| m.data.friction))
+            .collect::<Vec<f32>>()
+    };
+    let on_patch = frictions(&world_on_patch("friction = 0.7"));
+    assert!(!on_patch.is_empty() && on_patch.iter().all(|&f| (f - 0.7).abs() < 1e-6), "{on_patch:?}");
+    let ice = frictions(&open_world());
+    assert!(!ice.is_empty() && ice.iter().all(|&f| (f - 0.1).abs() < 1e-6), "{ice:?}");
+}
+
+/// On a patch where the threads bite at 0.3 of ice (soft snow) the screws carry less of
+/// the thread speed into the ground and grip less: the snake covers far less ground in the
+/// same 4 s, while its odometry (Earth-ice speed factor) believes it drove as far.
+#[test]
+fn a_low_traction_patch_slows_the_snake_and_its_odometry_does_not_know() {
+    let drive = |world: &World| {
+        let mut plant = FullBodyPlant::new(eels());
+        plant.reset(world, 3).unwrap();
+        let (x0, e0) = (plant.truth().x, plant.estimate().x);
+        drive_straight(&mut plant, 2, 2.0);
+        (plant.truth().x - x0, plant.estimate().x - e0)
+    };
+    let (ice, ice_estimate) = drive(&open_world());
+    let (snow, snow_estimate) = drive(&world_on_patch("traction = 0.3"));
+    assert!(ice > 0.6, "on ice the snake drives: {ice} m");
+    assert!(snow < 0.6 * ice, "snow {snow} m vs ice {ice} m");
+    assert!((snow_estimate - ice_estimate).abs() < 0.2 * ice_estimate, "the odometry sees {snow_estimate} vs {ice_estimate} m");
+}
+

@@ -8,7 +8,7 @@
 //! | `/estimate`    | foxglove.PoseInFrame     | odometry's estimate of the head                 |
 //! | `/truth`       | foxglove.PoseInFrame     | true pose of the head                           |
 //! | `/drift`       | bliss.Drift              | estimate − truth, m, and sensor height         |
-//! | `/world`       | foxglove.SceneUpdate     | obstacles (extruded), bounds, start, goal       |
+//! | `/world`       | foxglove.SceneUpdate     | obstacles (extruded), terrain patches, bounds, start, goal |
 //! | `/plan`        | foxglove.SceneUpdate     | current plan: waypoints and 1σ circles (tube)   |
 //! | `/scans`       | foxglove.SceneUpdate     | scan fixes (measured and true position)         |
 //! | `/collisions`  | foxglove.SceneUpdate     | a red sphere at every contact point             |
@@ -193,6 +193,31 @@ impl McapLog {
             entities.push(fx::entity(
                 0.0,
                 &format!("obstacle/{}", o.name),
+                &[("triangles", vec![triangles]), ("texts", vec![text])],
+            ));
+        }
+        // Terrain patches: flat polygons 1 mm above the ground, coloured by traction
+        // (blue: slippery, brown: grippy), with their name and numbers.
+        for p in &world.terrain.patches {
+            let v = p.polygon.vertices();
+            let mut tris = Vec::new();
+            for i in 1..v.len() - 1 {
+                tris.extend([v[0], v[i], v[i + 1]].map(|q| fx::vec3(q.x, q.y, 0.001)));
+            }
+            let grip = (p.traction / 2.0).clamp(0.0, 1.0);
+            let triangles = json!({
+                "pose": fx::pose(fx::vec3(0.0, 0.0, 0.0), fx::quat(0.0, 0.0, 0.0, 1.0)),
+                "points": tris, "color": fx::color(0.3 + 0.4 * grip, 0.5, 0.9 - 0.6 * grip, 0.35), "colors": [], "indices": []
+            });
+            let centre = v.iter().fold(Vec2::ZERO, |a, &b| a + b) * (1.0 / v.len() as f64);
+            let text = json!({
+                "pose": fx::pose(fx::vec3(centre.x, centre.y, 0.1), fx::quat(0.0, 0.0, 0.0, 1.0)),
+                "billboard": true, "font_size": 12.0, "scale_invariant": true, "color": fx::color(1.0, 1.0, 1.0, 1.0),
+                "text": format!("{} (friction {}, traction {})", p.name, p.friction, p.traction)
+            });
+            entities.push(fx::entity(
+                0.0,
+                &format!("terrain/{}", p.name),
                 &[("triangles", vec![triangles]), ("texts", vec![text])],
             ));
         }

@@ -277,7 +277,7 @@ impl RobotParams {
             d.contact_tolerance >= 0.0,
             nonneg,
         )?;
-        check("drive.traction", d.traction, d.traction > 0.0, pos)?;
+        check("drive.traction", d.traction, d.traction > 0.0 && d.traction <= 100.0, "must be in (0, 100]")?;
         let m = &self.motors;
         check(
             "motors.saturation_angle",

@@ -214,7 +214,13 @@ pub fn calibrate_command(a: CalibrateArgs) -> Result<()> {
         print!("{}", bliss_sim::drift_sources::ablation_table(&rows, &times));
     }
     if a.write {
-        write_planner_model(Path::new(&a.robot), c.sigma_scan, c.sigma_rate)?;
+        let on_earth_ice = a.gravity == bliss_planner::world::DEFAULT_GRAVITY
+            && a.ground_friction == bliss_planner::world::DEFAULT_GROUND_FRICTION;
+        let note = format!(
+            "calibrated at g = {} m/s², ground friction {}",
+            a.gravity, a.ground_friction
+        );
+        write_planner_model(Path::new(&a.robot), c.sigma_scan, c.sigma_rate, (!on_earth_ice).then_some(note.as_str()))?;
         println!("wrote the fit into [planner] of {}", a.robot.display());
     }
     Ok(())

@@ -42,7 +42,11 @@ pub fn convergence_command(a: ConvergenceArgs) -> Result<()> {
             leg_time: a.leg_time,
             turn_sigma: a.turn_sigma,
             seed: a.seed,
-            ..Default::default()
+            // The blind legs drive on the given world's ground.
+            gravity: world.as_ref().map_or(bliss_planner::world::DEFAULT_GRAVITY, |w| w.gravity),
+            ground_friction: world
+                .as_ref()
+                .map_or(bliss_planner::world::DEFAULT_GROUND_FRICTION, |w| w.ground_friction),
         },
         world,
         episodes: a.episodes,

@@ -1,0 +1,149 @@
+//! Ground that differs from place to place: the `[terrain]` table of a world file.
+//!
+//! ```toml
+//! [[terrain.patches]]
+//! name = "snow"                                      # optional, default "#<index>"
+//! vertices = [[2.0, 0.0], [6.0, 0.0], [6.0, 4.0], [2.0, 4.0]]   # convex, m
+//! friction = 0.3                                     # optional, default: the world's ground_friction
+//! traction = 0.6                                     # optional, default 1 (ice)
+//! ```
+//!
+//! A patch is a flat convex region of the ground with its own Coulomb `friction` and a
+//! screw `traction` factor: how well threads bite there relative to ice (1). Where patches
+//! overlap the first one listed holds. Outside every patch the ground is the world's
+//! (`ground_friction`). The planner does not see terrain; the full body drives on it (its
+//! screws' grip and efficiency scale with `traction`, the contacts' friction is the
+//! patch's), so its drift depends on where it drives.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::WorldErrorKind;
+use crate::geometry::{ConvexPolygon, Vec2};
+
+/// One patch as written in a world file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PatchSpec {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub name: Option<String>,
+    /// Convex polygon, either orientation, m.
+    pub vertices: Vec<[f64; 2]>,
+    /// Coulomb friction robot–ground on the patch. Default: the world's `ground_friction`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub friction: Option<f64>,
+    /// Screw traction relative to ice, in (0, 2]. Default 1.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub traction: Option<f64>,
+}
+
+/// The `[terrain]` table as written.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TerrainSpec {
+    #[serde(default)]
+    pub patches: Vec<PatchSpec>,
+}
+
+/// A validated patch.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Patch {
+    pub name: String,
+    pub polygon: ConvexPolygon,
+    pub friction: f64,
+    pub traction: f64,
+}
+
+/// Validated terrain: the patches in file order.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Terrain {
+    pub patches: Vec<Patch>,
+}
+
+impl Terrain {
+    /// Validates `spec`; patches without a friction get `ground_friction`.
+    pub fn from_spec(spec: &TerrainSpec, ground_friction: f64) -> Result<Terrain, WorldErrorKind> {
+        let mut patches = Vec::with_capacity(spec.patches.len());
+        for (i, p) in spec.patches.iter().enumerate() {
+            let name = p.name.clone().unwrap_or_else(|| format!("#{i}"));
+            let label = format!("'{name}' (index {i})");
+            let vertices: Vec<Vec2> = p.vertices.iter().map(|&v| v.into()).collect();
+            let polygon = ConvexPolygon::new(&vertices).map_err(|reason| WorldErrorKind::Patch {
+                patch: label.clone(),
+                reason: reason.to_string(),
+            })?;
+            let friction = p.friction.unwrap_or(ground_friction);
+            if !(friction.is_finite() && (0.0..=2.0).contains(&friction)) {
+                return Err(WorldErrorKind::Patch {
+                    patch: label,
+                    reason: format!("friction {friction} must be in [0, 2]"),
+                });
+            }
+            let traction = p.traction.unwrap_or(1.0);
+            if !(traction.is_finite() && traction > 0.0 && traction <= 2.0) {
+                return Err(WorldErrorKind::Patch {
+                    patch: label,
+                    reason: format!("traction {traction} must be in (0, 2]"),
+                });
+            }
+            patches.push(Patch {
+                name,
+                polygon,
+                friction,
+                traction,
+            });
+        }
+        Ok(Terrain { patches })
+    }
+
+    /// The patch under `p` (the first listed that holds it), if any.
+    pub fn patch_at(&self, p: Vec2) -> Option<&Patch> {
+        self.patches.iter().find(|patch| patch.polygon.contains(p, 0.0))
+    }
+
+    /// (friction, traction factor) of the ground at `p`.
+    pub fn ground_at(&self, p: Vec2, ground_friction: f64) -> (f64, f64) {
+        self.patch_at(p).map_or((ground_friction, 1.0), |patch| (patch.friction, patch.traction))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(text: &str) -> TerrainSpec {
+        toml::from_str(text).unwrap()
+    }
+
+    #[test]
+    fn patches_hold_their_ground_and_the_first_listed_wins() {
+        let t = Terrain::from_spec(
+            &spec(
+                "[[patches]]\nname = \"snow\"\nvertices = [[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0]]\ntraction = 0.5\n\
+                 [[patches]]\nvertices = [[1.0, 1.0], [3.0, 1.0], [3.0, 3.0]]\nfriction = 0.4\n",
+            ),
+            0.1,
+        )
+        .unwrap();
+        assert_eq!(t.ground_at(Vec2::new(0.5, 0.5), 0.1), (0.1, 0.5), "snow keeps the world's friction");
+        assert_eq!(t.ground_at(Vec2::new(1.5, 1.2), 0.1), (0.1, 0.5), "the first patch wins where they overlap");
+        assert_eq!(t.ground_at(Vec2::new(2.8, 2.5), 0.1), (0.4, 1.0));
+        assert_eq!(t.ground_at(Vec2::new(-1.0, 0.0), 0.1), (0.1, 1.0), "outside every patch: the world's ground");
+        assert_eq!(t.patches[1].name, "#1");
+    }
+
+    #[test]
+    fn bad_patches_are_named_in_the_error() {
+        let bad = [
+            ("vertices = [[2.0, 2.0], [5.0, 2.0], [3.0, 3.0], [5.0, 5.0], [2.0, 5.0]]", "not convex"),
+            ("vertices = [[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]]\nfriction = 3.0", "friction"),
+            ("vertices = [[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]]\ntraction = 0.0", "traction"),
+            ("vertices = [[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]]\ntraction = nan", "traction"),
+        ];
+        for (body, what) in bad {
+            let e = Terrain::from_spec(&spec(&format!("[[patches]]\nname = \"p\"\n{body}\n")), 0.1).unwrap_err();
+            let text = e.to_string();
+            assert!(text.contains("'p'"), "{text}");
+            assert!(text.contains(what), "{what}: {text}");
+        }
+    }
+}

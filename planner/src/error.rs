@@ -49,6 +49,8 @@ pub enum WorldErrorKind {
     GroundFriction(f64),
     #[error("gravity {0} m/s² must be in (0, 100]")]
     Gravity(f64),
+    #[error("terrain slope {0:?} must be finite and at most 1 (45°) each way")]
+    Slope([f64; 2]),
     #[error("terrain patch {patch}: {reason}")]
     Patch { patch: String, reason: String },
     #[error("{0}")]

@@ -40,6 +40,11 @@ pub struct PatchSpec {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TerrainSpec {
+    /// A uniform incline: the ground rises by `slope[0]` per metre along x and `slope[1]`
+    /// along y (x and y are then measured along the ground). Default flat. At most 1 (45°)
+    /// each way.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub slope: Option<[f64; 2]>,
     #[serde(default)]
     pub patches: Vec<PatchSpec>,
 }
@@ -53,9 +58,11 @@ pub struct Patch {
     pub traction: f64,
 }
 
-/// Validated terrain: the patches in file order.
+/// Validated terrain: the incline and the patches in file order.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Terrain {
+    /// Rise per metre along x and y (0, 0: flat).
+    pub slope: [f64; 2],
     pub patches: Vec<Patch>,
 }
 
@@ -92,7 +99,21 @@ impl Terrain {
                 traction,
             });
         }
-        Ok(Terrain { patches })
+        let slope = spec.slope.unwrap_or([0.0, 0.0]);
+        if !slope.iter().all(|s| s.is_finite() && s.abs() <= 1.0) {
+            return Err(WorldErrorKind::Slope(slope));
+        }
+        Ok(Terrain { slope, patches })
+    }
+
+    /// Gravity in the frame of the ground (z along its normal, x and y along it) for a
+    /// gravitational acceleration `g` (m/s²): −g/√(1 + sx² + sy²)·(sx, sy, 1). A rigid
+    /// incline is exactly flat ground under this tilted gravity, so the physics keeps
+    /// the ground at z = 0 (obstacles then stand normal to the slope).
+    pub fn gravity_along_ground(&self, g: f64) -> [f64; 3] {
+        let [sx, sy] = self.slope;
+        let k = -g / (1.0 + sx * sx + sy * sy).sqrt();
+        [k * sx, k * sy, k]
     }
 
     /// The patch under `p` (the first listed that holds it), if any.
@@ -129,6 +150,19 @@ mod tests {
         assert_eq!(t.ground_at(Vec2::new(2.8, 2.5), 0.1), (0.4, 1.0));
         assert_eq!(t.ground_at(Vec2::new(-1.0, 0.0), 0.1), (0.1, 1.0), "outside every patch: the world's ground");
         assert_eq!(t.patches[1].name, "#1");
+    }
+
+    #[test]
+    fn an_incline_tilts_gravity_downhill_and_keeps_its_magnitude() {
+        let flat = Terrain::default();
+        assert_eq!(flat.gravity_along_ground(9.81), [0.0, 0.0, -9.81]);
+        let hill = Terrain::from_spec(&spec("slope = [0.2, 0.0]\n"), 0.1).unwrap();
+        let [gx, gy, gz] = hill.gravity_along_ground(9.81);
+        // Rising along +x: pulled towards −x by g·sin θ, pressed on by g·cos θ.
+        let theta = 0.2f64.atan();
+        assert!((gx + 9.81 * theta.sin()).abs() < 1e-12 && gy == 0.0);
+        assert!((gz + 9.81 * theta.cos()).abs() < 1e-12);
+        assert!(Terrain::from_spec(&spec("slope = [1.5, 0.0]\n"), 0.1).unwrap_err().to_string().contains("slope"));
     }
 
     #[test]

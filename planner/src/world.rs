@@ -92,7 +92,7 @@ pub struct WorldSpec {
 }
 
 fn is_flat(t: &TerrainSpec) -> bool {
-    t.patches.is_empty()
+    t.patches.is_empty() && t.slope.is_none()
 }
 
 fn is_default(c: &PlannerConfig) -> bool {

@@ -105,7 +105,9 @@ pub fn servo_gains(robot: &Robot, effort: f32) -> (f32, f32) {
 pub fn build_scene(world: &World, robot: &Robot, place: Pose) -> Scene {
     let params = &robot.params.physics;
     let mut physics = PhysicsWorld::new();
-    physics.gravity = Vector::new(0.0, 0.0, -world.gravity as f32);
+    // A slope is the flat ground under tilted gravity (`Terrain::gravity_along_ground`).
+    let [gx, gy, gz] = world.terrain.gravity_along_ground(world.gravity);
+    physics.gravity = Vector::new(gx as f32, gy as f32, gz as f32);
     physics.integration_parameters.dt = params.dt as f32;
     physics.integration_parameters.num_solver_iterations = params.solver_iterations;
     let friction = world.ground_friction as f32;

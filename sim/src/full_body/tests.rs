@@ -414,3 +414,25 @@ fn a_low_traction_patch_slows_the_snake_and_its_odometry_does_not_know() {
     assert!((snow_estimate - ice_estimate).abs() < 0.2 * ice_estimate, "the odometry sees {snow_estimate} vs {ice_estimate} m");
 }
 
+/// Uphill (the ground rising 0.15 m per metre along the way, 8.5°) the screws fight the
+/// downhill pull: the snake covers less ground than on the flat, and its odometry, which
+/// assumes flat ice, over-reads by more.
+#[test]
+fn a_slope_slows_the_snake_and_its_drift_grows() {
+    let run = |slope: f64| {
+        let text = format!(
+            "name = \"hill\"\nstart = [0.0, 0.0]\ngoal = [10.0, 0.0]\nbounds = {{ min = [-20.0, -20.0], max = [20.0, 20.0] }}\n[terrain]\nslope = [{slope:?}, 0.0]\n"
+        );
+        let world = World::from_toml_str(&text, "<test>").unwrap();
+        let mut plant = FullBodyPlant::new(eels());
+        plant.reset(&world, 3).unwrap();
+        let x0 = plant.truth().x;
+        drive_straight(&mut plant, 4, 2.0);
+        (plant.truth().x - x0, (plant.estimate() - plant.truth()).norm())
+    };
+    let (flat, flat_error) = run(0.0);
+    let (uphill, uphill_error) = run(0.15);
+    assert!(uphill < 0.9 * flat, "uphill {uphill} m vs flat {flat} m");
+    assert!(uphill_error > flat_error + 0.5 * (flat - uphill), "odometry error {uphill_error} m uphill vs {flat_error} m flat");
+}
+

@@ -171,6 +171,29 @@ fn sim_runs_one_full_body_episode_by_default_and_its_mcap_reads_back() {
     );
 }
 
+/// Foxglove sees the terrain: the `/world` scene of a snowfield episode carries one entity
+/// per patch, its polygon and a label with its numbers.
+#[test]
+fn the_mcap_world_scene_shows_the_terrain_patches() {
+    let dir = common::scratch("fb-terrain-mcap");
+    let path = dir.join("snow.mcap");
+    let o = common::sim(&["worlds/snowfield.toml", "--mcap", path.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let bytes = std::fs::read(&path).unwrap();
+    let world = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .find(|m| m.channel.topic == "/world")
+        .expect("a /world message");
+    let v: serde_json::Value = serde_json::from_slice(&world.data).unwrap();
+    let entities = v["entities"].as_array().unwrap();
+    for (id, label) in [("terrain/soft snow", "traction 0.8"), ("terrain/regolith", "traction 1.2")] {
+        let e = entities.iter().find(|e| e["id"] == id).unwrap_or_else(|| panic!("no entity {id}"));
+        assert_eq!(e["triangles"][0]["points"].as_array().unwrap().len(), 3, "{id}: one triangle");
+        assert!(e["texts"][0]["text"].as_str().unwrap().contains(label), "{id}");
+    }
+}
+
 #[test]
 fn stability_command_reports_each_episode() {
     let o = common::sim(&["stability", "worlds/entrapped.toml", "--episodes", "1"]);

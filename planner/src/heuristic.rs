@@ -111,13 +111,7 @@ impl<'w> LegPlanner<'w> {
                 return None;
             }
         }
-        let mut plan = Plan {
-            start: *belief,
-            steps,
-            horizon,
-            objective: 0.0,
-        };
-        plan.objective = plan.execution_time(cfg);
+        let plan = Plan::timed(*belief, steps, horizon, cfg);
         verify_plan(self.world, &plan).is_valid().then_some(plan)
     }
 }

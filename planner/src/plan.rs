@@ -47,6 +47,18 @@ pub struct Plan {
 }
 
 impl Plan {
+    /// The plan of `steps` from `start` with horizon `horizon`, its objective the execution
+    /// time under `cfg` (what a heuristic or hand-built plan claims).
+    pub fn timed(start: Belief, steps: Vec<Step>, horizon: usize, cfg: &PlannerConfig) -> Plan {
+        let mut plan = Plan {
+            start,
+            steps,
+            horizon,
+            objective: 0.0,
+        };
+        plan.objective = plan.execution_time(cfg);
+        plan
+    }
     pub fn moves(&self) -> usize {
         self.steps.iter().filter(|s| matches!(s, Step::Move { .. })).count()
     }

@@ -88,12 +88,6 @@ pub fn plan_two_stage(world: &World, belief: &Belief, step_length: f64, horizon:
     if model.sigma(t) > cfg.goal_sigma {
         steps.push(Step::Scan);
     }
-    let mut plan = Plan {
-        start: *belief,
-        horizon: horizon.max(steps.len()),
-        steps,
-        objective: 0.0,
-    };
-    plan.objective = plan.execution_time(cfg);
-    Some(plan)
+    let horizon = horizon.max(steps.len());
+    Some(Plan::timed(*belief, steps, horizon, cfg))
 }

@@ -72,14 +72,7 @@ fn plan_from_legs(world: &World, belief: &Belief, legs: &[Leg], horizon: usize) 
             t = 0.0;
         }
     }
-    let mut plan = Plan {
-        start: *belief,
-        steps,
-        horizon,
-        objective: 0.0,
-    };
-    plan.objective = plan.execution_time(cfg);
-    plan
+    Plan::timed(*belief, steps, horizon, cfg)
 }
 
 fn in_goal_set(world: &World, p: Vec2) -> bool {

@@ -108,10 +108,11 @@ pub fn open_world() -> World {
 /// Open ground, no obstacles, with this gravity (m/s²) and friction: the world of the
 /// calibration legs. Out-of-range values are the world file's errors.
 pub fn open_ground(gravity: f64, ground_friction: f64) -> Result<World, bliss_planner::WorldError> {
-    let text = format!(
-        "name = \"calibration\"\nstart = [0.0, 0.0]\ngoal = [1.0, 0.0]\ngravity = {gravity:?}\nground_friction = {ground_friction:?}\nbounds = {{ min = [-200.0, -200.0], max = [200.0, 200.0] }}\n"
-    );
-    World::from_toml_str(&text, "<calibration ground>")
+    let text = "name = \"calibration\"\nstart = [0.0, 0.0]\ngoal = [1.0, 0.0]\nbounds = { min = [-200.0, -200.0], max = [200.0, 200.0] }\n";
+    let mut spec: bliss_planner::WorldSpec = toml::from_str(text).expect("valid calibration world");
+    spec.gravity = Some(gravity);
+    spec.ground_friction = Some(ground_friction);
+    World::from_spec(spec, "<calibration ground>")
 }
 
 /// (time since scan, along error, cross error) after every step of one leg.
@@ -270,6 +271,7 @@ mod tests {
         assert!(low_left > earth_left + 0.1, "g = 0.113: {low_off} m without, {low_on} m with; Earth keeps {earth_left}");
         assert!(low_on > 1.5 * earth_on, "blind error after 60 s: {low_on} m at g = 0.113, {earth_on} m on Earth");
         assert!(open_ground(0.0, 0.1).is_err() && open_ground(0.113, 3.0).is_err());
+        assert!(open_ground(f64::NAN, 0.1).unwrap_err().to_string().contains("gravity NaN"));
     }
 
     #[test]

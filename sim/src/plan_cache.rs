@@ -124,6 +124,16 @@ mod tests {
         status: PlanStatus,
     }
 
+    impl Counting {
+        fn new(deterministic: bool, status: PlanStatus) -> Self {
+            Self {
+                calls: AtomicUsize::new(0),
+                deterministic,
+                status,
+            }
+        }
+    }
+
     impl Planner for Counting {
         fn name(&self) -> &'static str {
             "counting"
@@ -155,11 +165,7 @@ mod tests {
 
     #[test]
     fn a_belief_is_planned_once_and_shared_across_threads() {
-        let inner = Counting {
-            calls: AtomicUsize::new(0),
-            deterministic: true,
-            status: PlanStatus::Feasible,
-        };
+        let inner = Counting::new(true, PlanStatus::Feasible);
         let cache = PlanCache::new(&inner);
         let w = world();
         let start = Belief::scanned_at(Vec2::new(0.0, 0.0));
@@ -179,11 +185,7 @@ mod tests {
 
     #[test]
     fn a_planner_that_is_not_deterministic_is_not_cached() {
-        let inner = Counting {
-            calls: AtomicUsize::new(0),
-            deterministic: false,
-            status: PlanStatus::Feasible,
-        };
+        let inner = Counting::new(false, PlanStatus::Feasible);
         let cache = PlanCache::new(&inner);
         let w = world();
         let start = Belief::scanned_at(Vec2::new(0.0, 0.0));
@@ -196,11 +198,7 @@ mod tests {
     /// A call the wall clock ended depends on the machine: every episode computes its own.
     #[test]
     fn a_time_limited_call_is_not_shared() {
-        let inner = Counting {
-            calls: AtomicUsize::new(0),
-            deterministic: true,
-            status: PlanStatus::TimeLimit { gap: 0.5 },
-        };
+        let inner = Counting::new(true, PlanStatus::TimeLimit { gap: 0.5 });
         let cache = PlanCache::new(&inner);
         let w = world();
         let start = Belief::scanned_at(Vec2::new(0.0, 0.0));

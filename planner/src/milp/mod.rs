@@ -276,7 +276,7 @@ mod tests {
         let (wp, cp) = (warm.plan.unwrap(), cold.plan.unwrap());
         assert!((wp.objective - cp.objective).abs() < 1e-9, "{} vs {}", wp.objective, cp.objective);
         assert!(verify_plan(&w, &wp).is_valid());
-        // The planner's re-plan does the same, and only when warm starts are on.
+        // The planner's re-plan reaches the same optimum.
         let r = MilpPlanner.replan(&w, &fix, &previous).unwrap();
         assert_eq!(r.plan.unwrap().objective, wp.objective);
     }

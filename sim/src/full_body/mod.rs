@@ -272,9 +272,9 @@ impl FullBodyPlant {
                 // The patch under the segment scales the grip and the efficiency (at most
                 // the whole thread speed reaches the ground).
                 let bite = ep.scene.hooks.traction_at(rb.translation());
-                let efficiency = ep.terrain * bite.min(1.0 / drive_params.efficiency);
+                let terrain = ep.terrain * bite.min(1.0 / drive_params.efficiency);
                 let grip = normal * bite as f32;
-                let f = drive::screw_force(drive_params, efficiency, u, axis, rb.linvel(), rb.mass(), dt as f32, grip);
+                let f = drive::screw_force(drive_params, terrain, u, axis, rb.linvel(), rb.mass(), dt as f32, grip);
                 rb.add_force(f, true);
             }
         }

@@ -102,7 +102,7 @@ impl Grid {
 
     /// The 8 neighbours of `cell` inside the grid: (neighbour, step length, and for a
     /// diagonal step the two side cells it passes between).
-    fn neighbours(&self, cell: usize) -> impl Iterator<Item = (usize, f64, Option<(usize, usize)>)> + '_ {
+    pub(crate) fn neighbours(&self, cell: usize) -> impl Iterator<Item = (usize, f64, Option<(usize, usize)>)> + '_ {
         let (ci, cj) = ((cell % self.nx) as i64, (cell / self.nx) as i64);
         [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)]
             .into_iter()

@@ -36,8 +36,7 @@ impl MilpPlanner {
         let cfg = &world.planner;
         let n_full = planning_horizon(world, belief);
         let at_least = min_scans(world, belief);
-        let seed = seed::heuristic_plan(world, belief, n_full)
-            .and_then(|p| seed::certify(world, belief, &p, n_full).ok().flatten());
+        let seed = seed::certified_heuristic(world, belief, n_full).ok().flatten();
         let n = match &seed {
             Some(p) => n_full.min(steps_to_beat(cfg, p.objective, at_least)).max(p.steps.len()),
             None => n_full,

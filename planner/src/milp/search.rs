@@ -25,7 +25,7 @@ use super::formulation::{build_stage, min_scans, Formulation, ScanCount};
 use super::highs_backend::{solve, SolveOptions};
 use super::move_bound::MoveBounds;
 use super::relaxation::{scan_lower_bound, ScanBound, Tube, COARSE_CELLS, FINE_CELLS};
-use super::seed::{certified_start, certify, heuristic_plan, inscribed_step};
+use super::seed::{certified_start, certify, heuristic_plans, inscribed_step};
 use crate::heuristic::multi_scan_plan;
 
 /// What a search returns: the best plan, its status, and the work it took.
@@ -311,12 +311,19 @@ pub fn search_from(world: &World, belief: &Belief, starts: &[Plan]) -> Result<Se
         },
         time_limited: false,
     };
-    let heuristic = heuristic_plan(world, belief, n_full);
+    // The cheapest heuristic plan that certifies is the incumbent; the cheapest one that
+    // only verifies is the fallback.
+    let heuristics = heuristic_plans(world, belief, n_full);
     let mut verified_only = None;
-    if let Some(p) = heuristic {
+    for p in heuristics {
         match certify(world, belief, &p, n_full)? {
-            Some(certified) => s.best = Some(certified),
-            None => verified_only = Some(p),
+            Some(certified) => {
+                s.best = Some(certified);
+                break;
+            }
+            None => {
+                verified_only.get_or_insert(p);
+            }
         }
     }
     for p in starts.iter().filter(|p| p.start == *belief && p.steps.len() <= n_full) {
@@ -443,10 +450,11 @@ fn staged(mut s: Search, n_full: usize) -> Result<SearchOutcome, PlannerError> {
                 continue;
             }
         }
-        // With an incumbent of this very scan count the horizon is already tight and the
-        // incumbent is a start: one solve at the cap. Otherwise deepen from the bottom.
-        let incumbent_here = s.best.as_ref().is_some_and(|p| p.scans() == scans);
-        let mut n_try = if incumbent_here { n } else { (scans + moves_lo).min(n) };
+        // Deepen from the bottom even with an incumbent of this scan count: a solve at the
+        // cap (the incumbent as its start) has to close the gap over every longer plan,
+        // which measured slower than proving the short horizons infeasible (random-05,
+        // point mass: 79.6 s at the cap vs 22 s deepening).
+        let mut n_try = (scans + moves_lo).min(n);
         let mut grow = 1;
         loop {
             let outcome = s.solve(n_try, ScanCount::Exactly(scans))?;

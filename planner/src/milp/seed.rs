@@ -1,5 +1,5 @@
-//! The incumbent a MILP search starts from: the cheaper of the single-scan heuristic and
-//! the two-stage plan, *certified* against the MILP's own rows.
+//! The incumbent a MILP search starts from: the cheapest of the heuristic plans (single
+//! scan, two-stage, scan schedule), *certified* against the MILP's own rows.
 //!
 //! A heuristic plan passes the independent verifier (pointwise chance constraints) but may
 //! still break a same-edge row of the MILP (one edge must clear both ends of a segment).
@@ -23,16 +23,29 @@ pub fn inscribed_step(cfg: &crate::config::PlannerConfig) -> f64 {
     cfg.step_length() * (std::f64::consts::PI / cfg.speed_polygon_sides as f64).cos() * (1.0 - 1e-6)
 }
 
-/// The cheaper verified heuristic plan for a horizon of `n_full` steps, if any.
-pub fn heuristic_plan(world: &World, belief: &Belief, n_full: usize) -> Option<Plan> {
+/// The verified heuristic plans for a horizon of `n_full` steps, cheapest first: the
+/// single-scan heuristic, the two-stage plan and the scan schedule of the label search.
+pub fn heuristic_plans(world: &World, belief: &Belief, n_full: usize) -> Vec<Plan> {
     let cfg = &world.planner;
-    let single = crate::heuristic::single_scan_plan(world, belief, inscribed_step(cfg), n_full);
-    let two_stage = crate::two_stage::plan_two_stage(world, belief, inscribed_step(cfg), n_full)
+    let step = inscribed_step(cfg);
+    let single = crate::heuristic::single_scan_plan(world, belief, step, n_full);
+    let two_stage = crate::two_stage::plan_two_stage(world, belief, step, n_full)
         .filter(|p| p.steps.len() <= n_full && crate::verify::verify_plan(world, p).is_valid());
-    [single, two_stage]
-        .into_iter()
-        .flatten()
-        .min_by(|a, b| a.objective.total_cmp(&b.objective))
+    let scheduled = crate::heuristic::scheduled_plan(world, belief, step, n_full);
+    let mut plans: Vec<Plan> = [single, two_stage, scheduled].into_iter().flatten().collect();
+    plans.sort_by(|a, b| a.objective.total_cmp(&b.objective));
+    plans
+}
+
+/// The cheapest of `heuristic_plans` that certifies against the MILP's rows (`certify`),
+/// or `None`.
+pub fn certified_heuristic(world: &World, belief: &Belief, n_full: usize) -> Result<Option<Plan>, PlannerError> {
+    for p in heuristic_plans(world, belief, n_full) {
+        if let Some(c) = certify(world, belief, &p, n_full)? {
+            return Ok(Some(c));
+        }
+    }
+    Ok(None)
 }
 
 /// A column assignment of `f` for `plan` that satisfies every row and bound, or `None`.

@@ -14,6 +14,9 @@ use crate::risk::RiskAllocation;
 use crate::verify::{segment_margin, verify_plan};
 use crate::world::World;
 
+mod schedule;
+pub use schedule::scheduled_plan;
+
 /// What every leg of a call shares: the obstacles, κ, the grid and its clearances.
 struct LegPlanner<'w> {
     world: &'w World,

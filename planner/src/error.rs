@@ -51,6 +51,8 @@ pub enum WorldErrorKind {
     Gravity(f64),
     #[error("terrain slope {0:?} must be finite and at most 1 (45°) each way")]
     Slope([f64; 2]),
+    #[error("terrain heightfield: {0}")]
+    Heightfield(String),
     #[error("terrain patch {patch}: {reason}")]
     Patch { patch: String, reason: String },
     #[error("{0}")]

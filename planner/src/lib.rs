@@ -13,6 +13,7 @@ pub mod error;
 pub mod generator;
 pub mod geometry;
 pub mod grid_path;
+pub mod heightfield;
 pub mod heuristic;
 pub mod milp;
 pub mod plan;

@@ -19,6 +19,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::WorldErrorKind;
 use crate::geometry::{ConvexPolygon, Vec2};
+use crate::heightfield::{Heightfield, HeightfieldSpec};
 
 /// One patch as written in a world file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -45,6 +46,9 @@ pub struct TerrainSpec {
     /// each way.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub slope: Option<[f64; 2]>,
+    /// Uneven ground (`heightfield` module). Default flat.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub heightfield: Option<HeightfieldSpec>,
     #[serde(default)]
     pub patches: Vec<PatchSpec>,
 }
@@ -58,17 +62,20 @@ pub struct Patch {
     pub traction: f64,
 }
 
-/// Validated terrain: the incline and the patches in file order.
+/// Validated terrain: the incline, the heightfield and the patches in file order.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Terrain {
     /// Rise per metre along x and y (0, 0: flat).
     pub slope: [f64; 2],
+    /// Heights above the (inclined) plane, if the ground is uneven.
+    pub heightfield: Option<Heightfield>,
     pub patches: Vec<Patch>,
 }
 
 impl Terrain {
-    /// Validates `spec`; patches without a friction get `ground_friction`.
-    pub fn from_spec(spec: &TerrainSpec, ground_friction: f64) -> Result<Terrain, WorldErrorKind> {
+    /// Validates `spec` for a map with bounds `lo..hi`; patches without a friction get
+    /// `ground_friction`.
+    pub fn from_spec(spec: &TerrainSpec, ground_friction: f64, lo: Vec2, hi: Vec2) -> Result<Terrain, WorldErrorKind> {
         let mut patches = Vec::with_capacity(spec.patches.len());
         for (i, p) in spec.patches.iter().enumerate() {
             let name = p.name.clone().unwrap_or_else(|| format!("#{i}"));
@@ -103,7 +110,17 @@ impl Terrain {
         if !slope.iter().all(|s| s.is_finite() && s.abs() <= 1.0) {
             return Err(WorldErrorKind::Slope(slope));
         }
-        Ok(Terrain { slope, patches })
+        let heightfield = spec
+            .heightfield
+            .as_ref()
+            .map(|h| Heightfield::from_spec(h, lo, hi))
+            .transpose()
+            .map_err(WorldErrorKind::Heightfield)?;
+        Ok(Terrain {
+            slope,
+            heightfield,
+            patches,
+        })
     }
 
     /// Gravity in the frame of the ground (z along its normal, x and y along it) for a
@@ -114,6 +131,22 @@ impl Terrain {
         let [sx, sy] = self.slope;
         let k = -g / (1.0 + sx * sx + sy * sy).sqrt();
         [k * sx, k * sy, k]
+    }
+
+    /// Height of the ground above the (inclined) plane at `p`, m (0 without a heightfield).
+    pub fn height_at(&self, p: Vec2) -> f64 {
+        self.heightfield.as_ref().map_or(0.0, |h| h.height_at(p))
+    }
+
+    /// Lowest and highest ground height over the bounding box of `vertices` (on the
+    /// heightfield's sample grid), m; (0, 0) on flat ground.
+    pub fn height_range_under(&self, vertices: &[Vec2]) -> (f64, f64) {
+        let Some(field) = &self.heightfield else {
+            return (0.0, 0.0);
+        };
+        let lo = vertices.iter().fold(Vec2::new(f64::INFINITY, f64::INFINITY), |a, v| Vec2::new(a.x.min(v.x), a.y.min(v.y)));
+        let hi = vertices.iter().fold(Vec2::new(f64::NEG_INFINITY, f64::NEG_INFINITY), |a, v| Vec2::new(a.x.max(v.x), a.y.max(v.y)));
+        field.range(lo, hi)
     }
 
     /// The patch under `p` (the first listed that holds it), if any.
@@ -134,6 +167,18 @@ mod tests {
     fn spec(text: &str) -> TerrainSpec {
         toml::from_str(text).unwrap()
     }
+    const LO: Vec2 = Vec2::new(-1.0, -1.0);
+    const HI: Vec2 = Vec2::new(11.0, 11.0);
+
+    #[test]
+    fn a_heightfield_is_validated_with_the_terrain() {
+        let t = Terrain::from_spec(&spec("[heightfield]\namplitude = 0.05\nwavelength = 2.0\n"), 0.1, LO, HI).unwrap();
+        assert!(t.heightfield.is_some());
+        assert!(t.height_at(Vec2::new(3.0, 4.0)).abs() <= 0.05 + 1e-12);
+        assert_eq!(Terrain::default().height_at(Vec2::new(3.0, 4.0)), 0.0);
+        let e = Terrain::from_spec(&spec("[heightfield]\namplitude = 0.05\n"), 0.1, LO, HI).unwrap_err();
+        assert!(e.to_string().contains("heightfield") && e.to_string().contains("wavelength"), "{e}");
+    }
 
     #[test]
     fn patches_hold_their_ground_and_the_first_listed_wins() {
@@ -143,6 +188,8 @@ mod tests {
                  [[patches]]\nvertices = [[1.0, 1.0], [3.0, 1.0], [3.0, 3.0]]\nfriction = 0.4\n",
             ),
             0.1,
+            LO,
+            HI,
         )
         .unwrap();
         assert_eq!(t.ground_at(Vec2::new(0.5, 0.5), 0.1), (0.1, 0.5), "snow keeps the world's friction");
@@ -156,13 +203,13 @@ mod tests {
     fn an_incline_tilts_gravity_downhill_and_keeps_its_magnitude() {
         let flat = Terrain::default();
         assert_eq!(flat.gravity_along_ground(9.81), [0.0, 0.0, -9.81]);
-        let hill = Terrain::from_spec(&spec("slope = [0.2, 0.0]\n"), 0.1).unwrap();
+        let hill = Terrain::from_spec(&spec("slope = [0.2, 0.0]\n"), 0.1, LO, HI).unwrap();
         let [gx, gy, gz] = hill.gravity_along_ground(9.81);
         // Rising along +x: pulled towards −x by g·sin θ, pressed on by g·cos θ.
         let theta = 0.2f64.atan();
         assert!((gx + 9.81 * theta.sin()).abs() < 1e-12 && gy == 0.0);
         assert!((gz + 9.81 * theta.cos()).abs() < 1e-12);
-        assert!(Terrain::from_spec(&spec("slope = [1.5, 0.0]\n"), 0.1).unwrap_err().to_string().contains("slope"));
+        assert!(Terrain::from_spec(&spec("slope = [1.5, 0.0]\n"), 0.1, LO, HI).unwrap_err().to_string().contains("slope"));
     }
 
     #[test]
@@ -174,7 +221,7 @@ mod tests {
             ("vertices = [[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]]\ntraction = nan", "traction"),
         ];
         for (body, what) in bad {
-            let e = Terrain::from_spec(&spec(&format!("[[patches]]\nname = \"p\"\n{body}\n")), 0.1).unwrap_err();
+            let e = Terrain::from_spec(&spec(&format!("[[patches]]\nname = \"p\"\n{body}\n")), 0.1, LO, HI).unwrap_err();
             let text = e.to_string();
             assert!(text.contains("'p'"), "{text}");
             assert!(text.contains(what), "{what}: {text}");

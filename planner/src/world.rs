@@ -177,7 +177,7 @@ impl World {
         if !(gravity.is_finite() && gravity > 0.0 && gravity <= 100.0) {
             return Err(err(WorldErrorKind::Gravity(gravity)));
         }
-        let terrain = Terrain::from_spec(&spec.terrain, ground_friction).map_err(err)?;
+        let terrain = Terrain::from_spec(&spec.terrain, ground_friction, b.min.into(), b.max.into()).map_err(err)?;
 
         let mut obstacles = Vec::with_capacity(spec.obstacles.len());
         for (i, o) in spec.obstacles.iter().enumerate() {

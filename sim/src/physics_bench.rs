@@ -34,9 +34,24 @@ impl PhysicsBenchRow {
     }
 }
 
+/// The ground the benchmark drives on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum BenchGround {
+    /// Flat ice (a half-space).
+    Flat,
+    /// Seeded bumps as in worlds/dunes.toml (±6 cm, 2.5 m wavelength, 0.25 m grid), a rapier
+    /// heightfield.
+    Bumps,
+}
+
 /// The benchmark world: open ground with a long wall 1.5 m ahead of the start, at an angle.
-pub fn bench_world() -> World {
-    let text = r#"
+pub fn bench_world(ground: BenchGround) -> World {
+    let bumps = "[terrain.heightfield]\namplitude = 0.06\nwavelength = 2.5\nresolution = 0.25\nseed = 3\n";
+    let text = format!("{}{}", BENCH_WORLD, if ground == BenchGround::Bumps { bumps } else { "" });
+    World::from_toml_str(&text, "<physics-bench>").expect("valid bench world")
+}
+
+const BENCH_WORLD: &str = r#"
 name = "physics-bench"
 description = "A wall across the path, hit at about 20° so the snake slides along it"
 start = [0.0, 0.0]
@@ -47,12 +62,15 @@ name = "wall"
 vertices = [[1.5, -6.0], [1.8, -6.0], [1.8, 6.0], [1.5, 6.0]]
 height = 0.5
 "#;
-    World::from_toml_str(text, "<physics-bench>").expect("valid bench world")
-}
 
 /// Runs `repeats` episodes of `seconds` simulated time each.
-pub fn run_physics_bench(robot: Arc<Robot>, seconds: f64, repeats: usize) -> Result<Vec<PhysicsBenchRow>, PlantError> {
-    let world = bench_world();
+pub fn run_physics_bench(
+    robot: Arc<Robot>,
+    ground: BenchGround,
+    seconds: f64,
+    repeats: usize,
+) -> Result<Vec<PhysicsBenchRow>, PlantError> {
+    let world = bench_world(ground);
     let step = 1.0;
     let mut rows = Vec::new();
     for repeat in 1..=repeats {
@@ -86,13 +104,17 @@ pub fn run_physics_bench(robot: Arc<Robot>, seconds: f64, repeats: usize) -> Res
 }
 
 /// The benchmark as a text table.
-pub fn physics_bench_table(robot: &Robot, rows: &[PhysicsBenchRow]) -> String {
+pub fn physics_bench_table(robot: &Robot, ground: BenchGround, rows: &[PhysicsBenchRow]) -> String {
     let mut s = format!(
-        "full-body physics, {} ({} bodies, {} junctions), dt = {} s, 1 thread\n",
+        "full-body physics, {} ({} bodies, {} junctions), dt = {} s, 1 thread, {} ground\n",
         robot.name,
         robot.model.bodies.len(),
         robot.model.junctions.len(),
-        robot.params.physics.dt
+        robot.params.physics.dt,
+        match ground {
+            BenchGround::Flat => "flat",
+            BenchGround::Bumps => "bumpy (heightfield)",
+        }
     );
     s.push_str("repeat  simulated s    wall s   steps   µs/step  × real time  steps in moves touching the wall\n");
     for r in rows {

@@ -59,13 +59,66 @@ pub struct Scene {
 /// Friction between the robot and obstacles (rock or ice walls), dimensionless.
 pub const OBSTACLE_FRICTION: f32 = 0.3;
 
+/// How far the heightfield extends beyond the map bounds on every side, m (a robot that
+/// leaves it falls, and `check_sane` reports it as sunk).
+pub const GROUND_MARGIN: f64 = 4.0;
+/// How far an obstacle on uneven ground reaches below the lowest ground under it, m.
+const BURIED_DEPTH: f64 = 0.5;
+
+/// The extent of the ground heightfield: the map bounds grown by `GROUND_MARGIN`.
+pub fn ground_extent(world: &World) -> (Vec2, Vec2) {
+    let m = Vec2::new(GROUND_MARGIN, GROUND_MARGIN);
+    (world.bounds.lo() - m, world.bounds.hi() + m)
+}
+
+/// The heightfield collider of the ground. parry's heightfield is y-up, centred on its
+/// origin, rows along its z: it is turned +90° about x (its y onto the world's z, its z
+/// onto −y), so row 0 lies at the north edge.
+fn heightfield_ground(world: &World, field: &bliss_planner::heightfield::Heightfield) -> ColliderBuilder {
+    let (lo, hi) = ground_extent(world);
+    let (columns, rows, heights) = field.samples(lo, hi);
+    let mut grid = rapier3d::parry::utils::Array2::zeros(rows, columns);
+    for r in 0..rows {
+        for c in 0..columns {
+            // Sample row r counts from the south; parry's row i from the north.
+            grid[(rows - 1 - r, c)] = heights[r * columns + c] as f32;
+        }
+    }
+    let scale = Vector::new((hi.x - lo.x) as f32, 1.0, (hi.y - lo.y) as f32);
+    let centre = (lo + hi) * 0.5;
+    ColliderBuilder::heightfield(grid, scale).position(Pose::from_parts(
+        Vector::new(centre.x as f32, centre.y as f32, 0.0),
+        Rotation::from_rotation_x(FRAC_PI_2),
+    ))
+}
+
 /// Rotation taking rapier's cylinder/capsule axis (y) onto URDF's (z).
 fn y_to_z() -> Pose {
     Pose::from_rotation(Rotation::from_rotation_x(FRAC_PI_2))
 }
 
 /// The pose of the head frame when the head's reference point is at `head` (ground plane)
-/// with heading `yaw`, lifted so the lowest shape rests on the ground.
+/// with heading `yaw`, lifted so the lowest shape rests on flat ground; on uneven ground
+/// lifted further by the highest ground under the body's links (it then settles).
+pub fn placement_on(world: &World, robot: &Robot, head: Vec2, yaw: f64) -> Pose {
+    let flat = placement(robot, head, yaw);
+    if world.terrain.heightfield.is_none() {
+        return flat;
+    }
+    let highest = robot
+        .model
+        .bodies
+        .iter()
+        .map(|b| {
+            let p = (flat * b.pose).translation;
+            world.terrain.height_at(Vec2::new(p.x as f64, p.y as f64))
+        })
+        .fold(f64::NEG_INFINITY, f64::max);
+    Pose::from_parts(flat.translation + Vector::new(0.0, 0.0, highest as f32), flat.rotation)
+}
+
+/// The pose of the head frame when the head's reference point is at `head` (ground plane)
+/// with heading `yaw`, lifted so the lowest shape rests on the ground z = 0.
 pub fn placement(robot: &Robot, head: Vec2, yaw: f64) -> Pose {
     let m = &robot.model;
     let mut lowest = f32::INFINITY;
@@ -112,10 +165,14 @@ pub fn build_scene(world: &World, robot: &Robot, place: Pose) -> Scene {
     physics.integration_parameters.num_solver_iterations = params.solver_iterations;
     let friction = world.ground_friction as f32;
 
-    // Ground: the half-space z ≤ 0.
+    // Ground: the half-space z ≤ 0, or the heightfield over the map and a margin around it.
     let patches = !world.terrain.patches.is_empty();
+    let shape = match &world.terrain.heightfield {
+        None => ColliderBuilder::new(SharedShape::halfspace(Vector::Z)),
+        Some(field) => heightfield_ground(world, field),
+    };
     let ground = physics.colliders.insert(
-        ColliderBuilder::new(SharedShape::halfspace(Vector::Z))
+        shape
             .friction(friction)
             .friction_combine_rule(CoefficientCombineRule::Min)
             .user_data(ColliderTag::Ground.encode())
@@ -136,10 +193,19 @@ pub fn build_scene(world: &World, robot: &Robot, place: Pose) -> Scene {
         .iter()
         .enumerate()
         .map(|(i, o)| {
+            // On uneven ground a prism from below the lowest ground under it to its height
+            // above the highest.
+            let (bottom, top) = match &world.terrain.heightfield {
+                None => (0.0, o.height),
+                Some(_) => {
+                    let (low, high) = world.terrain.height_range_under(o.polygon.vertices());
+                    (low - BURIED_DEPTH, high + o.height)
+                }
+            };
             let mut pts = Vec::new();
             for v in o.polygon.vertices() {
-                pts.push(Vector::new(v.x as f32, v.y as f32, 0.0));
-                pts.push(Vector::new(v.x as f32, v.y as f32, o.height as f32));
+                pts.push(Vector::new(v.x as f32, v.y as f32, bottom as f32));
+                pts.push(Vector::new(v.x as f32, v.y as f32, top as f32));
             }
             let collider = ColliderBuilder::convex_hull(&pts)
                 .expect("a validated convex polygon with positive height has a hull")

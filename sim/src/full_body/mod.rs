@@ -23,7 +23,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use rapier3d::prelude::*;
 
-use self::build::{build_scene, placement, Scene};
+use self::build::{build_scene, placement_on, Scene};
 use self::controller::{Command, TrackingController};
 use self::monitor::{check_sane, ContactMonitor};
 use self::odometry::Odometry;
@@ -75,29 +75,45 @@ pub struct FullBodyPlant {
     collision_distance: f64,
 }
 
-/// The body's ground normal force (N) over its contact points within `tolerance` (m,
-/// signed distance) after the last step, from the normal impulses the solver applied;
-/// `None` when no point is that close (rapier also keeps speculative points up to its
-/// prediction distance, about 2 cm, above the ground).
-fn ground_normal_force(scene: &Scene, body: &build::BodyHandles, tolerance: f64) -> Option<f32> {
+/// The body's ground contact after the last step: the normal force (N) over its contact
+/// points within `tolerance` (m, signed distance), from the normal impulses the solver
+/// applied, and the ground's normal there (+z on flat ground; on a heightfield the
+/// impulse-weighted mean of the touching manifolds' normals); `None` when no point is that
+/// close (rapier also keeps speculative points up to its prediction distance, about 2 cm,
+/// above the ground).
+fn ground_contact(scene: &Scene, body: &build::BodyHandles, tolerance: f64) -> Option<drive::GroundContact> {
     let tolerance = tolerance as f32;
     let dt = scene.physics.integration_parameters.dt;
+    let uneven = scene.hooks.terrain.heightfield.is_some();
     let mut touching = false;
     let mut impulse = 0.0;
+    let mut normal_sum = Vector::ZERO;
     for &c in &body.colliders {
         let Some(pair) = scene.physics.narrow_phase.contact_pair(scene.ground, c) else {
             continue;
         };
+        // Manifold normals point from collider 1 to collider 2: up when the ground is 1.
+        let sign = if pair.collider1 == scene.ground { 1.0 } else { -1.0 };
         // The solver writes impulses into the manifolds it solved: contact clusters when
         // rapier clustered the pair, the plain manifolds otherwise.
-        for pt in pair.solver_manifolds().iter().flat_map(|m| m.points.iter()) {
-            if pt.dist <= tolerance {
+        for m in pair.solver_manifolds() {
+            for pt in m.points.iter().filter(|pt| pt.dist <= tolerance) {
                 touching = true;
-                impulse += pt.data.impulse.abs();
+                let j = pt.data.impulse.abs();
+                impulse += j;
+                normal_sum += m.data.normal * (sign * j.max(1e-9));
             }
         }
     }
-    touching.then_some(impulse / dt)
+    let up = if uneven && normal_sum.length() > 0.0 {
+        normal_sum.normalize()
+    } else {
+        Vector::Z
+    };
+    touching.then_some(drive::GroundContact {
+        normal_force: impulse / dt,
+        up,
+    })
 }
 
 /// A junction frame's yaw axis (z), pitch axis (y) and the level left direction of its
@@ -189,12 +205,12 @@ impl FullBodyPlant {
         self.ep().odometry.heading
     }
 
-    /// Height of the scan sensor above the ground, m.
+    /// Height of the scan sensor above the ground under it, m.
     pub fn sensor_height(&self) -> f64 {
         let ep = self.ep();
         let (b, local) = self.robot.model.sensor;
-        let pose = ep.scene.physics.bodies[ep.scene.bodies[b].body].position() * local;
-        pose.translation.z as f64
+        let p = (ep.scene.physics.bodies[ep.scene.bodies[b].body].position() * local).translation;
+        p.z as f64 - ep.world.terrain.height_at(Vec2::new(p.x as f64, p.y as f64))
     }
 
     /// Current junction angles read by the encoders, (bend, lift) per junction, rad, in the
@@ -264,16 +280,19 @@ impl FullBodyPlant {
         // prediction distance, about 2 cm, above the ground: those do not push).
         // The grip is traction × the normal force of the last step.
         for b in &ep.scene.bodies {
-            let normal = ground_normal_force(&ep.scene, b, drive_params.contact_tolerance);
+            let contact = ground_contact(&ep.scene, b, drive_params.contact_tolerance);
             let rb = &mut ep.scene.physics.bodies[b.body];
             rb.reset_forces(false);
-            if let Some(normal) = normal {
+            if let Some(contact) = contact {
                 let axis = rb.rotation() * Vector::X;
                 // The patch under the segment scales the grip and the efficiency (at most
                 // the whole thread speed reaches the ground).
                 let bite = ep.scene.hooks.traction_at(rb.translation());
                 let terrain = ep.terrain * bite.min(1.0 / drive_params.efficiency);
-                let grip = normal * bite as f32;
+                let grip = drive::GroundContact {
+                    normal_force: contact.normal_force * bite as f32,
+                    ..contact
+                };
                 let f = drive::screw_force(drive_params, terrain, u, axis, rb.linvel(), rb.mass(), dt as f32, grip);
                 rb.add_force(f, true);
             }
@@ -365,7 +384,7 @@ impl Plant for FullBodyPlant {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let to_goal = world.goal - world.start;
         let heading = to_goal.y.atan2(to_goal.x);
-        let place = placement(&robot, world.start, heading);
+        let place = placement_on(world, &robot, world.start, heading);
         let scene = build_scene(world, &robot, place);
         // The body must start clear of every obstacle (the world only checks the point).
         let mut monitor = ContactMonitor::new(self.collision_distance);

@@ -118,7 +118,7 @@ impl ContactMonitor {
 }
 
 /// Fails when any body is NaN, was quarantined by rapier, moves implausibly fast, or has
-/// sunk into the ground by more than `sink_limit` metres.
+/// sunk below the ground under it (the heightfield's, if any) by more than `sink_limit` metres.
 ///
 /// rapier contains non-finite state itself: it rolls the body back to its last valid pose,
 /// zeroes its velocity and disables it, so a blow-up would otherwise pass as a frozen
@@ -148,7 +148,8 @@ pub fn check_sane(scene: &Scene, time: f64, sink_limit: f32) -> Result<(), Plant
                 what: format!("body {i} moves at {:.1} m/s", v.length()),
             });
         }
-        if p.z < -sink_limit {
+        let ground = scene.hooks.terrain.height_at(bliss_planner::Vec2::new(p.x as f64, p.y as f64)) as f32;
+        if p.z < ground - sink_limit {
             return Err(PlantError::Unstable {
                 time,
                 what: format!("body {i} sank to z = {:.3} m", p.z),

@@ -263,7 +263,7 @@ fn screws_push_only_through_contacts_within_the_tolerance() {
     plant.reset(&open_world(), 1).unwrap();
     let tolerance = plant.robot().params.drive.contact_tolerance;
     let ep = plant.episode.as_mut().unwrap();
-    assert!(ep.scene.bodies.iter().all(|b| ground_normal_force(&ep.scene, b, tolerance).is_some()), "resting segments drive");
+    assert!(ep.scene.bodies.iter().all(|b| ground_contact(&ep.scene, b, tolerance).is_some()), "resting segments drive");
     for b in &ep.scene.bodies {
         let rb = &mut ep.scene.physics.bodies[b.body];
         let mut p = *rb.position();
@@ -277,7 +277,7 @@ fn screws_push_only_through_contacts_within_the_tolerance() {
         ep.scene.physics.narrow_phase.contact_pair(ep.scene.ground, c).is_some_and(|p| p.has_any_active_contact())
     });
     assert!(speculative, "rapier keeps a contact for a body 1.5 cm up (the test's premise)");
-    assert!(ground_normal_force(&ep.scene, b, tolerance).is_none(), "a hovering segment drives");
+    assert!(ground_contact(&ep.scene, b, tolerance).is_none(), "a hovering segment drives");
 }
 
 /// The URDF's joint velocity limit (1 rad/s on the shipped snake) bounds how fast a servo
@@ -331,7 +331,7 @@ fn resting_segments_carry_the_weight() {
             .scene
             .bodies
             .iter()
-            .map(|b| ground_normal_force(&ep.scene, b, tolerance).unwrap_or(0.0))
+            .map(|b| ground_contact(&ep.scene, b, tolerance).map_or(0.0, |c| c.normal_force))
             .sum();
         let weight = mass * gravity as f32;
         assert!((normal - weight).abs() < 0.1 * weight, "g {gravity}: normal force {normal} N, weight {weight} N");
@@ -436,3 +436,56 @@ fn a_slope_slows_the_snake_and_its_drift_grows() {
     assert!(uphill_error > flat_error + 0.5 * (flat - uphill), "odometry error {uphill_error} m uphill vs {flat_error} m flat");
 }
 
+
+fn world_on_ground(terrain: &str) -> World {
+    let text = format!(
+        "name = \"ground\"\nstart = [0.0, 0.0]\ngoal = [10.0, 0.0]\nbounds = {{ min = [-4.0, -4.0], max = [16.0, 4.0] }}\n{terrain}\n"
+    );
+    World::from_toml_str(&text, "<test>").unwrap()
+}
+
+/// The physics ground is the world's heightfield, the right way round: rays cast down hit
+/// it at the file's heights (a grid rising 0.3 m from the south edge to the north edge and
+/// 0.2 m from west to east), and an obstacle on it stands from below the ground.
+#[test]
+fn the_physics_ground_has_the_heights_of_the_world_file() {
+    let world = world_on_ground(
+        "[[obstacles]]\nvertices = [[6.0, 1.0], [7.0, 1.0], [7.0, 2.0], [6.0, 2.0]]\nheight = 0.5\n\
+         [terrain.heightfield]\nheights = [[0.3, 0.5], [0.0, 0.2]]\n",
+    );
+    let scene = build_scene(&world, &eels(), Pose::IDENTITY);
+    let ground = &scene.physics.colliders[scene.ground];
+    for (x, y) in [(-3.99, 3.99), (15.99, -3.99), (0.01, 0.01), (6.01, 3.01), (-3.0, -3.51), (19.5, 0.01), (-7.9, -7.9)] {
+        let want = world.terrain.height_at(Vec2::new(x, y));
+        let ray = Ray::new(Vector::new(x as f32, y as f32, 5.0), -Vector::Z);
+        let toi = ground.shape().cast_ray(ground.position(), &ray, 10.0, true).unwrap_or_else(|| panic!("the ray at ({x}, {y}) misses the ground"));
+        let got = 5.0 - toi as f64;
+        assert!((got - want).abs() < 2e-3, "at ({x}, {y}): ground at {got} m, world file says {want} m");
+    }
+    let north_east = world.terrain.height_at(Vec2::new(16.0, 4.0));
+    assert!((north_east - 0.5).abs() < 1e-12);
+    let block = &scene.physics.colliders[scene.obstacles[0]];
+    let aabb = block.compute_aabb();
+    assert!(aabb.mins.z < world.terrain.height_at(Vec2::new(6.0, 1.0)) as f32 - 0.1, "{aabb:?}");
+    assert!((aabb.maxs.z - (world.terrain.height_range_under(world.obstacles[0].polygon.vertices()).1 + 0.5) as f32).abs() < 1e-4);
+}
+
+/// Over seeded bumps (±8 cm, 1.5 m wavelength) the snake starts resting on the ground,
+/// covers less ground than on the flat in the same 8 s, and its planar odometry (which
+/// integrates the screw speed as if every metre were level) is further off.
+#[test]
+fn bumpy_ground_slows_the_snake_and_grows_its_drift() {
+    let run = |terrain: &str| {
+        let world = world_on_ground(terrain);
+        let mut plant = FullBodyPlant::new(eels());
+        plant.reset(&world, 3).unwrap();
+        let x0 = plant.truth().x;
+        drive_straight(&mut plant, 4, 2.0);
+        (plant.truth().x - x0, (plant.estimate() - plant.truth()).norm())
+    };
+    let (flat, flat_error) = run("");
+    let (bumpy, bumpy_error) = run("[terrain.heightfield]\namplitude = 0.08\nwavelength = 1.5\nresolution = 0.05\nseed = 2\n");
+    assert!(flat > 1.5, "on the flat the snake drives: {flat} m");
+    assert!(bumpy < 0.97 * flat, "bumps {bumpy} m vs flat {flat} m");
+    assert!(bumpy_error > flat_error + 0.02, "odometry error {bumpy_error} m on bumps vs {flat_error} m flat");
+}

@@ -8,7 +8,7 @@
 //! | `/estimate`    | foxglove.PoseInFrame     | odometry's estimate of the head                 |
 //! | `/truth`       | foxglove.PoseInFrame     | true pose of the head                           |
 //! | `/drift`       | bliss.Drift              | estimate − truth, m, and sensor height         |
-//! | `/world`       | foxglove.SceneUpdate     | obstacles (extruded), terrain patches, bounds, start, goal |
+//! | `/world`       | foxglove.SceneUpdate     | obstacles (extruded), the ground mesh (uneven ground), terrain patches, bounds, start, goal |
 //! | `/plan`        | foxglove.SceneUpdate     | current plan: waypoints and 1σ circles (tube)   |
 //! | `/scans`       | foxglove.SceneUpdate     | scan fixes (measured and true position)         |
 //! | `/collisions`  | foxglove.SceneUpdate     | a red sphere at every contact point             |
@@ -80,6 +80,59 @@ fn schema_for(name: &str) -> String {
         "bliss.Drift" => fx::drift_schema(),
         other => unreachable!("no schema for {other}"),
     }
+}
+
+/// Colour of ground with screw traction `traction` (blue: slippery, brown: grippy).
+fn traction_colour(traction: f64) -> (f64, f64, f64) {
+    let grip = (traction / 2.0).clamp(0.0, 1.0);
+    (0.3 + 0.4 * grip, 0.5, 0.9 - 0.6 * grip)
+}
+
+/// Vertices along each side of the ground mesh, at most.
+const GROUND_MESH_SIDE: usize = 120;
+
+/// The heightfield over the map bounds as an indexed triangle list: grey by height (dark
+/// low, light high), tinted by the patch under each vertex.
+fn ground_mesh(world: &World, field: &bliss_planner::heightfield::Heightfield) -> Value {
+    let (lo, hi) = (world.bounds.lo(), world.bounds.hi());
+    let spacing = field.resolution.max((hi.x - lo.x).max(hi.y - lo.y) / (GROUND_MESH_SIDE - 1) as f64);
+    let columns = (((hi.x - lo.x) / spacing).ceil() as usize).max(1) + 1;
+    let rows = (((hi.y - lo.y) / spacing).ceil() as usize).max(1) + 1;
+    let (dx, dy) = ((hi.x - lo.x) / (columns - 1) as f64, (hi.y - lo.y) / (rows - 1) as f64);
+    let at = |r: usize, c: usize| Vec2::new(lo.x + c as f64 * dx, lo.y + r as f64 * dy);
+    let (low, high) = field.range(lo, hi);
+    let span = (high - low).max(1e-9);
+    let mut points = Vec::with_capacity(rows * columns);
+    let mut colors = Vec::with_capacity(rows * columns);
+    for r in 0..rows {
+        for c in 0..columns {
+            let p = at(r, c);
+            let h = field.height_at(p);
+            points.push(fx::vec3(p.x, p.y, h));
+            let shade = 0.35 + 0.45 * (h - low) / span;
+            let (red, green, blue) = match world.terrain.patch_at(p) {
+                Some(patch) => {
+                    let (r, g, b) = traction_colour(patch.traction);
+                    (0.5 * (shade + r), 0.5 * (shade + g), 0.5 * (shade + b))
+                }
+                None => (shade, shade, shade + 0.05),
+            };
+            colors.push(fx::color(red, green, blue, 1.0));
+        }
+    }
+    let mut indices = Vec::with_capacity((rows - 1) * (columns - 1) * 6);
+    for r in 0..rows - 1 {
+        for c in 0..columns - 1 {
+            let (a, b) = (r * columns + c, r * columns + c + 1);
+            let (d, e) = (a + columns, b + columns);
+            indices.extend([a, b, e, a, e, d]);
+        }
+    }
+    let triangles = json!({
+        "pose": fx::pose(fx::vec3(0.0, 0.0, 0.0), fx::quat(0.0, 0.0, 0.0, 1.0)),
+        "points": points, "color": fx::color(0.6, 0.6, 0.65, 1.0), "colors": colors, "indices": indices
+    });
+    fx::entity(0.0, "terrain/ground", &[("triangles", vec![triangles])])
 }
 
 fn p3(v: rapier3d::prelude::Vector) -> Value {
@@ -165,7 +218,9 @@ impl McapLog {
         let mut entities = Vec::new();
         for o in &world.obstacles {
             let v = o.polygon.vertices();
-            let h = o.height;
+            // On uneven ground from the lowest ground under it to its height above the highest.
+            let (z0, high) = world.terrain.height_range_under(v);
+            let h = high + o.height;
             let n = v.len();
             let mut tris = Vec::new();
             let mut push = |a: Value, b: Value, c: Value| tris.extend([a, b, c]);
@@ -178,8 +233,8 @@ impl McapLog {
             }
             for i in 0..n {
                 let (a, b) = (v[i], v[(i + 1) % n]);
-                push(fx::vec3(a.x, a.y, 0.0), fx::vec3(b.x, b.y, 0.0), fx::vec3(b.x, b.y, h));
-                push(fx::vec3(a.x, a.y, 0.0), fx::vec3(b.x, b.y, h), fx::vec3(a.x, a.y, h));
+                push(fx::vec3(a.x, a.y, z0), fx::vec3(b.x, b.y, z0), fx::vec3(b.x, b.y, h));
+                push(fx::vec3(a.x, a.y, z0), fx::vec3(b.x, b.y, h), fx::vec3(a.x, a.y, h));
             }
             let triangles = json!({
                 "pose": fx::pose(fx::vec3(0.0, 0.0, 0.0), fx::quat(0.0, 0.0, 0.0, 1.0)),
@@ -196,22 +251,29 @@ impl McapLog {
                 &[("triangles", vec![triangles]), ("texts", vec![text])],
             ));
         }
-        // Terrain patches: flat polygons 1 mm above the ground, coloured by traction
-        // (blue: slippery, brown: grippy), with their name and numbers.
+        // Uneven ground: a mesh over the map bounds, shaded by height and tinted by the
+        // patch under each vertex.
+        if let Some(field) = &world.terrain.heightfield {
+            entities.push(ground_mesh(world, field));
+        }
+        // Terrain patches: flat polygons 1 mm above the ground (on uneven ground, the mesh
+        // shows them), coloured by traction (blue: slippery, brown: grippy), with their
+        // name and numbers.
+        let flat = world.terrain.heightfield.is_none();
         for p in &world.terrain.patches {
             let v = p.polygon.vertices();
             let mut tris = Vec::new();
             for i in 1..v.len() - 1 {
                 tris.extend([v[0], v[i], v[i + 1]].map(|q| fx::vec3(q.x, q.y, 0.001)));
             }
-            let grip = (p.traction / 2.0).clamp(0.0, 1.0);
+            let (r, g, b) = traction_colour(p.traction);
             let triangles = json!({
                 "pose": fx::pose(fx::vec3(0.0, 0.0, 0.0), fx::quat(0.0, 0.0, 0.0, 1.0)),
-                "points": tris, "color": fx::color(0.3 + 0.4 * grip, 0.5, 0.9 - 0.6 * grip, 0.35), "colors": [], "indices": []
+                "points": if flat { tris } else { Vec::new() }, "color": fx::color(r, g, b, 0.35), "colors": [], "indices": []
             });
             let centre = v.iter().fold(Vec2::ZERO, |a, &b| a + b) * (1.0 / v.len() as f64);
             let text = json!({
-                "pose": fx::pose(fx::vec3(centre.x, centre.y, 0.1), fx::quat(0.0, 0.0, 0.0, 1.0)),
+                "pose": fx::pose(fx::vec3(centre.x, centre.y, world.terrain.height_at(centre) + 0.1), fx::quat(0.0, 0.0, 0.0, 1.0)),
                 "billboard": true, "font_size": 12.0, "scale_invariant": true, "color": fx::color(1.0, 1.0, 1.0, 1.0),
                 "text": format!("{} (friction {}, traction {})", p.name, p.friction, p.traction)
             });

@@ -212,6 +212,10 @@ pub struct PhysicsBenchArgs {
     /// Repeats (the table shows each and the median).
     #[arg(long, default_value_t = 3)]
     pub repeats: usize,
+    /// Ground under the bench world: flat ice, or seeded bumps (a heightfield, as in
+    /// worlds/dunes.toml).
+    #[arg(long, value_enum, default_value = "flat")]
+    pub ground: bliss_sim::physics_bench::BenchGround,
 }
 
 #[derive(Debug, Args)]

@@ -20,8 +20,8 @@ pub fn physics_bench_command(b: PhysicsBenchArgs) -> Result<()> {
         bail!("--seconds must be > 0 and --repeats >= 1");
     }
     let robot = Arc::new(Robot::load(&b.robot)?);
-    let rows = run_physics_bench(robot.clone(), b.seconds, b.repeats)?;
-    print!("{}", physics_bench_table(&robot, &rows));
+    let rows = run_physics_bench(robot.clone(), b.ground, b.seconds, b.repeats)?;
+    print!("{}", physics_bench_table(&robot, b.ground, &rows));
     Ok(())
 }
 

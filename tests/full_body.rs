@@ -194,6 +194,44 @@ fn the_mcap_world_scene_shows_the_terrain_patches() {
     }
 }
 
+/// Foxglove sees uneven ground: the `/world` scene of a dunes episode carries the ground
+/// as an indexed triangle mesh with the world's heights (within ±6 cm, both signs), one
+/// colour per vertex, and the block standing from below the lowest ground under it.
+#[test]
+fn the_mcap_world_scene_shows_the_uneven_ground() {
+    let dir = common::scratch("fb-dunes-mcap");
+    let path = dir.join("dunes.mcap");
+    let o = common::sim(&["worlds/dunes.toml", "--mcap", path.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let bytes = std::fs::read(&path).unwrap();
+    let world = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .find(|m| m.channel.topic == "/world")
+        .expect("a /world message");
+    let v: serde_json::Value = serde_json::from_slice(&world.data).unwrap();
+    let entities = v["entities"].as_array().unwrap();
+    let ground = entities.iter().find(|e| e["id"] == "terrain/ground").expect("a ground mesh");
+    let mesh = &ground["triangles"][0];
+    let points = mesh["points"].as_array().unwrap();
+    let indices = mesh["indices"].as_array().unwrap();
+    assert!(points.len() > 1000, "{} vertices", points.len());
+    assert_eq!(mesh["colors"].as_array().unwrap().len(), points.len());
+    assert!(!indices.is_empty() && indices.len() % 3 == 0);
+    assert!(indices.iter().all(|i| (i.as_u64().unwrap() as usize) < points.len()));
+    let z: Vec<f64> = points.iter().map(|p| p["z"].as_f64().unwrap()).collect();
+    let (low, high) = z.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &h| (a.min(h), b.max(h)));
+    assert!(low < -0.01 && high > 0.01 && low >= -0.06 - 1e-9 && high <= 0.06 + 1e-9, "{low} .. {high}");
+    let block = entities.iter().find(|e| e["id"] == "obstacle/block").unwrap();
+    let block_low = block["triangles"][0]["points"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["z"].as_f64().unwrap())
+        .fold(f64::INFINITY, f64::min);
+    assert!(block_low < 0.0, "the block stands from below the ground: {block_low}");
+}
+
 #[test]
 fn stability_command_reports_each_episode() {
     let o = common::sim(&["stability", "worlds/entrapped.toml", "--episodes", "1"]);

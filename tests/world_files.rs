@@ -118,8 +118,12 @@ fn bad_terrain_and_gravity() {
     assert_mentions(&m, &["'bog'", "traction -1", "(0, 2]"]);
     let m = error_of("[[terrain.patches]]\nvertices = [[1.0, 1.0], [2.0, 1.0], [2.0, 2.0]]\nfriction = 5.0\n");
     assert_mentions(&m, &["'#0'", "friction 5"]);
-    let m = error_of("[terrain]\nheightfield = 1\n");
-    assert_mentions(&m, &["unknown field `heightfield`"]);
+    let m = error_of("[terrain.heightfield]\nheights = [[0.0, 0.1], [0.2]]\n");
+    assert_mentions(&m, &["terrain heightfield", "row 1 of heights has 1 values"]);
+    let m = error_of("[terrain.heightfield]\namplitude = 0.1\nwavelength = 2.0\nresolution = 3.0\n");
+    assert_mentions(&m, &["terrain heightfield", "resolution 3"]);
+    let m = error_of("[terrain.heightfield]\namplitude = 0.1\nwavelength = 2.0\nroughness = 3.0\n");
+    assert_mentions(&m, &["unknown field `roughness`"]);
     let m = error_of("gravity = -9.81\n");
     assert_mentions(&m, &["gravity -9.81"]);
 }
@@ -140,10 +144,13 @@ fn shipped_worlds_all_load() {
             n += 1;
         }
     }
-    assert!(n >= 15, "standard, entrapped, narrow, ten random maps and two terrain worlds; found {n}");
+    assert!(n >= 16, "standard, entrapped, narrow, ten random maps and three terrain worlds; found {n}");
     let snow = World::load(common::root().join("worlds/snowfield.toml")).unwrap();
     assert_eq!(snow.terrain.patches.len(), 2);
     assert_eq!(snow.terrain.ground_at(bliss_planner::Vec2::new(6.5, 3.0), snow.ground_friction), (0.15, 0.8));
     let enceladus = World::load(common::root().join("worlds/enceladus.toml")).unwrap();
     assert_eq!(enceladus.gravity, 0.113);
+    let dunes = World::load(common::root().join("worlds/dunes.toml")).unwrap();
+    let (low, high) = dunes.terrain.heightfield.as_ref().unwrap().range(dunes.bounds.lo(), dunes.bounds.hi());
+    assert!((high.max(-low) - 0.06).abs() < 1e-9, "{low} .. {high}");
 }

@@ -16,6 +16,17 @@
 //! Coulomb friction (the world's `ground_friction`) acts on top through rapier's contacts.
 //! The gains are capped at half of `m/dt` so the explicit force cannot overshoot in one step.
 //!
+//! Handedness: a screw's thread is a helix of angle α, tan α = lead / (2π·r) (r the
+//! segment's radius). The ground pushes on the thread normal to it, so besides the axial
+//! pull F_a it pushes sideways by h·tan α·F_a towards the segment's right (h = +1 for a
+//! right-handed thread, −1 for a left-handed one: a right-handed screw turning to drive
+//! forward sweeps its underside to the left, and the ground pushes back). Counter-handed
+//! neighbours cancel along the body. All of it acts at the centre of mass. Not modelled:
+//! the roll torque of that push about the axis (h·F_a·lead/2π, the screw's reaction
+//! torque). Applied to the rigid segment it made the segment roll like a wheel on its
+//! Coulomb contact, the wrong way (a right-handed snake went 0.23 m left in 8 s instead of
+//! right): the shell's spin, whose slip already uses up that friction, is not simulated.
+//!
 //! Traction: the threads grip only as hard as the segment presses on the ground. The
 //! force's magnitude is capped at `traction · N`, N the segment's ground normal force (from
 //! the contact impulses rapier's solver applied in the last step), so a segment that is
@@ -56,6 +67,7 @@ impl GroundContact {
 
 /// The drive force on one segment, N (world frame, in the ground's tangent plane), at
 /// most `traction · contact.normal_force` in magnitude.
+/// (`Screw::NONE` for a segment without a screw radius: no sideways push, no torque.)
 #[allow(clippy::too_many_arguments)]
 pub fn screw_force(
     params: &DriveParams,
@@ -66,6 +78,7 @@ pub fn screw_force(
     mass: f32,
     dt: f32,
     contact: GroundContact,
+    screw: Screw,
 ) -> Vector {
     let up = contact.up;
     let a = axis - up * axis.dot(up);
@@ -80,13 +93,39 @@ pub fn screw_force(
     let k_axial = (params.axial_gain as f32).min(cap);
     let k_lateral = (params.lateral_gain as f32).min(cap);
     let ground_speed = (params.efficiency * terrain * thread_speed) as f32;
-    let f = a * (k_axial * (ground_speed - velocity.dot(a))) - n * (k_lateral * velocity.dot(n));
+    let pull = k_axial * (ground_speed - velocity.dot(a));
+    let tan_helix = if screw.radius > 0.0 {
+        (params.lead / std::f64::consts::TAU) as f32 / screw.radius
+    } else {
+        0.0
+    };
+    // n is the segment's left: the thread's push goes to the right for h > 0.
+    let f = a * pull - n * (screw.hand * tan_helix * pull) - n * (k_lateral * velocity.dot(n));
     let grip = params.traction as f32 * contact.normal_force.max(0.0);
     let magnitude = f.length();
     if magnitude > grip {
         f * (grip / magnitude)
     } else {
         f
+    }
+}
+
+/// A segment's screw: handedness sign h (+1 right-handed) and radius (m; 0 for none).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Screw {
+    pub hand: f32,
+    pub radius: f32,
+}
+
+impl Screw {
+    pub const NONE: Screw = Screw { hand: 0.0, radius: 0.0 };
+
+    /// The screw of body `index` (head = 0) with radius `radius` under `params`.
+    pub fn of(params: &DriveParams, index: usize, radius: f32) -> Screw {
+        Screw {
+            hand: params.handedness.sign(index),
+            radius,
+        }
     }
 }
 
@@ -100,17 +139,17 @@ mod tests {
         let u = 0.3;
         let axis = Vector::X;
         // At rest: forward pull.
-        let f = screw_force(&p, 1.0, u, axis, Vector::ZERO, 100.0, 0.01, GroundContact::flat(1e6));
+        let f = screw_force(&p, 1.0, u, axis, Vector::ZERO, 100.0, 0.01, GroundContact::flat(1e6), Screw::NONE);
         assert!(f.x > 0.0 && f.y.abs() < 1e-6);
         // Moving at the ground speed: no axial force.
         let v = Vector::new((p.efficiency * u) as f32, 0.0, 0.0);
-        assert!(screw_force(&p, 1.0, u, axis, v, 100.0, 0.01, GroundContact::flat(1e6)).length() < 1e-5);
+        assert!(screw_force(&p, 1.0, u, axis, v, 100.0, 0.01, GroundContact::flat(1e6), Screw::NONE).length() < 1e-5);
         // Sliding sideways: pushed back.
-        let f = screw_force(&p, 1.0, 0.0, axis, Vector::new(0.0, 0.2, 0.0), 100.0, 0.01, GroundContact::flat(1e6));
+        let f = screw_force(&p, 1.0, 0.0, axis, Vector::new(0.0, 0.2, 0.0), 100.0, 0.01, GroundContact::flat(1e6), Screw::NONE);
         assert!(f.y < 0.0 && (f.y + p.lateral_gain as f32 * 0.2).abs() < 1e-4);
         // Vertical axis: no drive.
         assert_eq!(
-            screw_force(&p, 1.0, u, Vector::Z, Vector::ZERO, 1.0, 0.01, GroundContact::flat(1e6)),
+            screw_force(&p, 1.0, u, Vector::Z, Vector::ZERO, 1.0, 0.01, GroundContact::flat(1e6), Screw::NONE),
             Vector::ZERO
         );
     }
@@ -121,7 +160,7 @@ mod tests {
             lateral_gain: 1e6,
             ..Default::default()
         };
-        let f = screw_force(&p, 1.0, 0.0, Vector::X, Vector::new(0.0, 1.0, 0.0), 1.0, 0.01, GroundContact::flat(1e6));
+        let f = screw_force(&p, 1.0, 0.0, Vector::X, Vector::new(0.0, 1.0, 0.0), 1.0, 0.01, GroundContact::flat(1e6), Screw::NONE);
         // cap = 0.5 · m/dt = 50 N per m/s.
         assert!((f.y + 50.0).abs() < 1e-3, "{f:?}");
     }
@@ -129,18 +168,18 @@ mod tests {
     #[test]
     fn the_force_is_capped_by_traction_times_the_normal_force() {
         let p = DriveParams::default();
-        let unloaded = screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, 100.0, 0.01, GroundContact::flat(1e6));
+        let unloaded = screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, 100.0, 0.01, GroundContact::flat(1e6), Screw::NONE);
         // A light load: the pull is cut to traction · N, in the same direction.
         let n = 2.0;
-        let light = screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, 100.0, 0.01, GroundContact::flat(n));
+        let light = screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, 100.0, 0.01, GroundContact::flat(n), Screw::NONE);
         let grip = p.traction as f32 * n;
         assert!(unloaded.length() > grip, "the test needs a pull above the grip");
         assert!((light.length() - grip).abs() < 1e-5, "{light:?}");
         assert!((light.normalize() - unloaded.normalize()).length() < 1e-6);
         // Lifted off the ground: nothing.
-        assert_eq!(screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, 100.0, 0.01, GroundContact::flat(0.0)), Vector::ZERO);
+        assert_eq!(screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, 100.0, 0.01, GroundContact::flat(0.0), Screw::NONE), Vector::ZERO);
         // Below the grip the slip law is unchanged.
-        assert_eq!(screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, 100.0, 0.01, GroundContact::flat(1e3)), unloaded);
+        assert_eq!(screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, 100.0, 0.01, GroundContact::flat(1e3), Screw::NONE), unloaded);
     }
 
     /// On ground tilted about y (normal leaning towards −x), a level axis is lifted into
@@ -152,10 +191,31 @@ mod tests {
         let theta = 0.2f32;
         let up = Vector::new(-theta.sin(), 0.0, theta.cos());
         let contact = GroundContact { normal_force: 1e6, up };
-        let f = screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, 100.0, 0.01, contact);
+        let f = screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, 100.0, 0.01, contact, Screw::NONE);
         assert!(f.dot(up).abs() < 1e-4, "in the tangent plane: {f:?}");
         assert!((f.z / f.x - theta.tan()).abs() < 1e-5, "uphill along the surface: {f:?}");
-        let flat = screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, 100.0, 0.01, GroundContact::flat(1e6));
+        let flat = screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, 100.0, 0.01, GroundContact::flat(1e6), Screw::NONE);
         assert!((f.length() - flat.length()).abs() < 1e-3);
+    }
+
+    /// A right-handed thread driving forward is pushed to the right by tan α of its pull, a
+    /// left-handed one to the left; `alternating` gives neighbours opposite hands.
+    #[test]
+    fn handedness_pushes_sideways_by_the_helix_tangent() {
+        use crate::robot::params::Handedness;
+        let p = DriveParams::default();
+        let r = 0.055;
+        assert_eq!(Screw::of(&p, 0, r).hand, 1.0);
+        assert_eq!(Screw::of(&p, 1, r).hand, -1.0, "alternating: the second screw is left-handed");
+        let same = DriveParams { handedness: Handedness::Right, ..p.clone() };
+        assert_eq!(Screw::of(&same, 1, r).hand, 1.0);
+        let push = |screw: Screw| screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, 100.0, 0.01, GroundContact::flat(1e6), screw);
+        let plain = push(Screw::NONE);
+        let right = push(Screw::of(&p, 0, r));
+        let tan_helix = (0.06 / (std::f64::consts::TAU * 0.055)) as f32;
+        assert!((right.x - plain.x).abs() < 1e-5);
+        assert!(right.y < 0.0 && (right.y + tan_helix * plain.x).abs() < 1e-3, "pushed right: {right:?}");
+        let left = push(Screw::of(&p, 1, r));
+        assert!((left.y + right.y).abs() < 1e-5);
     }
 }

@@ -29,7 +29,7 @@ use self::monitor::{check_sane, ContactMonitor};
 use self::odometry::Odometry;
 use crate::plant::{Collision, MoveResult, PhysicsStats, Plant, PlantError, ScanResult};
 use crate::recording::McapLog;
-use crate::robot::Robot;
+use crate::robot::{Robot, ShapeKind};
 
 /// One physics snapshot of the robot for loggers: true poses of all bodies.
 pub struct BodySnapshot<'a> {
@@ -68,6 +68,8 @@ pub struct FullBodyPlant {
     link_names: Vec<String>,
     /// Junction spacing along the body, m.
     spacing: f64,
+    /// Screw radius of each body (its largest round shape), m.
+    screw_radii: Vec<f32>,
     episode: Option<Episode>,
     stats: PhysicsStats,
     log: Option<McapLog>,
@@ -150,9 +152,26 @@ impl FullBodyPlant {
         } else {
             (anchors[0] - m.bodies[0].pose.translation).length() as f64 * 2.0
         };
+        // A segment's screw radius: its largest round shape (0 without one: no sideways
+        // push, force at the centre of mass).
+        let screw_radii = m
+            .bodies
+            .iter()
+            .map(|b| {
+                b.shapes
+                    .iter()
+                    .map(|s| match s.kind {
+                        ShapeKind::Cylinder { radius, .. } | ShapeKind::Capsule { radius, .. } => radius,
+                        ShapeKind::Sphere { radius } => radius,
+                        ShapeKind::Box { .. } => 0.0,
+                    })
+                    .fold(0.0f32, f32::max)
+            })
+            .collect();
         Self {
             robot,
             link_names,
+            screw_radii,
             spacing,
             episode: None,
             stats: PhysicsStats::default(),
@@ -279,7 +298,7 @@ impl FullBodyPlant {
         // `drive.contact_tolerance` (rapier also keeps speculative points up to its
         // prediction distance, about 2 cm, above the ground: those do not push).
         // The grip is traction × the normal force of the last step.
-        for b in &ep.scene.bodies {
+        for (i, b) in ep.scene.bodies.iter().enumerate() {
             let contact = ground_contact(&ep.scene, b, drive_params.contact_tolerance);
             let rb = &mut ep.scene.physics.bodies[b.body];
             rb.reset_forces(false);
@@ -293,7 +312,8 @@ impl FullBodyPlant {
                     normal_force: contact.normal_force * bite as f32,
                     ..contact
                 };
-                let f = drive::screw_force(drive_params, terrain, u, axis, rb.linvel(), rb.mass(), dt as f32, grip);
+                let screw = drive::Screw::of(drive_params, i, self.screw_radii[i]);
+                let f = drive::screw_force(drive_params, terrain, u, axis, rb.linvel(), rb.mass(), dt as f32, grip, screw);
                 rb.add_force(f, true);
             }
         }

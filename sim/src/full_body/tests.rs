@@ -489,3 +489,28 @@ fn bumpy_ground_slows_the_snake_and_grows_its_drift() {
     assert!(bumpy < 0.97 * flat, "bumps {bumpy} m vs flat {flat} m");
     assert!(bumpy_error > flat_error + 0.02, "odometry error {bumpy_error} m on bumps vs {flat_error} m flat");
 }
+
+/// Handedness: with every screw right-handed the snake is pushed to its right and crabs
+/// sideways (3.4 cm in 8 s, against the threads' lateral resistance) while its odometry,
+/// which knows nothing of it, sees a straight line; with alternating hands (the default)
+/// the pushes cancel along the body.
+#[test]
+fn same_handed_screws_crab_sideways_and_alternating_ones_do_not() {
+    let sideways = |handedness: crate::robot::params::Handedness| {
+        let mut robot = (*eels()).clone();
+        robot.params.drive.handedness = handedness;
+        let mut plant = FullBodyPlant::new(Arc::new(robot));
+        plant.reset(&open_world(), 3).unwrap();
+        let y0 = plant.truth().y;
+        drive_straight(&mut plant, 4, 2.0);
+        (plant.truth().y - y0, (plant.estimate() - plant.truth()).norm())
+    };
+    use crate::robot::params::Handedness;
+    let (alternating, alternating_error) = sideways(Handedness::Alternating);
+    let (right, right_error) = sideways(Handedness::Right);
+    let (left, _) = sideways(Handedness::Left);
+    assert!(right < alternating - 0.02, "right-handed: {right} m sideways vs alternating {alternating} m");
+    assert!(left > alternating + 0.02, "left-handed: {left} m sideways vs alternating {alternating} m");
+    assert!(alternating.abs() < 0.01, "alternating hands cancel: {alternating} m");
+    assert!(right_error > alternating_error + 0.01, "odometry error {right_error} vs {alternating_error} m");
+}

@@ -75,6 +75,33 @@ pub struct DriveParams {
     /// into ice or packed snow; at Earth gravity it binds only in hard pushes, at
     /// Enceladus's 0.113 m/s² it limits every start and turn).
     pub traction: f64,
+    /// Thread handedness along the body, head first: `alternating` (default: right-handed
+    /// head, then left, right, …, so neighbouring screws' sideways pushes and roll torques
+    /// cancel, as counter-rotating screw pairs do; **unsourced** for EELS), `right` or
+    /// `left` (every screw the same: the snake crabs sideways and rolls).
+    pub handedness: Handedness,
+}
+
+/// Thread handedness of the screws along the body.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Handedness {
+    #[default]
+    Alternating,
+    Right,
+    Left,
+}
+
+impl Handedness {
+    /// +1 for a right-handed screw on body `index` (head = 0), −1 for a left-handed one.
+    pub fn sign(self, index: usize) -> f32 {
+        match self {
+            Handedness::Right => 1.0,
+            Handedness::Left => -1.0,
+            Handedness::Alternating if index % 2 == 0 => 1.0,
+            Handedness::Alternating => -1.0,
+        }
+    }
 }
 
 impl Default for DriveParams {
@@ -88,6 +115,7 @@ impl Default for DriveParams {
             lateral_gain: 45.0,
             contact_tolerance: 0.01,
             traction: 0.6,
+            handedness: Handedness::Alternating,
         }
     }
 }

@@ -36,6 +36,24 @@ pub struct CalibrationSpec {
     pub gravity: f64,
     /// Coulomb friction of that ground (`World::ground_friction`).
     pub ground_friction: f64,
+    /// A world whose ground (terrain, gravity, friction) the legs drive on instead, from its
+    /// start, with its obstacles removed (`None`: open ground with the two fields above).
+    #[serde(skip)]
+    pub ground: Option<World>,
+    /// That world's name, for the record.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ground_world: Option<String>,
+}
+
+impl CalibrationSpec {
+    /// The legs on `world`'s ground (its terrain, gravity and friction).
+    pub fn on_world(mut self, world: &World) -> Self {
+        self.gravity = world.gravity;
+        self.ground_friction = world.ground_friction;
+        self.ground_world = Some(world.name.clone());
+        self.ground = Some(world.clone());
+        self
+    }
 }
 
 impl Default for CalibrationSpec {
@@ -47,6 +65,8 @@ impl Default for CalibrationSpec {
             seed: 0,
             gravity: bliss_planner::world::DEFAULT_GRAVITY,
             ground_friction: bliss_planner::world::DEFAULT_GROUND_FRICTION,
+            ground: None,
+            ground_world: None,
         }
     }
 }
@@ -115,9 +135,25 @@ pub fn open_ground(gravity: f64, ground_friction: f64) -> Result<World, bliss_pl
     World::from_spec(spec, "<calibration ground>")
 }
 
+/// The world a leg drives in: open ground, or the given world's ground without its
+/// obstacles, its bounds grown by the farthest a leg can drive (plus 5 m) so that the leg
+/// stays on its heightfield (a generated one continues its bumps there, a grid its edge
+/// heights; patches stay where they are).
+pub fn leg_world(robot: &Robot, spec: &CalibrationSpec) -> Result<World, PlantError> {
+    let Some(world) = &spec.ground else {
+        return open_ground(spec.gravity, spec.ground_friction).map_err(|e| PlantError::InvalidStart(e.to_string()));
+    };
+    let mut w = world.clone();
+    w.obstacles.clear();
+    let reach = robot.planner_config(&w.planner).max_speed * spec.leg_time + 5.0;
+    w.bounds.min = [w.start.x.min(w.bounds.min[0]) - reach, w.start.y.min(w.bounds.min[1]) - reach];
+    w.bounds.max = [w.start.x.max(w.bounds.max[0]) + reach, w.start.y.max(w.bounds.max[1]) + reach];
+    Ok(w)
+}
+
 /// (time since scan, along error, cross error) after every step of one leg.
 fn drive_leg(robot: &Arc<Robot>, seed: u64, spec: &CalibrationSpec) -> Result<Vec<(f64, f64, f64)>, PlantError> {
-    let world = open_ground(spec.gravity, spec.ground_friction).map_err(|e| PlantError::InvalidStart(e.to_string()))?;
+    let world = leg_world(robot, spec)?;
     let cfg = robot.planner_config(&world.planner);
     let step_time = cfg.step_time;
     let step_len = cfg.max_speed * step_time;
@@ -240,14 +276,13 @@ mod tests {
         assert!(b > 0.0);
     }
 
-    /// The legs drive on the ground they are given. On Earth's ice about half of the
-    /// squared blind error comes from the modelled sources (mostly the terrain factor);
-    /// at Enceladus's gravity the body presses on the ground with 1/87 of its weight (the
-    /// screws' grip and the ground friction shrink with it) and the odometry's
-    /// Earth-calibrated speed factor no longer holds: the error grows faster than
-    /// linearly (here 1.6 m against 0.8 m after 60 s) and most of it stays with every
-    /// modelled source off (it comes from the physics). Fails if the legs ignore the
-    /// ground they are given.
+    /// The legs drive on the ground they are given. With the terrain factor small (its
+    /// default 1 %), on Earth's ice most of the blind error comes from the physics (slip
+    /// in turns against the odometry's fixed speed factor): switching every modelled
+    /// source off leaves most of it. At Enceladus's gravity the body presses on the ground
+    /// with 1/87 of its weight (the screws' grip and the ground friction shrink with it),
+    /// and the error grows faster with the modelled sources on or off. Fails if the legs
+    /// ignore the ground they are given.
     #[test]
     fn at_low_gravity_the_drift_comes_from_the_physics() {
         use crate::drift_sources::{without, DriftSource};
@@ -265,11 +300,10 @@ mod tests {
         };
         let (earth_on, earth_off) = (along_at_end(&robot, 9.81), along_at_end(&quiet, 9.81));
         let (low_on, low_off) = (along_at_end(&robot, 0.113), along_at_end(&quiet, 0.113));
-        // Measured (6 legs of 60 s): Earth 0.58 of 0.80 m left, g = 0.113 1.42 of 1.59 m.
-        let (earth_left, low_left) = (earth_off / earth_on, low_off / low_on);
-        assert!(earth_left < 0.8, "Earth: {earth_off} m without the modelled sources, {earth_on} m with");
-        assert!(low_left > earth_left + 0.1, "g = 0.113: {low_off} m without, {low_on} m with; Earth keeps {earth_left}");
+        // Measured (6 legs of 60 s): Earth 0.567 of 0.580 m left with every source off.
+        assert!(earth_off > 0.8 * earth_on, "Earth: {earth_off} m without the modelled sources, {earth_on} m with");
         assert!(low_on > 1.5 * earth_on, "blind error after 60 s: {low_on} m at g = 0.113, {earth_on} m on Earth");
+        assert!(low_off > 1.5 * earth_off, "the physics alone: {low_off} m at g = 0.113, {earth_off} m on Earth");
         assert!(open_ground(0.0, 0.1).is_err() && open_ground(0.113, 3.0).is_err());
         assert!(open_ground(f64::NAN, 0.1).unwrap_err().to_string().contains("gravity NaN"));
     }
@@ -288,5 +322,27 @@ mod tests {
         assert_eq!(v["planner"]["sigma_rate"].as_float(), Some(0.01235));
         assert!(text.contains("sigma_rate = 0.01235 # calibrated at g = 0.113 m/s²"), "{text}");
         std::fs::remove_dir_all(&dir).ok();
+    }
+
+    /// Calibration on a world's ground: the legs drive from its start over its terrain
+    /// (its obstacles gone, its bounds grown so a leg stays on its heightfield), and over
+    /// bumps the odometry error grows faster than on flat ice with the same legs.
+    #[test]
+    fn calibration_drives_on_the_ground_of_a_given_world() {
+        let robot = crate::full_body::tests::eels();
+        let dunes = World::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../worlds/dunes.toml")).unwrap();
+        let base = CalibrationSpec {
+            legs: 4,
+            leg_time: 30.0,
+            ..Default::default()
+        };
+        let on_dunes = base.clone().on_world(&dunes);
+        let w = leg_world(&robot, &on_dunes).unwrap();
+        assert!(w.obstacles.is_empty() && w.start == dunes.start && w.terrain == dunes.terrain);
+        assert!(w.bounds.min[0] < dunes.bounds.min[0] - 10.0 && w.bounds.max[1] > dunes.bounds.max[1] + 10.0);
+        let flat = run_calibration(robot.clone(), &base).unwrap();
+        let bumpy = run_calibration(robot, &on_dunes).unwrap();
+        let (f, b) = (flat.bins.last().unwrap().sigma, bumpy.bins.last().unwrap().sigma);
+        assert!(b > 1.1 * f, "after 30 s: {b} m on the dunes vs {f} m on flat ice");
     }
 }

@@ -60,8 +60,12 @@ pub struct DriveParams {
     /// Fraction of the thread speed the screw carries into the ground on nominal ice.
     /// Default 0.9.
     pub efficiency: f64,
-    /// Relative spread of the efficiency between episodes (unknown terrain), 1σ.
-    /// Default 0.05.
+    /// Relative spread of the efficiency between episodes, 1σ: what stays unknown of the
+    /// ground after the odometry's slip calibration. Default 0.01. Small on purpose: a
+    /// robot calibrates its slip on its ground, and ground that differs from place to
+    /// place belongs in the world file (`[terrain]` patches, slope, heightfield), where
+    /// the drift then comes from where the robot drives; at the former 0.05 this one
+    /// number per episode was half of the squared drift on flat ice.
     pub efficiency_spread: f64,
     /// Axial traction gain: N per m/s of slip, per segment. Default 25.
     pub axial_gain: f64,
@@ -110,7 +114,7 @@ impl Default for DriveParams {
             lead: 0.06,
             max_screw_rate: 50.0,
             efficiency: 0.9,
-            efficiency_spread: 0.05,
+            efficiency_spread: 0.01,
             axial_gain: 25.0,
             lateral_gain: 45.0,
             contact_tolerance: 0.01,

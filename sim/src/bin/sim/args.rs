@@ -142,6 +142,11 @@ pub struct CalibrateArgs {
     /// Coulomb friction of that ground (ice: 0.1).
     #[arg(long, default_value_t = bliss_planner::world::DEFAULT_GROUND_FRICTION)]
     pub ground_friction: f64,
+    /// Drive the legs on this world's ground instead (its terrain: slope, heightfield,
+    /// patches; its gravity and friction), from its start, its obstacles removed; overrides
+    /// --gravity and --ground-friction.
+    #[arg(long, conflicts_with_all = ["gravity", "ground_friction"])]
+    pub world: Option<std::path::PathBuf>,
     /// Write the fitted σ_scan and σ_rate into the robot file's [planner] table.
     #[arg(long)]
     pub write: bool,

@@ -185,17 +185,28 @@ pub fn calibrate_command(a: CalibrateArgs) -> Result<()> {
     // The ground is validated like a world file's.
     bliss_sim::calibrate::open_ground(a.gravity, a.ground_friction)
         .map_err(|e| anyhow::anyhow!("--gravity {} / --ground-friction {}: {e}", a.gravity, a.ground_friction))?;
-    let spec = CalibrationSpec {
+    let world = a.world.as_ref().map(World::load).transpose()?;
+    let mut spec = CalibrationSpec {
         legs: a.legs,
         leg_time: a.leg_time,
         turn_sigma: a.turn_sigma,
         seed: a.seed,
         gravity: a.gravity,
         ground_friction: a.ground_friction,
+        ..Default::default()
     };
+    if let Some(w) = &world {
+        spec = spec.on_world(w);
+    }
     eprintln!(
-        "calibrating {}: {} blind legs of {} s (heading random walk {} rad per step) at g = {} m/s², friction {}",
-        robot.name, spec.legs, spec.leg_time, spec.turn_sigma, spec.gravity, spec.ground_friction
+        "calibrating {}: {} blind legs of {} s (heading random walk {} rad per step) at g = {} m/s², friction {}{}",
+        robot.name,
+        spec.legs,
+        spec.leg_time,
+        spec.turn_sigma,
+        spec.gravity,
+        spec.ground_friction,
+        world.as_ref().map_or(String::new(), |w| format!(", on the ground of '{}' from its start (obstacles removed)", w.name))
     );
     let c = run_calibration(robot.clone(), &spec)?;
     print!("{}", calibration_table(&c));
@@ -214,12 +225,13 @@ pub fn calibrate_command(a: CalibrateArgs) -> Result<()> {
         print!("{}", bliss_sim::drift_sources::ablation_table(&rows, &times));
     }
     if a.write {
-        let on_earth_ice = a.gravity == bliss_planner::world::DEFAULT_GRAVITY
+        let on_earth_ice = world.is_none()
+            && a.gravity == bliss_planner::world::DEFAULT_GRAVITY
             && a.ground_friction == bliss_planner::world::DEFAULT_GROUND_FRICTION;
-        let note = format!(
-            "calibrated at g = {} m/s², ground friction {}",
-            a.gravity, a.ground_friction
-        );
+        let note = match &world {
+            Some(w) => format!("calibrated on the ground of world '{}'", w.name),
+            None => format!("calibrated at g = {} m/s², ground friction {}", a.gravity, a.ground_friction),
+        };
         write_planner_model(Path::new(&a.robot), c.sigma_scan, c.sigma_rate, (!on_earth_ice).then_some(note.as_str()))?;
         println!("wrote the fit into [planner] of {}", a.robot.display());
     }

@@ -37,16 +37,19 @@ pub fn convergence_command(a: ConvergenceArgs) -> Result<()> {
     let spec = ConvergenceSpec {
         dts: a.dts.clone(),
         iterations: a.iterations.clone(),
-        legs: CalibrationSpec {
-            legs: a.legs,
-            leg_time: a.leg_time,
-            turn_sigma: a.turn_sigma,
-            seed: a.seed,
-            // The blind legs drive on the given world's ground.
-            gravity: world.as_ref().map_or(bliss_planner::world::DEFAULT_GRAVITY, |w| w.gravity),
-            ground_friction: world
-                .as_ref()
-                .map_or(bliss_planner::world::DEFAULT_GROUND_FRICTION, |w| w.ground_friction),
+        legs: {
+            let legs = CalibrationSpec {
+                legs: a.legs,
+                leg_time: a.leg_time,
+                turn_sigma: a.turn_sigma,
+                seed: a.seed,
+                ..Default::default()
+            };
+            // The blind legs drive on the given world's ground (terrain, gravity, friction).
+            match &world {
+                Some(w) => legs.on_world(w),
+                None => legs,
+            }
         },
         world,
         episodes: a.episodes,

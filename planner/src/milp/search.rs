@@ -66,6 +66,10 @@ pub struct StageLog {
     pub wall_time: f64,
 }
 
+/// A stage with an incumbent of its scan count is solved at once on its cap when the cap
+/// is at most this many steps above the move bound's floor (else it deepens from the floor).
+const CAP_SOLVE_STEPS: usize = 3;
+
 /// Longest plan with `scans` scans that can still match `objective`: at most
 /// (objective − scans·T_scan)/Δt moves.
 pub fn steps_to_beat(cfg: &crate::config::PlannerConfig, objective: f64, scans: usize) -> usize {
@@ -450,11 +454,14 @@ fn staged(mut s: Search, n_full: usize) -> Result<SearchOutcome, PlannerError> {
                 continue;
             }
         }
-        // Deepen from the bottom even with an incumbent of this scan count: a solve at the
-        // cap (the incumbent as its start) has to close the gap over every longer plan,
-        // which measured slower than proving the short horizons infeasible (random-05,
-        // point mass: 79.6 s at the cap vs 22 s deepening).
-        let mut n_try = (scans + moves_lo).min(n);
+        // With an incumbent of this scan count within `CAP_SOLVE_STEPS` of the floor, one
+        // solve at the cap (the incumbent as its start) beats proving each shorter horizon
+        // infeasible (narrow, point mass: 1.9 s against 8.5 s deepening over N = 40, 41,
+        // 43); farther away the cap solve has to close the gap over every longer plan
+        // (random-05, point mass: 79.6 s at the cap against 18 s deepening). Deepen then.
+        let bottom = (scans + moves_lo).min(n);
+        let incumbent_here = s.best.as_ref().is_some_and(|p| p.scans() == scans);
+        let mut n_try = if incumbent_here && n - bottom <= CAP_SOLVE_STEPS { n } else { bottom };
         let mut grow = 1;
         loop {
             let outcome = s.solve(n_try, ScanCount::Exactly(scans))?;

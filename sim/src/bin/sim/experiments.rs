@@ -232,7 +232,13 @@ pub fn calibrate_command(a: CalibrateArgs) -> Result<()> {
             Some(w) => format!("calibrated on the ground of world '{}'", w.name),
             None => format!("calibrated at g = {} m/s², ground friction {}", a.gravity, a.ground_friction),
         };
-        write_planner_model(Path::new(&a.robot), c.sigma_scan, c.sigma_rate, (!on_earth_ice).then_some(note.as_str()))?;
+        // σ just after a scan is at least the scan's own noise (a fit through 0 would give
+        // a robot file the validation refuses).
+        let sigma_scan = c.sigma_scan.max(robot.params.scan.position_sigma);
+        if sigma_scan > c.sigma_scan {
+            println!("σ_scan raised to the scan's position noise, {sigma_scan} m");
+        }
+        write_planner_model(Path::new(&a.robot), sigma_scan, c.sigma_rate, (!on_earth_ice).then_some(note.as_str()))?;
         println!("wrote the fit into [planner] of {}", a.robot.display());
     }
     Ok(())

@@ -171,6 +171,17 @@ fn sim_runs_one_full_body_episode_by_default_and_its_mcap_reads_back() {
     );
 }
 
+/// The `/world` SceneUpdate of an MCAP file, as JSON.
+fn world_scene(path: &std::path::Path) -> serde_json::Value {
+    let bytes = std::fs::read(path).unwrap();
+    let world = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .find(|m| m.channel.topic == "/world")
+        .expect("a /world message");
+    serde_json::from_slice(&world.data).unwrap()
+}
+
 /// Foxglove sees the terrain: the `/world` scene of a snowfield episode carries one entity
 /// per patch, its polygon and a label with its numbers.
 #[test]
@@ -179,13 +190,7 @@ fn the_mcap_world_scene_shows_the_terrain_patches() {
     let path = dir.join("snow.mcap");
     let o = common::sim(&["worlds/snowfield.toml", "--mcap", path.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let bytes = std::fs::read(&path).unwrap();
-    let world = mcap::MessageStream::new(&bytes)
-        .unwrap()
-        .map(|m| m.unwrap())
-        .find(|m| m.channel.topic == "/world")
-        .expect("a /world message");
-    let v: serde_json::Value = serde_json::from_slice(&world.data).unwrap();
+    let v = world_scene(&path);
     let entities = v["entities"].as_array().unwrap();
     for (id, label) in [("terrain/soft snow", "traction 0.8"), ("terrain/regolith", "traction 1.2")] {
         let e = entities.iter().find(|e| e["id"] == id).unwrap_or_else(|| panic!("no entity {id}"));
@@ -203,13 +208,7 @@ fn the_mcap_world_scene_shows_the_uneven_ground() {
     let path = dir.join("dunes.mcap");
     let o = common::sim(&["worlds/dunes.toml", "--mcap", path.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let bytes = std::fs::read(&path).unwrap();
-    let world = mcap::MessageStream::new(&bytes)
-        .unwrap()
-        .map(|m| m.unwrap())
-        .find(|m| m.channel.topic == "/world")
-        .expect("a /world message");
-    let v: serde_json::Value = serde_json::from_slice(&world.data).unwrap();
+    let v = world_scene(&path);
     let entities = v["entities"].as_array().unwrap();
     let ground = entities.iter().find(|e| e["id"] == "terrain/ground").expect("a ground mesh");
     let mesh = &ground["triangles"][0];

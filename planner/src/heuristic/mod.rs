@@ -254,11 +254,9 @@ vertices = [[3.5, 3.5], [6.5, 3.5], [6.5, 6.5], [3.5, 6.5]]
         assert!(verify_plan(&w, &plan).is_valid());
     }
 
-    /// A wall with a 0.6 m gap 6 m out: blind all the way, σ at the gap is too large, so
-    /// no single-scan plan exists; the two-scan family scans before the gap.
-    #[test]
-    fn scans_before_a_narrow_gap() {
-        let w = World::from_toml_str(
+    /// A wall across the way with a 0.6 m gap 6 m out (shared with the schedule's tests).
+    pub(crate) fn narrow_gap_world() -> World {
+        World::from_toml_str(
             r#"name = "gap"
 start = [0.0, 0.0]
 goal = [8.0, 0.0]
@@ -270,7 +268,14 @@ vertices = [[6.0, -3.0], [6.5, -3.0], [6.5, -0.3], [6.0, -0.3]]
 "#,
             "gap",
         )
-        .unwrap();
+        .unwrap()
+    }
+
+    /// The narrow gap: blind all the way, σ at the gap is too large, so no single-scan
+    /// plan exists; the two-scan family scans before the gap.
+    #[test]
+    fn scans_before_a_narrow_gap() {
+        let w = narrow_gap_world();
         let b = Belief::scanned_at(w.start);
         assert!(single_scan_plan(&w, &b, 0.49, 60).is_none());
         let plan = multi_scan_plan(&w, &b, 0.49, 60, 2).expect("a two-scan plan");

@@ -188,17 +188,7 @@ mod tests {
     /// two-scan family.
     #[test]
     fn schedules_a_scan_before_a_narrow_gap() {
-        let w = world(
-            r#"name = "gap"
-start = [0.0, 0.0]
-goal = [8.0, 0.0]
-bounds = { min = [-1.0, -3.0], max = [9.0, 3.0] }
-[[obstacles]]
-vertices = [[6.0, 0.3], [6.5, 0.3], [6.5, 3.0], [6.0, 3.0]]
-[[obstacles]]
-vertices = [[6.0, -3.0], [6.5, -3.0], [6.5, -0.3], [6.0, -0.3]]
-"#,
-        );
+        let w = super::super::tests::narrow_gap_world();
         let b = Belief::scanned_at(w.start);
         let plan = scheduled_plan(&w, &b, 0.49, 60).expect("a scheduled plan");
         assert!(verify_plan(&w, &plan).is_valid());

@@ -503,7 +503,7 @@ fn same_handed_screws_crab_sideways_and_alternating_ones_do_not() {
         plant.reset(&open_world(), 3).unwrap();
         let y0 = plant.truth().y;
         drive_straight(&mut plant, 4, 2.0);
-        (plant.truth().y - y0, (plant.estimate() - plant.truth()).norm())
+        (plant.truth().y - y0, plant.estimate().y - plant.truth().y)
     };
     use crate::robot::params::Handedness;
     let (alternating, alternating_error) = sideways(Handedness::Alternating);
@@ -512,5 +512,6 @@ fn same_handed_screws_crab_sideways_and_alternating_ones_do_not() {
     assert!(right < alternating - 0.02, "right-handed: {right} m sideways vs alternating {alternating} m");
     assert!(left > alternating + 0.02, "left-handed: {left} m sideways vs alternating {alternating} m");
     assert!(alternating.abs() < 0.01, "alternating hands cancel: {alternating} m");
-    assert!(right_error > alternating_error + 0.01, "odometry error {right_error} vs {alternating_error} m");
+    // Same seed, same gyro: the cross-track estimate error grows by the crab.
+    assert!(right_error > alternating_error + 0.02, "cross-track error {right_error} vs {alternating_error} m");
 }

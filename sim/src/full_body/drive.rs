@@ -14,7 +14,13 @@
 //! moves at the thread's ground speed; the lateral term is the threads' resistance to being
 //! dragged sideways, which makes the body follow its head like a train on rails. Ground
 //! Coulomb friction (the world's `ground_friction`) acts on top through rapier's contacts.
-//! The gains are capped at half of `m/dt` so the explicit force cannot overshoot in one step.
+//!
+//! Independent of the time step: the force is applied explicitly, once per step of `dt`,
+//! so each gain k enters as the exact one-step response of m·v̇ = −k·v (the slip decays
+//! by e^(−k·dt/m) per step, as it would in continuous time), i.e. as the effective gain
+//! k_dt = (m/dt)·(1 − e^(−k·dt/m)). It equals k when k·dt/m is small, never overshoots
+//! (k_dt·dt/m < 1, where a plain k would oscillate or blow up), and gives the same slip
+//! after the same time whatever dt is.
 //!
 //! Handedness: a screw's thread is a helix of angle α, tan α = lead / (2π·r) (r the
 //! segment's radius). The ground pushes on the thread normal to it, so besides the axial
@@ -89,9 +95,8 @@ pub fn screw_force(
     }
     let a = a / len;
     let n = up.cross(a);
-    let cap = 0.5 * mass / dt;
-    let k_axial = (params.axial_gain as f32).min(cap);
-    let k_lateral = (params.lateral_gain as f32).min(cap);
+    let k_axial = step_gain(params.axial_gain, mass, dt);
+    let k_lateral = step_gain(params.lateral_gain, mass, dt);
     let ground_speed = (params.efficiency * terrain * thread_speed) as f32;
     let pull = k_axial * (ground_speed - velocity.dot(a));
     let tan_helix = if screw.radius > 0.0 {
@@ -108,6 +113,17 @@ pub fn screw_force(
     } else {
         f
     }
+}
+
+/// The gain that, applied explicitly for one step of `dt` to a body of `mass`, shrinks a
+/// velocity error exactly as the continuous law m·v̇ = −`gain`·v does over `dt`:
+/// (m/dt)·(1 − e^(−gain·dt/m)), N per m/s (0 for a massless body).
+pub fn step_gain(gain: f64, mass: f32, dt: f32) -> f32 {
+    let (m, dt) = (mass as f64, dt as f64);
+    if m <= 0.0 || dt <= 0.0 {
+        return 0.0;
+    }
+    (m / dt * -(-gain * dt / m).exp_m1()) as f32
 }
 
 /// A segment's screw: handedness sign h (+1 right-handed) and radius (m; 0 for none).
@@ -146,7 +162,8 @@ mod tests {
         assert!(screw_force(&p, 1.0, u, axis, v, 100.0, 0.01, GroundContact::flat(1e6), Screw::NONE).length() < 1e-5);
         // Sliding sideways: pushed back.
         let f = screw_force(&p, 1.0, 0.0, axis, Vector::new(0.0, 0.2, 0.0), 100.0, 0.01, GroundContact::flat(1e6), Screw::NONE);
-        assert!(f.y < 0.0 && (f.y + p.lateral_gain as f32 * 0.2).abs() < 1e-4);
+        assert!(f.y < 0.0 && (f.y + step_gain(p.lateral_gain, 100.0, 0.01) * 0.2).abs() < 1e-4);
+        assert!((step_gain(p.lateral_gain, 100.0, 0.01) / p.lateral_gain as f32 - 1.0).abs() < 0.01);
         // Vertical axis: no drive.
         assert_eq!(
             screw_force(&p, 1.0, u, Vector::Z, Vector::ZERO, 1.0, 0.01, GroundContact::flat(1e6), Screw::NONE),
@@ -154,15 +171,29 @@ mod tests {
         );
     }
 
+    /// The slip left after a fixed time is the continuous law's, e^(−k·T/m), at any dt, even
+    /// for a gain far above m/dt (where an explicit k overshoots and diverges).
     #[test]
-    fn gains_are_capped_for_light_segments() {
-        let p = DriveParams {
-            lateral_gain: 1e6,
-            ..Default::default()
-        };
-        let f = screw_force(&p, 1.0, 0.0, Vector::X, Vector::new(0.0, 1.0, 0.0), 1.0, 0.01, GroundContact::flat(1e6), Screw::NONE);
-        // cap = 0.5 · m/dt = 50 N per m/s.
-        assert!((f.y + 50.0).abs() < 1e-3, "{f:?}");
+    fn the_slip_decays_the_same_whatever_the_time_step() {
+        let (mass, duration, v0) = (2.0f32, 0.2f64, 1.0f32);
+        for gain in [25.0, 400.0, 1e5] {
+            let p = DriveParams {
+                lateral_gain: gain,
+                ..Default::default()
+            };
+            let exact = v0 as f64 * (-gain * duration / mass as f64).exp();
+            for dt in [0.02f32, 0.01, 0.005, 0.001] {
+                let mut v = v0;
+                for _ in 0..(duration / dt as f64).round() as usize {
+                    let f = screw_force(&p, 1.0, 0.0, Vector::X, Vector::new(0.0, v, 0.0), mass, dt, GroundContact::flat(1e9), Screw::NONE);
+                    v += f.y / mass * dt;
+                }
+                assert!((v as f64 - exact).abs() < 1e-4 + 1e-3 * exact, "gain {gain}, dt {dt}: {v} vs {exact}");
+            }
+        }
+        // Small k·dt/m: the gain itself.
+        assert!((step_gain(25.0, 10.0, 0.001) - 25.0).abs() < 0.05);
+        assert!(step_gain(1e9, 1.0, 0.01) <= 100.0 + 1e-3, "never more than m/dt");
     }
 
     #[test]

@@ -515,3 +515,63 @@ fn same_handed_screws_crab_sideways_and_alternating_ones_do_not() {
     // Same seed, same gyro: the cross-track estimate error grows by the crab.
     assert!(right_error > alternating_error + 0.02, "cross-track error {right_error} vs {alternating_error} m");
 }
+
+/// The wall's push on the body, N: the normal impulses of the last step over every body
+/// collider's contacts with obstacle `obstacle`, per second.
+fn wall_force(plant: &FullBodyPlant, obstacle: usize) -> f32 {
+    let ep = plant.episode.as_ref().unwrap();
+    let dt = ep.scene.physics.integration_parameters.dt;
+    let wall = ep.scene.obstacles[obstacle];
+    let impulse: f32 = ep
+        .scene
+        .bodies
+        .iter()
+        .flat_map(|b| b.colliders.iter())
+        .filter_map(|&c| ep.scene.physics.narrow_phase.contact_pair(wall, c))
+        .flat_map(|p| p.solver_manifolds().iter().flat_map(|m| m.points.iter().map(|pt| pt.data.impulse.abs())).collect::<Vec<_>>())
+        .sum();
+    impulse / dt
+}
+
+/// Pushing head-on into a wall at Enceladus's gravity, the screws give at most their grip,
+/// traction × weight for the whole snake, not the slip law's pull of a stalled drive (75×
+/// more): the wall pushes back with about the grip (measured 97 %; ground friction may take
+/// a little). With an unlimited grip it pushes back with the slip law's force. The snake
+/// does not move, and its odometry, which reads the thread speed, over-reads by the
+/// commanded speed times the time at the wall.
+#[test]
+fn pushing_a_wall_is_capped_by_the_grip_and_the_odometry_over_reads() {
+    let wall = "gravity = 0.113\n[[obstacles]]\nname = \"wall\"\nvertices = [[0.8, -3.0], [1.1, -3.0], [1.1, 3.0], [0.8, 3.0]]\n";
+    let push = |robot: Arc<Robot>| {
+        let mut plant = FullBodyPlant::new(robot);
+        plant.reset(&world_with([0.0, 0.0], [3.0, 0.0], wall), 5).unwrap();
+        drive_straight(&mut plant, 8, 2.0);
+        let (x0, e0) = (plant.truth().x, plant.estimate().x);
+        // Straight on at the cruise speed, for 2 s.
+        let speed = plant.robot().params.controller.cruise_speed;
+        let ep = plant.episode.as_mut().unwrap();
+        ep.command.speed = speed;
+        ep.command.bend.iter_mut().for_each(|b| *b = 0.0);
+        let steps = 200;
+        let mut force = 0.0;
+        for _ in 0..steps {
+            plant.step().unwrap();
+            force += wall_force(&plant, 0) / steps as f32;
+        }
+        let seconds = steps as f64 * plant.robot().params.physics.dt;
+        let ep = plant.episode.as_ref().unwrap();
+        let mass: f32 = ep.scene.bodies.iter().map(|b| ep.scene.physics.bodies[b.body].mass()).sum();
+        let grip = plant.robot().params.drive.traction as f32 * mass * 0.113;
+        (force, grip, plant.truth().x - x0, plant.estimate().x - e0, speed * seconds)
+    };
+    let robot = eels();
+    let (force, grip, moved, believed, commanded) = push(robot.clone());
+    assert!(moved.abs() < 0.01, "stalled at the wall: moved {moved} m");
+    assert!(force > 0.75 * grip && force < 1.05 * grip, "wall force {force} N, grip {grip} N");
+    assert!((believed - commanded).abs() < 0.1 * commanded, "over-read {believed} m, thread speed × time {commanded} m");
+    assert!(commanded > 0.4, "the controller keeps commanding: {commanded} m");
+    let mut grippy = (*robot).clone();
+    grippy.params.drive.traction = 1e6;
+    let (unlimited, ..) = push(Arc::new(grippy));
+    assert!(unlimited > 4.0 * grip, "an unlimited grip pushes with {unlimited} N (grip {grip} N)");
+}

@@ -15,12 +15,14 @@
 //! dragged sideways, which makes the body follow its head like a train on rails. Ground
 //! Coulomb friction (the world's `ground_friction`) acts on top through rapier's contacts.
 //!
-//! Independent of the time step: the force is applied explicitly, once per step of `dt`,
-//! so each gain k enters as the exact one-step response of m·v̇ = −k·v (the slip decays
-//! by e^(−k·dt/m) per step, as it would in continuous time), i.e. as the effective gain
-//! k_dt = (m/dt)·(1 − e^(−k·dt/m)). It equals k when k·dt/m is small, never overshoots
-//! (k_dt·dt/m < 1, where a plain k would oscillate or blow up), and gives the same slip
-//! after the same time whatever dt is.
+//! The law is applied explicitly (forces from the velocities at the start of the step) with
+//! the gains as given, so what it settles to against a load (F = k·slip) and the gains
+//! themselves do not depend on the time step. It is free of overshoot only while
+//! k·dt/m < 1, so a robot whose lightest segment is too light for its gains at its `dt` is
+//! refused when it is loaded (`Robot::from_params`). (The exact one-step response,
+//! (m/dt)·(1 − e^(−k·dt/m)), was tried twice and is worse: it weakens the gain under a
+//! steady load by 10–30 % depending on dt, and the blind drift rate then changed by 35 %
+//! between dt = 0.02 and 0.005 s, where this law changes it by under 2 %.)
 //!
 //! Handedness: a screw's thread is a helix of angle α, tan α = lead / (2π·r) (r the
 //! segment's radius). The ground pushes on the thread normal to it, so besides the axial
@@ -81,8 +83,6 @@ pub fn screw_force(
     thread_speed: f64,
     axis: Vector,
     velocity: Vector,
-    mass: f32,
-    dt: f32,
     contact: GroundContact,
     screw: Screw,
 ) -> Vector {
@@ -95,8 +95,8 @@ pub fn screw_force(
     }
     let a = a / len;
     let n = up.cross(a);
-    let k_axial = step_gain(params.axial_gain, mass, dt);
-    let k_lateral = step_gain(params.lateral_gain, mass, dt);
+    let k_axial = params.axial_gain as f32;
+    let k_lateral = params.lateral_gain as f32;
     let ground_speed = (params.efficiency * terrain * thread_speed) as f32;
     let pull = k_axial * (ground_speed - velocity.dot(a));
     let tan_helix = if screw.radius > 0.0 {
@@ -113,17 +113,6 @@ pub fn screw_force(
     } else {
         f
     }
-}
-
-/// The gain that, applied explicitly for one step of `dt` to a body of `mass`, shrinks a
-/// velocity error exactly as the continuous law m·v̇ = −`gain`·v does over `dt`:
-/// (m/dt)·(1 − e^(−gain·dt/m)), N per m/s (0 for a massless body).
-pub fn step_gain(gain: f64, mass: f32, dt: f32) -> f32 {
-    let (m, dt) = (mass as f64, dt as f64);
-    if m <= 0.0 || dt <= 0.0 {
-        return 0.0;
-    }
-    (m / dt * -(-gain * dt / m).exp_m1()) as f32
 }
 
 /// A segment's screw: handedness sign h (+1 right-handed) and radius (m; 0 for none).
@@ -155,62 +144,58 @@ mod tests {
         let u = 0.3;
         let axis = Vector::X;
         // At rest: forward pull.
-        let f = screw_force(&p, 1.0, u, axis, Vector::ZERO, 100.0, 0.01, GroundContact::flat(1e6), Screw::NONE);
+        let f = screw_force(&p, 1.0, u, axis, Vector::ZERO, GroundContact::flat(1e6), Screw::NONE);
         assert!(f.x > 0.0 && f.y.abs() < 1e-6);
         // Moving at the ground speed: no axial force.
         let v = Vector::new((p.efficiency * u) as f32, 0.0, 0.0);
-        assert!(screw_force(&p, 1.0, u, axis, v, 100.0, 0.01, GroundContact::flat(1e6), Screw::NONE).length() < 1e-5);
+        assert!(screw_force(&p, 1.0, u, axis, v, GroundContact::flat(1e6), Screw::NONE).length() < 1e-5);
         // Sliding sideways: pushed back.
-        let f = screw_force(&p, 1.0, 0.0, axis, Vector::new(0.0, 0.2, 0.0), 100.0, 0.01, GroundContact::flat(1e6), Screw::NONE);
-        assert!(f.y < 0.0 && (f.y + step_gain(p.lateral_gain, 100.0, 0.01) * 0.2).abs() < 1e-4);
-        assert!((step_gain(p.lateral_gain, 100.0, 0.01) / p.lateral_gain as f32 - 1.0).abs() < 0.01);
+        let f = screw_force(&p, 1.0, 0.0, axis, Vector::new(0.0, 0.2, 0.0), GroundContact::flat(1e6), Screw::NONE);
+        assert!(f.y < 0.0 && (f.y + p.lateral_gain as f32 * 0.2).abs() < 1e-4);
         // Vertical axis: no drive.
         assert_eq!(
-            screw_force(&p, 1.0, u, Vector::Z, Vector::ZERO, 1.0, 0.01, GroundContact::flat(1e6), Screw::NONE),
+            screw_force(&p, 1.0, u, Vector::Z, Vector::ZERO, GroundContact::flat(1e6), Screw::NONE),
             Vector::ZERO
         );
     }
 
-    /// The slip left after a fixed time is the continuous law's, e^(−k·T/m), at any dt, even
-    /// for a gain far above m/dt (where an explicit k overshoots and diverges).
+    /// Against a steady load (a constant force holding the segment back) the slip law
+    /// settles to the same speed, ground speed − load/k, at every time step: the gains do
+    /// not depend on dt.
     #[test]
-    fn the_slip_decays_the_same_whatever_the_time_step() {
-        let (mass, duration, v0) = (2.0f32, 0.2f64, 1.0f32);
-        for gain in [25.0, 400.0, 1e5] {
-            let p = DriveParams {
-                lateral_gain: gain,
-                ..Default::default()
-            };
-            let exact = v0 as f64 * (-gain * duration / mass as f64).exp();
-            for dt in [0.02f32, 0.01, 0.005, 0.001] {
-                let mut v = v0;
-                for _ in 0..(duration / dt as f64).round() as usize {
-                    let f = screw_force(&p, 1.0, 0.0, Vector::X, Vector::new(0.0, v, 0.0), mass, dt, GroundContact::flat(1e9), Screw::NONE);
-                    v += f.y / mass * dt;
-                }
-                assert!((v as f64 - exact).abs() < 1e-4 + 1e-3 * exact, "gain {gain}, dt {dt}: {v} vs {exact}");
+    fn the_slip_under_a_load_is_the_same_whatever_the_time_step() {
+        // k·dt/m up to 0.73: a cap at m/(2·dt) would bind at dt = 0.02.
+        let p = DriveParams {
+            axial_gain: 45.0,
+            ..Default::default()
+        };
+        let (mass, u, load) = (1.24f32, 0.3, 3.0f32);
+        let settled = (p.efficiency * u) as f32 - load / p.axial_gain as f32;
+        for dt in [0.02f32, 0.01, 0.005] {
+            let mut v = 0.0f32;
+            for _ in 0..(2.0 / dt).round() as usize {
+                let f = screw_force(&p, 1.0, u, Vector::X, Vector::new(v, 0.0, 0.0), GroundContact::flat(1e9), Screw::NONE);
+                v += (f.x - load) / mass * dt;
             }
+            assert!((v - settled).abs() < 1e-4, "dt {dt}: {v} m/s, settles at {settled}");
         }
-        // Small k·dt/m: the gain itself.
-        assert!((step_gain(25.0, 10.0, 0.001) - 25.0).abs() < 0.05);
-        assert!(step_gain(1e9, 1.0, 0.01) <= 100.0 + 1e-3, "never more than m/dt");
     }
 
     #[test]
     fn the_force_is_capped_by_traction_times_the_normal_force() {
         let p = DriveParams::default();
-        let unloaded = screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, 100.0, 0.01, GroundContact::flat(1e6), Screw::NONE);
+        let unloaded = screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, GroundContact::flat(1e6), Screw::NONE);
         // A light load: the pull is cut to traction · N, in the same direction.
         let n = 2.0;
-        let light = screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, 100.0, 0.01, GroundContact::flat(n), Screw::NONE);
+        let light = screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, GroundContact::flat(n), Screw::NONE);
         let grip = p.traction as f32 * n;
         assert!(unloaded.length() > grip, "the test needs a pull above the grip");
         assert!((light.length() - grip).abs() < 1e-5, "{light:?}");
         assert!((light.normalize() - unloaded.normalize()).length() < 1e-6);
         // Lifted off the ground: nothing.
-        assert_eq!(screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, 100.0, 0.01, GroundContact::flat(0.0), Screw::NONE), Vector::ZERO);
+        assert_eq!(screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, GroundContact::flat(0.0), Screw::NONE), Vector::ZERO);
         // Below the grip the slip law is unchanged.
-        assert_eq!(screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, 100.0, 0.01, GroundContact::flat(1e3), Screw::NONE), unloaded);
+        assert_eq!(screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, GroundContact::flat(1e3), Screw::NONE), unloaded);
     }
 
     /// On ground tilted about y (normal leaning towards −x), a level axis is lifted into
@@ -222,10 +207,10 @@ mod tests {
         let theta = 0.2f32;
         let up = Vector::new(-theta.sin(), 0.0, theta.cos());
         let contact = GroundContact { normal_force: 1e6, up };
-        let f = screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, 100.0, 0.01, contact, Screw::NONE);
+        let f = screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, contact, Screw::NONE);
         assert!(f.dot(up).abs() < 1e-4, "in the tangent plane: {f:?}");
         assert!((f.z / f.x - theta.tan()).abs() < 1e-5, "uphill along the surface: {f:?}");
-        let flat = screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, 100.0, 0.01, GroundContact::flat(1e6), Screw::NONE);
+        let flat = screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, GroundContact::flat(1e6), Screw::NONE);
         assert!((f.length() - flat.length()).abs() < 1e-3);
     }
 
@@ -240,7 +225,7 @@ mod tests {
         assert_eq!(Screw::of(&p, 1, r).hand, -1.0, "alternating: the second screw is left-handed");
         let same = DriveParams { handedness: Handedness::Right, ..p.clone() };
         assert_eq!(Screw::of(&same, 1, r).hand, 1.0);
-        let push = |screw: Screw| screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, 100.0, 0.01, GroundContact::flat(1e6), screw);
+        let push = |screw: Screw| screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, GroundContact::flat(1e6), screw);
         let plain = push(Screw::NONE);
         let right = push(Screw::of(&p, 0, r));
         let tan_helix = (0.06 / (std::f64::consts::TAU * 0.055)) as f32;

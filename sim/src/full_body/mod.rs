@@ -313,7 +313,7 @@ impl FullBodyPlant {
                     ..contact
                 };
                 let screw = drive::Screw::of(drive_params, i, self.screw_radii[i]);
-                let f = drive::screw_force(drive_params, terrain, u, axis, rb.linvel(), rb.mass(), dt as f32, grip, screw);
+                let f = drive::screw_force(drive_params, terrain, u, axis, rb.linvel(), grip, screw);
                 rb.add_force(f, true);
             }
         }

@@ -50,16 +50,42 @@ impl Robot {
         })?;
         let urdf = dir.join(&params.urdf);
         let model = RobotModel::load(&urdf, params.scale, &params.sensor_link)?;
-        Self::check_scan(&params, &model).map_err(|kind| RobotError {
-            path: source.display().to_string(),
-            kind,
-        })?;
+        Self::check_scan(&params, &model)
+            .and_then(|()| Self::check_drive_stiffness(&params, &model))
+            .map_err(|kind| RobotError {
+                path: source.display().to_string(),
+                kind,
+            })?;
         Ok(Robot {
             name: params.name.clone().unwrap_or_else(|| model.name.clone()),
             params,
             model,
             source: source.to_path_buf(),
         })
+    }
+
+    /// The explicit slip law (`full_body::drive`) is free of overshoot only while
+    /// k·dt/m < 1 for every segment: a gain too stiff for the lightest one at `physics.dt`
+    /// is refused (lower the gain or dt) rather than silently capped, so a gain means the
+    /// same at every time step.
+    fn check_drive_stiffness(params: &RobotParams, model: &RobotModel) -> Result<(), RobotErrorKind> {
+        let lightest = model
+            .bodies
+            .iter()
+            .map(|b| b.mass.mass() as f64)
+            .fold(f64::INFINITY, f64::min);
+        let dt = params.physics.dt;
+        for (field, gain) in [("drive.axial_gain", params.drive.axial_gain), ("drive.lateral_gain", params.drive.lateral_gain)] {
+            let stiffness = gain * dt / lightest;
+            if stiffness >= 1.0 {
+                return Err(RobotErrorKind::Param {
+                    field,
+                    value: format!("{gain} (gain·dt/m = {stiffness:.2} for the lightest segment, {lightest:.3} kg, at dt = {dt} s)"),
+                    reason: "too stiff for the time step: the explicit slip law would overshoot (needs gain·dt/m < 1; lower the gain or physics.dt)",
+                });
+            }
+        }
+        Ok(())
     }
 
     fn check_scan(params: &RobotParams, model: &RobotModel) -> Result<(), RobotErrorKind> {

@@ -31,6 +31,24 @@ fn shipped_eels_loads_as_ten_segments_with_nine_universal_junctions() {
     assert!(m.sensor.1.translation.x > 0.0 && m.sensor.1.translation.z > 0.0);
 }
 
+/// A slip-law gain too stiff for the lightest segment at the time step is refused with
+/// the numbers (the shipped robot's gains pass at dt = 0.01 and 0.02 s).
+#[test]
+fn a_drive_gain_too_stiff_for_the_time_step_is_refused() {
+    let robot = Robot::load(robots_dir().join("eels.toml")).unwrap();
+    let with = |gain: f64, dt: f64| {
+        let mut params = robot.params.clone();
+        params.drive.lateral_gain = gain;
+        params.physics.dt = dt;
+        Robot::from_params(params, robots_dir(), Path::new("test.toml"))
+    };
+    assert!(with(robot.params.drive.lateral_gain, 0.02).is_ok());
+    let err = with(200.0, 0.01).unwrap_err();
+    let text = err.to_string();
+    assert!(text.contains("drive.lateral_gain") && text.contains("too stiff"), "{text}");
+    assert!(with(200.0, 0.005).is_ok(), "a smaller dt takes the stiffer gain");
+}
+
 #[test]
 fn planner_config_uses_the_robot() {
     let robot = Robot::load(robots_dir().join("eels.toml")).unwrap();

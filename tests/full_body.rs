@@ -308,6 +308,9 @@ fn bad_robot_files_give_clear_errors_not_panics() {
             "[drive]\nefficiency = 2.0\n",
             "drive.efficiency",
         ),
+        // The default slip-law gains are far too stiff for these 1 kg links at half scale
+        // (0.125 kg): refused at load instead of capped.
+        ("too-stiff", good.clone(), "", "too stiff for the time step"),
     ];
     for (name, urdf_text, toml_extra, expected) in cases {
         let urdf_path = dir.join(format!("{name}.urdf"));
@@ -336,7 +339,7 @@ fn bad_robot_files_give_clear_errors_not_panics() {
     std::fs::write(dir.join("good.urdf"), good).unwrap();
     std::fs::write(
         dir.join("good.toml"),
-        "urdf = \"good.urdf\"\nscan.raise_angles = [0.3]\n",
+        "urdf = \"good.urdf\"\nscan.raise_angles = [0.3]\n[drive]\naxial_gain = 5.0\nlateral_gain = 8.0\n",
     )
     .unwrap();
     assert!(Robot::load(dir.join("good.toml")).is_ok());

@@ -114,6 +114,11 @@ pub struct SolverSettings {
     /// fix, `warm_start`) as a start; it is used only once certified against the MILP's
     /// rows, so the optimum is unchanged. Default true.
     pub warm_start: bool,
+    /// Scan-staged and monolithic: solve each model by obstacle generation (start with the
+    /// obstacles found to matter so far in the call, add every obstacle the solution
+    /// breaks, solve again); exact, each model being a relaxation of the full one with the
+    /// same objective. Default true.
+    pub lazy_obstacles: bool,
 }
 
 impl Default for SolverSettings {
@@ -126,6 +131,7 @@ impl Default for SolverSettings {
             algorithm: MilpAlgorithm::ScanStaged,
             scan_bound: true,
             warm_start: true,
+            lazy_obstacles: true,
         }
     }
 }

@@ -239,6 +239,8 @@ pub struct StageRow {
     pub bound: f64,
     pub nodes: u64,
     pub time: f64,
+    /// Obstacles in the model (fewer with `solver.lazy_obstacles`).
+    pub obstacles: usize,
 }
 
 impl StageRow {
@@ -255,6 +257,7 @@ impl StageRow {
             bound: l.bound,
             nodes: l.nodes,
             time: l.wall_time,
+            obstacles: l.obstacles,
         }
     }
 }
@@ -353,8 +356,8 @@ pub fn stage_table(rows: &[FirstPlanRow]) -> String {
         for st in &r.stages {
             let _ = writeln!(
                 s,
-                "  scans {:<4} N {:>3} binaries {:>4} {:>11} objective {:>8.2} bound {:>8.2} nodes {:>6} {:>8.3} s",
-                st.scans, st.horizon, st.binaries, st.status, st.objective, st.bound, st.nodes, st.time
+                "  scans {:<4} N {:>3} obstacles {:>2} binaries {:>4} {:>11} objective {:>8.2} bound {:>8.2} nodes {:>6} {:>8.3} s",
+                st.scans, st.horizon, st.obstacles, st.binaries, st.status, st.objective, st.bound, st.nodes, st.time
             );
         }
     }

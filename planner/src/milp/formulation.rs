@@ -136,6 +136,22 @@ pub fn build_stage(
     scans: ScanCount,
     tube: Option<&[StepRegion]>,
 ) -> Formulation {
+    build_stage_among(world, belief, n, risk_horizon, scans, tube, None)
+}
+
+/// `build_stage` with the chance constraints of the obstacles that `active` marks only
+/// (all with `None`). κ is still allocated over every obstacle, so the model is a
+/// relaxation of the full one with the same objective: if its optimum violates none of
+/// the left-out obstacles (`Formulation::violated_obstacles`), it is the full model's.
+pub fn build_stage_among(
+    world: &World,
+    belief: &Belief,
+    n: usize,
+    risk_horizon: usize,
+    scans: ScanCount,
+    tube: Option<&[StepRegion]>,
+    active: Option<&[bool]>,
+) -> Formulation {
     let cfg = &world.planner;
     let boxes: Vec<(Vec2, Vec2)> = (0..=n)
         .map(|k| {
@@ -326,6 +342,9 @@ pub fn build_stage(
 
     // Chance constraints.
     for (o, poly) in polygons.iter().enumerate() {
+        if active.is_some_and(|a| !a[o]) {
+            continue;
+        }
         for k in 0..n {
             let sigma_max = sigma0 + rate * (tau0 + (k + 1) as f64 * dt).min(tau_max);
             let reach_start = (k + 1) as f64 * l;
@@ -406,6 +425,48 @@ pub fn build_stage(
 }
 
 impl Formulation {
+    /// The obstacles (indices into `world.obstacles`) whose chance constraint the solution
+    /// `values` of this model breaks at some step: no edge cleared by κσ at both ends of
+    /// the move, σ from the exact clock (the smallest τ the full model allows, so a
+    /// solution that passes here is a feasible point of the full model).
+    pub fn violated_obstacles(&self, world: &World, values: &[f64]) -> Vec<usize> {
+        /// Rows hold to HiGHS's feasibility tolerance; a break must be larger than this, m.
+        const TOL: f64 = 1e-6;
+        let cfg = &world.planner;
+        let l = &self.layout;
+        let n = l.horizon;
+        let mut tau = Vec::with_capacity(n + 1);
+        let mut t = values[l.tau[0].0];
+        tau.push(t);
+        for k in 0..n {
+            t = if values[l.scan[k].0] > 0.5 {
+                0.0
+            } else if values[l.outside_goal[k].0] > 0.5 {
+                t + cfg.step_time
+            } else {
+                t
+            };
+            tau.push(t);
+        }
+        let at = |k: usize| Vec2::new(values[l.x[k].0], values[l.y[k].0]);
+        let margin = |k: usize| self.risk.kappa * cfg.uncertainty.sigma(tau[k]);
+        world
+            .inflated_polygons()
+            .iter()
+            .enumerate()
+            .filter(|(_, poly)| {
+                (0..n).any(|k| {
+                    let (a, b, ma, mb) = (at(k), at(k + 1), margin(k), margin(k + 1));
+                    !poly
+                        .edges()
+                        .iter()
+                        .any(|e| e.outside_distance(a) >= ma - TOL && e.outside_distance(b) >= mb - TOL)
+                })
+            })
+            .map(|(o, _)| o)
+            .collect()
+    }
+
     /// A full column assignment for `plan` (a MIP start), or `None` if the plan is longer
     /// than N. Each (step, obstacle) gets the edge with the best margin; where no single
     /// edge clears both ends the assignment violates that row slightly, and HiGHS repairs

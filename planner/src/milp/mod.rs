@@ -332,6 +332,29 @@ mod tests {
         assert!(b.objective >= a.objective);
         assert!(mb.is_valid() && ma.is_valid());
     }
+
+    /// Obstacle generation returns the full model's optimum, starts without obstacles and
+    /// ends with only those that matter: a block across the way joins, a block beside it
+    /// that the optimal path never comes near does not. Off, every model holds both.
+    #[test]
+    fn obstacle_generation_keeps_the_optimum_and_models_only_what_matters() {
+        let blocks = "[[obstacles]]\nvertices = [[3.5, -1.0], [4.5, -1.0], [4.5, 1.0], [3.5, 1.0]]\n\
+                      [[obstacles]]\nvertices = [[3.0, -2.9], [6.0, -2.9], [6.0, -2.4], [3.0, -2.4]]\n";
+        let lazy = world([8.0, 0.0], blocks, "");
+        let full = world([8.0, 0.0], blocks, "solver.lazy_obstacles = false\n");
+        assert!(lazy.planner.solver.lazy_obstacles && !full.planner.solver.lazy_obstacles);
+        let b = Belief::scanned_at(lazy.start);
+        let (l, f) = (search(&lazy, &b).unwrap(), search(&full, &b).unwrap());
+        assert_eq!(l.status, PlanStatus::Optimal);
+        assert_eq!(f.status, PlanStatus::Optimal);
+        let (lp, fp) = (l.plan.unwrap(), f.plan.unwrap());
+        assert!((lp.objective - fp.objective).abs() < 1e-6, "{} vs {}", lp.objective, fp.objective);
+        assert!(verify_plan(&lazy, &lp).is_valid());
+        assert!(f.stages.iter().all(|s| s.obstacles == 2), "{:?}", f.stages);
+        let last = l.stages.last().expect("a MILP was solved");
+        assert_eq!(last.obstacles, 1, "{:?}", l.stages);
+        assert_eq!(l.stages[0].obstacles, 0, "the first model has no obstacle: {:?}", l.stages);
+    }
 }
 
 #[cfg(test)]

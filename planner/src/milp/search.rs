@@ -21,7 +21,7 @@ use crate::plan::{Belief, Plan, PlanStatus, Step};
 use crate::planner::planning_horizon;
 use crate::world::World;
 
-use super::formulation::{build_stage, min_scans, Formulation, ScanCount};
+use super::formulation::{build_stage_among, min_scans, Formulation, ScanCount};
 use super::highs_backend::{solve, SolveOptions};
 use super::move_bound::MoveBounds;
 use super::relaxation::{scan_lower_bound, ScanBound, Tube, COARSE_CELLS, FINE_CELLS};
@@ -64,6 +64,9 @@ pub struct StageLog {
     pub bound: f64,
     pub nodes: u64,
     pub wall_time: f64,
+    /// Obstacles whose chance constraints the model held (`solver.lazy_obstacles`: those
+    /// found to matter so far).
+    pub obstacles: usize,
 }
 
 /// A stage with an incumbent of its scan count is solved at once on its cap when the cap
@@ -139,6 +142,8 @@ struct Search<'a> {
     best: Option<Plan>,
     out: SearchOutcome,
     time_limited: bool,
+    /// Obstacles in the stage models (`solver.lazy_obstacles`), grown over the call.
+    active: Vec<bool>,
 }
 
 impl Search<'_> {
@@ -148,8 +153,15 @@ impl Search<'_> {
         ((ratio - ratio.round()).abs() < 1e-9).then_some(cfg.step_time)
     }
 
-    /// Builds and solves one model; records its size and work.
-    fn solve(&mut self, n: usize, scans: ScanCount) -> Result<Option<Stage>, PlannerError> {
+    /// Builds and solves one model with the chance constraints of the obstacles `active`
+    /// marks (all with `None`); records its size and work. Returns the stage and the
+    /// obstacles its solution violates (none when all are in the model).
+    fn solve_model(
+        &mut self,
+        n: usize,
+        scans: ScanCount,
+        active: Option<&[bool]>,
+    ) -> Result<Option<(Stage, Vec<usize>)>, PlannerError> {
         let tube = match &self.tube {
             Some(t) => match t.regions(n) {
                 Some(b) => Some(b),
@@ -158,7 +170,7 @@ impl Search<'_> {
             },
             None => None,
         };
-        let f = build_stage(self.world, self.belief, n, self.risk_horizon, scans, tube.as_deref());
+        let f = build_stage_among(self.world, self.belief, n, self.risk_horizon, scans, tube.as_deref(), active);
         if f.unreachable {
             return Ok(None);
         }
@@ -188,9 +200,15 @@ impl Search<'_> {
         self.out.solves += 1;
         self.out.nodes += r.nodes;
         let binaries = f.model.binaries();
+        let violated = match (&r.values, active) {
+            (Some(v), Some(_)) => f.violated_obstacles(self.world, v),
+            _ => Vec::new(),
+        };
+        // A solution that breaks a left-out obstacle is no plan (its bound still holds).
         let plan = r
             .values
             .as_ref()
+            .filter(|_| violated.is_empty())
             .map(|v| extract_plan(self.world, self.belief, &f, v, r.objective));
         // On the lattice, a bound within one step of the objective rounds up to it.
         let bound = match (lattice, r.status) {
@@ -215,13 +233,43 @@ impl Search<'_> {
             bound,
             nodes: r.nodes,
             wall_time: r.wall_time,
+            obstacles: active.map_or(self.world.obstacles.len(), |a| a.iter().filter(|&&x| x).count()),
         });
-        Ok(Some(Stage {
-            status: r.status,
-            plan,
-            bound,
-            time_limited: r.time_limited,
-        }))
+        let status = if plan.is_none() && r.status.has_plan() { PlanStatus::NoSolution } else { r.status };
+        Ok(Some((
+            Stage {
+                status,
+                plan,
+                bound,
+                time_limited: r.time_limited,
+            },
+            violated,
+        )))
+    }
+
+    /// Solves the stage model of horizon `n`. With `solver.lazy_obstacles`, by obstacle
+    /// generation: the model holds the obstacles found to matter so far in this call, and
+    /// while its solution breaks a left-out obstacle, that obstacle joins and the model is
+    /// solved again. Each model is a relaxation of the full one with the same objective, so
+    /// its infeasibility or bound holds for the full model, and a solution that breaks
+    /// nothing is the full model's optimum (exact).
+    fn solve(&mut self, n: usize, scans: ScanCount) -> Result<Option<Stage>, PlannerError> {
+        if !self.world.planner.solver.lazy_obstacles {
+            return Ok(self.solve_model(n, scans, None)?.map(|(stage, _)| stage));
+        }
+        loop {
+            let active = self.active.clone();
+            let Some((stage, violated)) = self.solve_model(n, scans, Some(&active))? else {
+                return Ok(None);
+            };
+            let out_of_work = stage.time_limited || self.out.nodes >= self.world.planner.solver.node_limit;
+            if violated.is_empty() || out_of_work {
+                return Ok(Some(stage));
+            }
+            for o in violated {
+                self.active[o] = true;
+            }
+        }
     }
 
     /// Offers the multi-scan heuristic plan with exactly `scans` scans, once certified.
@@ -314,6 +362,7 @@ pub fn search_from(world: &World, belief: &Belief, starts: &[Plan]) -> Result<Se
             warm_started: false,
         },
         time_limited: false,
+        active: vec![false; world.obstacles.len()],
     };
     // The cheapest heuristic plan that certifies is the incumbent; the cheapest one that
     // only verifies is the fallback.

@@ -425,11 +425,13 @@ pub fn build_stage_among(
 }
 
 impl Formulation {
-    /// The obstacles (indices into `world.obstacles`) whose chance constraint the solution
-    /// `values` of this model breaks at some step: no edge cleared by κσ at both ends of
-    /// the move, σ from the exact clock (the smallest τ the full model allows, so a
-    /// solution that passes here is a feasible point of the full model).
-    pub fn violated_obstacles(&self, world: &World, values: &[f64]) -> Vec<usize> {
+    /// The obstacles left out of this model (`active` false; indices into
+    /// `world.obstacles`) whose chance constraint the solution `values` breaks at some
+    /// step: no edge cleared by κσ at both ends of the move, σ from the exact clock (the
+    /// smallest τ the full model allows, so a solution that passes here is a feasible
+    /// point of the full model). Obstacles in the model are not checked: its rows hold
+    /// them, and a tolerance-sized miss there must not send obstacle generation round again.
+    pub fn violated_obstacles(&self, world: &World, values: &[f64], active: &[bool]) -> Vec<usize> {
         /// Rows hold to HiGHS's feasibility tolerance; a break must be larger than this, m.
         const TOL: f64 = 1e-6;
         let cfg = &world.planner;
@@ -454,14 +456,15 @@ impl Formulation {
             .inflated_polygons()
             .iter()
             .enumerate()
-            .filter(|(_, poly)| {
-                (0..n).any(|k| {
+            .filter(|&(o, poly)| {
+                !active[o]
+                    && (0..n).any(|k| {
                     let (a, b, ma, mb) = (at(k), at(k + 1), margin(k), margin(k + 1));
                     !poly
                         .edges()
                         .iter()
                         .any(|e| e.outside_distance(a) >= ma - TOL && e.outside_distance(b) >= mb - TOL)
-                })
+                    })
             })
             .map(|(o, _)| o)
             .collect()

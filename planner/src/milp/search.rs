@@ -155,7 +155,8 @@ impl Search<'_> {
 
     /// Builds and solves one model with the chance constraints of the obstacles `active`
     /// marks (all with `None`); records its size and work. Returns the stage and the
-    /// obstacles its solution violates (none when all are in the model).
+    /// left-out obstacles its solution violates (none when all are in the model), so each
+    /// round of obstacle generation adds at least one and the rounds end.
     fn solve_model(
         &mut self,
         n: usize,
@@ -201,7 +202,7 @@ impl Search<'_> {
         self.out.nodes += r.nodes;
         let binaries = f.model.binaries();
         let violated = match (&r.values, active) {
-            (Some(v), Some(_)) => f.violated_obstacles(self.world, v),
+            (Some(v), Some(active)) => f.violated_obstacles(self.world, v, active),
             _ => Vec::new(),
         };
         // A solution that breaks a left-out obstacle is no plan (its bound still holds).

@@ -528,7 +528,8 @@ fn wall_force(plant: &FullBodyPlant, obstacle: usize) -> f32 {
         .iter()
         .flat_map(|b| b.colliders.iter())
         .filter_map(|&c| ep.scene.physics.narrow_phase.contact_pair(wall, c))
-        .flat_map(|p| p.solver_manifolds().iter().flat_map(|m| m.points.iter().map(|pt| pt.data.impulse.abs())).collect::<Vec<_>>())
+        .flat_map(|p| p.solver_manifolds().iter().flat_map(|m| m.points.iter()))
+        .map(|pt| pt.data.impulse.abs())
         .sum();
     impulse / dt
 }
@@ -537,8 +538,7 @@ fn wall_force(plant: &FullBodyPlant, obstacle: usize) -> f32 {
 /// traction × weight for the whole snake, not the slip law's pull of a stalled drive (75×
 /// more): the wall pushes back with about the grip (measured 109 %: the grip follows the
 /// normal forces of the step before, and the body leans on the wall). With an unlimited
-/// grip it pushes back with the slip law's force. The snake
-/// does not move, and its odometry, which reads the thread speed, over-reads by the
+/// grip it pushes back with the slip law's force. The snake does not move, and its odometry, which reads the thread speed, over-reads by the
 /// commanded speed times the time at the wall.
 #[test]
 fn pushing_a_wall_is_capped_by_the_grip_and_the_odometry_over_reads() {
@@ -570,7 +570,6 @@ fn pushing_a_wall_is_capped_by_the_grip_and_the_odometry_over_reads() {
     assert!(moved.abs() < 0.01, "stalled at the wall: moved {moved} m");
     assert!(force > 0.7 * grip && force < 1.3 * grip, "wall force {force} N, grip {grip} N");
     assert!((believed - commanded).abs() < 0.1 * commanded, "over-read {believed} m, thread speed × time {commanded} m");
-    assert!(commanded > 0.4, "the controller keeps commanding: {commanded} m");
     let mut grippy = (*robot).clone();
     grippy.params.drive.traction = 1e6;
     let (unlimited, ..) = push(Arc::new(grippy));

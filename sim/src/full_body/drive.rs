@@ -31,9 +31,19 @@
 //! forward sweeps its underside to the left, and the ground pushes back). Counter-handed
 //! neighbours cancel along the body. All of it acts at the centre of mass. Not modelled:
 //! the roll torque of that push about the axis (h·F_a·lead/2π, the screw's reaction
-//! torque). Applied to the rigid segment it made the segment roll like a wheel on its
-//! Coulomb contact, the wrong way (a right-handed snake went 0.23 m left in 8 s instead of
-//! right): the shell's spin, whose slip already uses up that friction, is not simulated.
+//! torque), because the rigid segment is both chassis and screw and no way of applying it
+//! tried so far behaves. Three attempts, each with the torque on the chassis:
+//! - alone: the segment rolled like a wheel on its Coulomb contact, the wrong way (a
+//!   right-handed snake went 0.23 m left in 8 s instead of right);
+//! - with the contacts' tangent velocity set to the chassis's roll (so friction meets a
+//!   screw that turns freely along its thread), a roll damping ("spin drag") and the roll
+//!   fed back into the thread speed: nothing holds a straight snake's roll, it random-walks,
+//!   and a default snake driving straight at Earth g rolled over after 18 s and thrashed;
+//! - the same without the tangent velocity: stable on flat ground, but the right-handed
+//!   snake drifted 1.5 cm left, and a head raise after 30 s rolled the body over (sensor
+//!   0.10 → 0.01 m).
+//! Doing it properly needs the screw as its own body turning on the chassis (twice the
+//! bodies) or anisotropic friction, which rapier 0.36 does not have.
 //!
 //! Traction: the threads grip only as hard as the segment presses on the ground. The
 //! force's magnitude is capped at `traction · N`, N the segment's ground normal force (from

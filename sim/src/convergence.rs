@@ -45,6 +45,10 @@ pub struct ConvergenceRow {
     /// Physics steps stepped per simulated second in the legs (1/dt plus the untimed
     /// settling), and the legs' wall time per simulated second.
     pub steps_per_second: f64,
+    /// Mean |roll| of the head after 30 s of straight driving on open ground (4 seeds),
+    /// rad. A straight snake of cylinders has no roll stiffness: the roll shows whether the
+    /// integration is fine enough, which the drift statistics do not.
+    pub roll: f64,
     /// The closed-loop episodes, if a world was given.
     pub episodes: Option<Summary>,
 }
@@ -79,6 +83,7 @@ pub fn run_convergence(
             let cal = run_calibration(r.clone(), &spec.legs)?;
             let last = cal.bins.last();
             let steps = probe_steps(&r)?;
+            let roll = probe_roll(&r)?;
             let episodes = spec.world.as_ref().map(|w| {
                 let cfg = r.planner_config(&w.planner);
                 let w = w.with_planner(cfg).expect("robot settings validated");
@@ -95,6 +100,7 @@ pub fn run_convergence(
                 along: last.map_or(f64::NAN, |b| b.along),
                 cross: last.map_or(f64::NAN, |b| b.cross),
                 steps_per_second: steps,
+                roll,
                 episodes,
             };
             on_row(&row);
@@ -115,11 +121,30 @@ fn probe_steps(robot: &Arc<Robot>) -> Result<f64, PlantError> {
     Ok((after - before) as f64 / 10.0)
 }
 
+/// Mean |roll| of the head after 30 s of straight driving (15 moves of 2 s at the cruise
+/// speed along x, from seeds 1–4), rad.
+fn probe_roll(robot: &Arc<Robot>) -> Result<f64, PlantError> {
+    let world = crate::calibrate::open_world();
+    let speed = robot.params.controller.cruise_speed;
+    let mut sum = 0.0;
+    let seeds = 1..=4u64;
+    for seed in seeds.clone() {
+        let mut plant = FullBodyPlant::new(robot.clone());
+        plant.reset(&world, seed)?;
+        let x0 = plant.estimate().x;
+        for k in 1..=15 {
+            plant.execute_move(bliss_planner::Vec2::new(x0 + speed * 2.0 * k as f64, 0.0), 2.0)?;
+        }
+        sum += plant.head_roll().abs();
+    }
+    Ok(sum / seeds.count() as f64)
+}
+
 /// The table of a study.
 pub fn convergence_table(rows: &[ConvergenceRow]) -> String {
     use std::fmt::Write as _;
     let mut s = String::from(
-        "    dt  iters  steps/s   σ_scan [m]  σ_rate [m/s]  along [m]  cross [m]  episodes: collision % [95% CI]  drift [m]\n",
+        "    dt  iters  steps/s   σ_scan [m]  σ_rate [m/s]  along [m]  cross [m]  roll [rad]  episodes: collision % [95% CI]  drift [m]\n",
     );
     for r in rows {
         let ep = r.episodes.as_ref().map_or_else(
@@ -128,8 +153,8 @@ pub fn convergence_table(rows: &[ConvergenceRow]) -> String {
         );
         let _ = writeln!(
             s,
-            "{:>6} {:>6} {:>8.0} {:>12.4} {:>13.5} {:>10.3} {:>10.3}  {ep}",
-            r.dt, r.iterations, r.steps_per_second, r.sigma_scan, r.sigma_rate, r.along, r.cross
+            "{:>6} {:>6} {:>8.0} {:>12.4} {:>13.5} {:>10.3} {:>10.3} {:>11.3}  {ep}",
+            r.dt, r.iterations, r.steps_per_second, r.sigma_scan, r.sigma_rate, r.along, r.cross, r.roll
         );
     }
     s
@@ -163,6 +188,8 @@ mod tests {
         assert_eq!(rows[2].steps_per_second, 100.0);
         // The iterations reach the solver: the same legs drift differently.
         assert_ne!(rows[2].along.to_bits(), rows[3].along.to_bits());
+        // 10 ms substeps roll a straight-driving snake over (1.6 rad in 30 s); 2.5 ms do not.
+        assert!(rows[0].roll > 1.0 && rows[3].roll < 0.3, "roll {} at 10 ms substeps, {} at 2.5 ms", rows[0].roll, rows[3].roll);
         assert!(convergence_table(&rows).lines().count() == 5);
     }
 }

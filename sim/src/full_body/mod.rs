@@ -219,6 +219,15 @@ impl FullBodyPlant {
         yaw_of(*ep.scene.physics.bodies[ep.scene.bodies[0].body].rotation())
     }
 
+    /// The head's roll about its own axis (x, forward), rad: 0 upright, positive by the
+    /// right-hand rule about x (its left side going up).
+    pub fn head_roll(&self) -> f64 {
+        let ep = self.ep();
+        let rotation = *ep.scene.physics.bodies[ep.scene.bodies[0].body].rotation();
+        let (y, z) = (rotation * Vector::Y, rotation * Vector::Z);
+        (y.z as f64).atan2(z.z as f64)
+    }
+
     /// Estimated heading of the head, rad.
     pub fn estimated_heading(&self) -> f64 {
         self.ep().odometry.heading

@@ -42,7 +42,8 @@ fn drives_straight_at_the_cruise_speed_in_the_estimate_and_close_to_it_in_truth(
     let true_speed = plant.truth().x / 20.0;
     assert!((true_speed / v - 1.0).abs() < 0.2, "true speed {true_speed}");
     let s = plant.physics_stats().unwrap();
-    assert_eq!(s.steps, 2050, "0.5 s settling + 20 s of driving at dt = 0.01 s");
+    let dt = plant.robot().params.physics.dt;
+    assert_eq!(s.steps, (20.5 / dt).round() as u64, "0.5 s settling + 20 s of driving at dt = {dt} s");
 }
 
 #[test]
@@ -288,7 +289,8 @@ fn servos_follow_a_bend_step_no_faster_than_the_velocity_limit() {
         let mut plant = FullBodyPlant::new(robot);
         plant.reset(&open_world(), 1).unwrap();
         plant.episode.as_mut().unwrap().command.bend[0] = -0.5;
-        for _ in 0..10 {
+        let dt = plant.robot().params.physics.dt;
+        for _ in 0..(0.1 / dt).round() as usize {
             plant.step().unwrap();
         }
         plant.encoders()[0].0.abs()
@@ -574,4 +576,25 @@ fn pushing_a_wall_is_capped_by_the_grip_and_the_odometry_over_reads() {
     grippy.params.drive.traction = 1e6;
     let (unlimited, ..) = push(Arc::new(grippy));
     assert!(unlimited > 4.0 * grip, "an unlimited grip pushes with {unlimited} N (grip {grip} N)");
+}
+
+/// Driving straight with the steering held at zero for 30 s, the body stays upright: the
+/// handed screws' sideways pushes nearly cancel along it. A straight snake of cylinders
+/// has no roll stiffness, so this is a test of the integration as much as of the drive:
+/// with 5 ms solver substeps (the former dt = 0.01 s with 2) it rolled 1.1 rad; with the
+/// default 2.5 ms, 0.19 rad; at 0.6 ms, 0.02 rad.
+#[test]
+fn a_snake_driving_straight_stays_upright() {
+    let mut plant = FullBodyPlant::new(eels());
+    plant.reset(&open_world(), 1).unwrap();
+    let dt = plant.robot().params.physics.dt;
+    let speed = plant.robot().params.controller.cruise_speed;
+    let ep = plant.episode.as_mut().unwrap();
+    ep.command.speed = speed;
+    ep.command.bend.iter_mut().for_each(|b| *b = 0.0);
+    for _ in 0..(30.0 / dt).round() as usize {
+        plant.step().unwrap();
+    }
+    assert!(plant.truth().x > 4.0, "it drove: {:?}", plant.truth());
+    assert!(plant.head_roll().abs() < 0.4, "rolled {} rad in 30 s", plant.head_roll());
 }

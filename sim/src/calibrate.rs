@@ -300,11 +300,9 @@ mod tests {
         };
         let (earth_on, earth_off) = (along_at_end(&robot, 9.81), along_at_end(&quiet, 9.81));
         let (low_on, low_off) = (along_at_end(&robot, 0.113), along_at_end(&quiet, 0.113));
-        // Measured (6 legs of 60 s, dt = 0.02 s with 8 substeps): Earth 0.576 of 0.585 m
-        // left with every source off; at g = 0.113, 0.758 m with the sources and 1.210 m
-        // without (in 6 legs the sources partly cancel the physics' error).
+        // Measured (6 legs of 60 s): Earth 0.567 of 0.580 m left with every source off.
         assert!(earth_off > 0.8 * earth_on, "Earth: {earth_off} m without the modelled sources, {earth_on} m with");
-        assert!(low_on > 1.2 * earth_on, "blind error after 60 s: {low_on} m at g = 0.113, {earth_on} m on Earth");
+        assert!(low_on > 1.5 * earth_on, "blind error after 60 s: {low_on} m at g = 0.113, {earth_on} m on Earth");
         assert!(low_off > 1.5 * earth_off, "the physics alone: {low_off} m at g = 0.113, {earth_off} m on Earth");
         assert!(open_ground(0.0, 0.1).is_err() && open_ground(0.113, 3.0).is_err());
         assert!(open_ground(f64::NAN, 0.1).unwrap_err().to_string().contains("gravity NaN"));

@@ -579,22 +579,35 @@ fn pushing_a_wall_is_capped_by_the_grip_and_the_odometry_over_reads() {
 }
 
 /// Driving straight with the steering held at zero for 30 s, the body stays upright: the
-/// handed screws' sideways pushes nearly cancel along it. A straight snake of cylinders
-/// has no roll stiffness, so this is a test of the integration as much as of the drive:
-/// with 5 ms solver substeps (the former dt = 0.01 s with 2) it rolled 1.1 rad; with the
-/// default 2.5 ms, 0.19 rad; at 0.6 ms, 0.02 rad.
+/// handed screws' sideways pushes nearly cancel along it (same-handed ones roll it 2.6 rad).
+/// A straight snake of cylinders
+/// has no roll stiffness, so the roll is as much a test of the integration as of the
+/// drive, and it is run here at a converged solver substep (dt = 0.005 s with 8, 0.6 ms):
+/// 0.02 rad there; 0.19 rad at 2.5 ms; 1.07 rad at the default 5 ms (dt = 0.01 s with 2;
+/// README, physics convergence).
 #[test]
 fn a_snake_driving_straight_stays_upright() {
-    let mut plant = FullBodyPlant::new(eels());
-    plant.reset(&open_world(), 1).unwrap();
-    let dt = plant.robot().params.physics.dt;
-    let speed = plant.robot().params.controller.cruise_speed;
-    let ep = plant.episode.as_mut().unwrap();
-    ep.command.speed = speed;
-    ep.command.bend.iter_mut().for_each(|b| *b = 0.0);
-    for _ in 0..(30.0 / dt).round() as usize {
-        plant.step().unwrap();
-    }
-    assert!(plant.truth().x > 4.0, "it drove: {:?}", plant.truth());
-    assert!(plant.head_roll().abs() < 0.4, "rolled {} rad in 30 s", plant.head_roll());
+    let roll_after_30_s = |handedness: crate::robot::params::Handedness| {
+        let mut robot = (*eels()).clone();
+        robot.params.physics.dt = 0.005;
+        robot.params.physics.solver_iterations = 8;
+        robot.params.drive.handedness = handedness;
+        let mut plant = FullBodyPlant::new(Arc::new(robot));
+        plant.reset(&open_world(), 1).unwrap();
+        let speed = plant.robot().params.controller.cruise_speed;
+        let ep = plant.episode.as_mut().unwrap();
+        ep.command.speed = speed;
+        ep.command.bend.iter_mut().for_each(|b| *b = 0.0);
+        for _ in 0..6000 {
+            plant.step().unwrap();
+        }
+        assert!(plant.truth().x > 4.0, "it drove: {:?}", plant.truth());
+        plant.head_roll()
+    };
+    use crate::robot::params::Handedness;
+    let alternating = roll_after_30_s(Handedness::Alternating);
+    assert!(alternating.abs() < 0.1, "rolled {alternating} rad in 30 s");
+    // Same-handed screws push every segment the same way and roll the snake over.
+    let right = roll_after_30_s(Handedness::Right);
+    assert!(right.abs() > 1.0, "right-handed screws rolled it only {right} rad");
 }

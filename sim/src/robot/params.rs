@@ -248,16 +248,15 @@ impl Default for PlannerModel {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PhysicsParams {
-    /// Time step, s. Default 0.02 (with 8 substeps; see `solver_iterations`).
+    /// Time step, s. Default 0.01.
     pub dt: f64,
-    /// Solver iterations (TGS substeps) per step. Default 8. The substep, dt / iterations,
-    /// is what decides the body's roll: driving straight for 30 s a snake rolled 1.1 rad at
-    /// 5 ms substeps (the former dt = 0.01 s with 2) and 0.2 rad at 2.5 ms, which is
-    /// where the roll has converged (0.1 rad at 1.25 ms); see `sim physics-convergence`.
-    /// dt = 0.02 with 8 costs about what dt = 0.01 with 2 did.
+    /// Solver iterations (TGS substeps) per step. Default 2. The substep, dt / iterations,
+    /// decides more than the drift statistics show (`sim physics-convergence`, README): at
+    /// these 5 ms a snake driving straight rolls 1.1 rad in 30 s (0.02 rad at 0.6 ms),
+    /// while at Enceladus's gravity 2.5 ms and 1.25 ms substeps drift metres where 5 ms
+    /// and 0.6 ms agree; no setting at this cost is right for both.
     pub solver_iterations: usize,
-    /// Minimum body-to-obstacle clearance is evaluated every this many steps. Default 3
-    /// (every 0.06 s at the default dt: 1.5 cm of travel at the cruise speed).
+    /// Minimum body-to-obstacle clearance is evaluated every this many steps. Default 5.
     pub clearance_every: usize,
     /// MCAP pose messages per second. Default 20.
     pub log_rate: f64,
@@ -266,9 +265,9 @@ pub struct PhysicsParams {
 impl Default for PhysicsParams {
     fn default() -> Self {
         Self {
-            dt: 0.02,
-            solver_iterations: 8,
-            clearance_every: 3,
+            dt: 0.01,
+            solver_iterations: 2,
+            clearance_every: 5,
             log_rate: 20.0,
         }
     }

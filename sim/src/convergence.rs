@@ -45,7 +45,7 @@ pub struct ConvergenceRow {
     /// Physics steps stepped per simulated second in the legs (1/dt plus the untimed
     /// settling), and the legs' wall time per simulated second.
     pub steps_per_second: f64,
-    /// Mean |roll| of the head after 30 s of straight driving on open ground (4 seeds),
+    /// Mean |roll| of the head after 30 s of straight driving on the legs' ground (4 seeds),
     /// rad. A straight snake of cylinders has no roll stiffness: the roll shows whether the
     /// integration is fine enough, which the drift statistics do not.
     pub roll: f64,
@@ -83,7 +83,7 @@ pub fn run_convergence(
             let cal = run_calibration(r.clone(), &spec.legs)?;
             let last = cal.bins.last();
             let steps = probe_steps(&r)?;
-            let roll = probe_roll(&r)?;
+            let roll = probe_roll(&r, &spec.legs)?;
             let episodes = spec.world.as_ref().map(|w| {
                 let cfg = r.planner_config(&w.planner);
                 let w = w.with_planner(cfg).expect("robot settings validated");
@@ -121,19 +121,21 @@ fn probe_steps(robot: &Arc<Robot>) -> Result<f64, PlantError> {
     Ok((after - before) as f64 / 10.0)
 }
 
-/// Mean |roll| of the head after 30 s of straight driving (15 moves of 2 s at the cruise
-/// speed along x, from seeds 1–4), rad.
-fn probe_roll(robot: &Arc<Robot>) -> Result<f64, PlantError> {
-    let world = crate::calibrate::open_world();
+/// Mean |roll| of the head after 30 s of straight driving on the legs' ground (15 moves of
+/// 2 s at the cruise speed straight ahead from its start, seeds 1–4), rad.
+fn probe_roll(robot: &Arc<Robot>, legs: &CalibrationSpec) -> Result<f64, PlantError> {
+    let world = crate::calibrate::leg_world(robot, legs)?;
     let speed = robot.params.controller.cruise_speed;
     let mut sum = 0.0;
     let seeds = 1..=4u64;
     for seed in seeds.clone() {
         let mut plant = FullBodyPlant::new(robot.clone());
         plant.reset(&world, seed)?;
-        let x0 = plant.estimate().x;
+        // Straight on along the heading the robot starts with (towards the world's goal).
+        let (p0, h) = (plant.estimate(), plant.estimated_heading());
+        let ahead = bliss_planner::Vec2::new(h.cos(), h.sin()) * (speed * 2.0);
         for k in 1..=15 {
-            plant.execute_move(bliss_planner::Vec2::new(x0 + speed * 2.0 * k as f64, 0.0), 2.0)?;
+            plant.execute_move(p0 + ahead * k as f64, 2.0)?;
         }
         sum += plant.head_roll().abs();
     }

@@ -42,6 +42,7 @@
 //! - the same without the tangent velocity: stable on flat ground, but the right-handed
 //!   snake drifted 1.5 cm left, and a head raise after 30 s rolled the body over (sensor
 //!   0.10 → 0.01 m).
+//!
 //! Doing it properly needs the screw as its own body turning on the chassis (twice the
 //! bodies) or anisotropic friction, which rapier 0.36 does not have.
 //!

@@ -73,6 +73,22 @@ pub struct StageLog {
 /// is at most this many steps above the move bound's floor (else it deepens from the floor).
 const CAP_SOLVE_STEPS: usize = 3;
 
+/// Deepening goes straight to the cap when its next horizon would end at most this many
+/// steps below it: the cap's model is hardly larger, and a stage that is infeasible all the
+/// way is then proved so once instead of twice.
+const CAP_JUMP_STEPS: usize = 4;
+
+/// The deepening's next horizon after `n_try`: `grow` steps more, or the cap `n` when that
+/// would end within `CAP_JUMP_STEPS` of it.
+fn next_horizon(n_try: usize, grow: usize, n: usize) -> usize {
+    let next = (n_try + grow).min(n);
+    if n - next <= CAP_JUMP_STEPS {
+        n
+    } else {
+        next
+    }
+}
+
 /// Longest plan with `scans` scans that can still match `objective`: at most
 /// (objective − scans·T_scan)/Δt moves.
 pub fn steps_to_beat(cfg: &crate::config::PlannerConfig, objective: f64, scans: usize) -> usize {
@@ -526,7 +542,7 @@ fn staged(mut s: Search, n_full: usize) -> Result<SearchOutcome, PlannerError> {
                     open_bound = open_bound.min(longer_floor);
                     break;
                 }
-                n_try = (n_try + grow).min(n);
+                n_try = next_horizon(n_try, grow, n);
                 grow *= 2;
                 continue;
             };
@@ -538,7 +554,7 @@ fn staged(mut s: Search, n_full: usize) -> Result<SearchOutcome, PlannerError> {
                     open_bound = open_bound.min(longer_floor);
                 }
                 PlanStatus::Infeasible if feasible_elsewhere => {
-                    n_try = (n_try + grow).min(n);
+                    n_try = next_horizon(n_try, grow, n);
                     grow *= 2;
                     continue;
                 }
@@ -559,5 +575,22 @@ fn staged(mut s: Search, n_full: usize) -> Result<SearchOutcome, PlannerError> {
             return Ok(s.finish(open_bound.min(next_floor), false));
         }
         scans += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Deepening grows by 1, 2, 4, … steps and goes to the cap once the next horizon would
+    /// end within `CAP_JUMP_STEPS` of it (random-04 robot: 37 → 49, not 45 → 49).
+    #[test]
+    fn deepening_jumps_to_the_cap_when_it_gets_close() {
+        assert_eq!(next_horizon(30, 1, 49), 31);
+        assert_eq!(next_horizon(33, 4, 49), 37);
+        assert_eq!(next_horizon(37, 8, 49), 49);
+        assert_eq!(next_horizon(40, 4, 49), 44, "5 below the cap: not close enough");
+        assert_eq!(next_horizon(41, 4, 49), 49, "4 below the cap: straight there");
+        assert_eq!(next_horizon(46, 16, 49), 49, "never past the cap");
     }
 }

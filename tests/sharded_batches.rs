@@ -209,7 +209,7 @@ fn an_interrupted_episode_leaves_a_readable_mcap() {
     let data = bytes(&path);
     let summary = mcap::read::Summary::read(&data).expect("an MCAP with a summary section");
     assert!(summary.is_some(), "the MCAP has no summary: not finalised");
-    let messages = mcap::MessageStream::new(&data).unwrap().map(|m| m.unwrap()).count();
+    let messages = mcap::MessageStream::new(&data).unwrap().collect::<Result<Vec<_>, _>>().unwrap().len();
     assert!(messages > 100, "{messages} messages");
 }
 

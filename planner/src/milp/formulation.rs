@@ -206,8 +206,7 @@ pub fn build_stage_among(
     let mut abs_x = Vec::new();
     let mut abs_y = Vec::new();
     let mut unreachable = false;
-    for k in 0..=n {
-        let (blo, bhi) = boxes[k];
+    for (k, &(blo, bhi)) in boxes.iter().enumerate().take(n + 1) {
         unreachable |= blo.x > bhi.x || blo.y > bhi.y;
         layout.x.push(m.continuous(format!("x_{k}"), blo.x, bhi.x));
         layout.y.push(m.continuous(format!("y_{k}"), blo.y, bhi.y));

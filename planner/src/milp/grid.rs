@@ -356,7 +356,7 @@ mod tests {
             set[c] = true;
         }
         let d = squared_distance_transform(&g, &set);
-        for c in 0..g.cells() {
+        for (c, &dc) in d.iter().enumerate() {
             let brute = (0..g.cells())
                 .filter(|&s| set[s])
                 .map(|s| {
@@ -364,7 +364,7 @@ mod tests {
                     (a - b).dot(a - b)
                 })
                 .fold(f64::INFINITY, f64::min);
-            assert!((d[c] - brute).abs() < 1e-9, "cell {c}: {} vs {brute}", d[c]);
+            assert!((dc - brute).abs() < 1e-9, "cell {c}: {dc} vs {brute}");
         }
         assert!(squared_distance_transform(&g, &vec![false; g.cells()])
             .iter()

@@ -102,7 +102,7 @@ impl Handedness {
         match self {
             Handedness::Right => 1.0,
             Handedness::Left => -1.0,
-            Handedness::Alternating if index % 2 == 0 => 1.0,
+            Handedness::Alternating if index.is_multiple_of(2) => 1.0,
             Handedness::Alternating => -1.0,
         }
     }

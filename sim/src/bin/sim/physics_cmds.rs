@@ -29,7 +29,7 @@ pub fn convergence_command(a: ConvergenceArgs) -> Result<()> {
     if a.dts.is_empty() || a.dts.iter().any(|&d| !(d.is_finite() && d > 0.0 && d <= 0.1)) {
         bail!("--dts must be time steps in (0, 0.1] s");
     }
-    if a.iterations.is_empty() || a.iterations.contains(&0) || a.legs == 0 || !(a.leg_time > 0.0) {
+    if a.iterations.is_empty() || a.iterations.contains(&0) || a.legs == 0 || a.leg_time.is_nan() || a.leg_time <= 0.0 {
         bail!("--iterations must be >= 1, --legs >= 1 and --leg-time > 0");
     }
     let robot = Robot::load(&a.robot)?;

@@ -126,9 +126,9 @@ fn probe_steps(robot: &Arc<Robot>) -> Result<f64, PlantError> {
 fn probe_roll(robot: &Arc<Robot>, legs: &CalibrationSpec) -> Result<f64, PlantError> {
     let world = crate::calibrate::leg_world(robot, legs)?;
     let speed = robot.params.controller.cruise_speed;
+    const SEEDS: u64 = 4;
     let mut sum = 0.0;
-    let seeds = 1..=4u64;
-    for seed in seeds.clone() {
+    for seed in 1..=SEEDS {
         let mut plant = FullBodyPlant::new(robot.clone());
         plant.reset(&world, seed)?;
         // Straight on along the heading the robot starts with (towards the world's goal).
@@ -139,7 +139,7 @@ fn probe_roll(robot: &Arc<Robot>, legs: &CalibrationSpec) -> Result<f64, PlantEr
         }
         sum += plant.head_roll().abs();
     }
-    Ok(sum / seeds.count() as f64)
+    Ok(sum / SEEDS as f64)
 }
 
 /// The table of a study.

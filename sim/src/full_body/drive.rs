@@ -21,8 +21,9 @@
 //! k·dt/m < 1, so a robot whose lightest segment is too light for its gains at its `dt` is
 //! refused when it is loaded (`Robot::from_params`). (The exact one-step response,
 //! (m/dt)·(1 − e^(−k·dt/m)), was tried twice and is worse: it weakens the gain under a
-//! steady load by 5–30 % depending on dt (k·dt/m = 0.1–0.7 for 1.24 kg segments), and the blind drift rate then changed by 35 %
-//! between dt = 0.02 and 0.005 s, where this law changes it by under 2 %.)
+//! steady load by 5–30 % depending on dt (k·dt/m = 0.1–0.7 for 1.24 kg segments), and
+//! the blind drift rate then changed by 35 % between dt = 0.02 and 0.005 s, where this law
+//! changes it by under 2 %.)
 //!
 //! Handedness: a screw's thread is a helix of angle α, tan α = lead / (2π·r) (r the
 //! segment's radius). The ground pushes on the thread normal to it, so besides the axial

@@ -540,8 +540,9 @@ fn wall_force(plant: &FullBodyPlant, obstacle: usize) -> f32 {
 /// traction × weight for the whole snake, not the slip law's pull of a stalled drive (75×
 /// more): the wall pushes back with about the grip (measured 109 %: the grip follows the
 /// normal forces of the step before, and the body leans on the wall). With an unlimited
-/// grip it pushes back with the slip law's force. The snake does not move, and its odometry, which reads the thread speed, over-reads by the
-/// commanded speed times the time at the wall.
+/// grip it pushes back with the slip law's force. The snake does not move, and its
+/// odometry, which reads the thread speed, over-reads by the commanded speed times the
+/// time at the wall.
 #[test]
 fn pushing_a_wall_is_capped_by_the_grip_and_the_odometry_over_reads() {
     let wall = "gravity = 0.113\n[[obstacles]]\nname = \"wall\"\nvertices = [[0.8, -3.0], [1.1, -3.0], [1.1, 3.0], [0.8, 3.0]]\n";
@@ -580,9 +581,8 @@ fn pushing_a_wall_is_capped_by_the_grip_and_the_odometry_over_reads() {
 
 /// Driving straight with the steering held at zero for 30 s, the body stays upright: the
 /// handed screws' sideways pushes nearly cancel along it (same-handed ones roll it 2.6 rad).
-/// A straight snake of cylinders
-/// has no roll stiffness, so the roll is as much a test of the integration as of the
-/// drive, and it is run here at a converged solver substep (dt = 0.005 s with 8, 0.6 ms):
+/// A straight snake of cylinders has no roll stiffness, so the roll is as much a test of
+/// the integration as of the drive, and it is run here at a converged solver substep (dt = 0.005 s with 8, 0.6 ms):
 /// 0.02 rad there; 0.19 rad at 2.5 ms; 1.07 rad at the default 5 ms (dt = 0.01 s with 2;
 /// README, physics convergence).
 #[test]

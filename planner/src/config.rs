@@ -72,6 +72,9 @@ pub enum MilpAlgorithm {
     /// The edge formulation solved as one MILP (the formulation of issue 2), for
     /// comparison.
     Monolithic,
+    /// The exact reachable-set search over the same formulation (`milp::reach`): no
+    /// branch-and-bound; falls back to `scan-staged` when it runs out of `reach_pieces`.
+    Reach,
 }
 
 impl std::fmt::Display for MilpAlgorithm {
@@ -79,6 +82,7 @@ impl std::fmt::Display for MilpAlgorithm {
         f.write_str(match self {
             MilpAlgorithm::ScanStaged => "scan-staged",
             MilpAlgorithm::Monolithic => "monolithic",
+            MilpAlgorithm::Reach => "reach",
         })
     }
 }
@@ -114,6 +118,10 @@ pub struct SolverSettings {
     /// fix, `warm_start`) as a start; it is used only once certified against the MILP's
     /// rows, so the optimum is unchanged. Default true.
     pub warm_start: bool,
+    /// Reach only: convex pieces the reachable-set search may make per planning call (the
+    /// deterministic work limit) before the scan-staged search takes over. Default
+    /// 2,000,000.
+    pub reach_pieces: usize,
     /// Scan-staged and monolithic: solve each model by obstacle generation (start with the
     /// obstacles found to matter so far in the call, add every obstacle the solution
     /// breaks, solve again); exact, each model being a relaxation of the full one with the
@@ -132,6 +140,7 @@ impl Default for SolverSettings {
             scan_bound: true,
             warm_start: true,
             lazy_obstacles: true,
+            reach_pieces: 2_000_000,
         }
     }
 }

@@ -221,6 +221,8 @@ pub struct FirstPlanRow {
     pub scans: usize,
     pub binaries: usize,
     pub nodes: usize,
+    /// Convex pieces the reachable-set search made (algorithm `reach`; 0 otherwise).
+    pub pieces: usize,
     /// Wall time of the relaxation bounds (scan count, tube, move bounds), s.
     pub bound_time: f64,
     /// One entry per MILP the search solved, in order.
@@ -287,6 +289,7 @@ pub fn first_plans(
                 scans: r.plan.as_ref().map_or(0, |p| p.scans()),
                 binaries: r.binaries,
                 nodes: r.nodes as usize,
+                pieces: r.reach.map_or(0, |x| x.pieces),
                 bound_time: r.bound_time,
                 stages: r.stages.iter().map(StageRow::from_log).collect(),
             };
@@ -302,13 +305,13 @@ pub fn first_plan_table(rows: &[FirstPlanRow]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<14} {:<10} {:<12} {:>11} {:>8} {:>7} {:>9} {:>5} {:>8} {:>7}",
-        "world", "settings", "algorithm", "status", "time s", "gap", "objective", "scans", "binaries", "nodes"
+        "{:<14} {:<10} {:<12} {:>11} {:>8} {:>7} {:>9} {:>5} {:>8} {:>7} {:>8}",
+        "world", "settings", "algorithm", "status", "time s", "gap", "objective", "scans", "binaries", "nodes", "pieces"
     );
     for r in rows {
         let _ = writeln!(
             s,
-            "{:<14} {:<10} {:<12} {:>11} {:>8.3} {:>6.2}% {:>9.2} {:>5} {:>8} {:>7}",
+            "{:<14} {:<10} {:<12} {:>11} {:>8.3} {:>6.2}% {:>9.2} {:>5} {:>8} {:>7} {:>8}",
             r.world,
             r.settings,
             r.algorithm,
@@ -318,7 +321,8 @@ pub fn first_plan_table(rows: &[FirstPlanRow]) -> String {
             r.objective,
             r.scans,
             r.binaries,
-            r.nodes
+            r.nodes,
+            r.pieces
         );
     }
     let mut algorithms: Vec<&str> = rows.iter().map(|r| r.algorithm.as_str()).collect();

@@ -22,7 +22,7 @@ use crate::geometry::Vec2;
 
 /// A small world: 1–3 random quadrilaterals between (0, 0) and (4.5, 3.5), with an
 /// uncertainty growth that makes 0, 1 or 2 scans optimal depending on the seed.
-fn small_world(seed: u64, obstacles: usize, sigma_rate: f64, semantics: RiskSemantics) -> Option<World> {
+pub(crate) fn small_world(seed: u64, obstacles: usize, sigma_rate: f64, semantics: RiskSemantics) -> Option<World> {
     let params = RandomWorldParams {
         obstacles,
         start: [0.0, 0.0],
@@ -45,7 +45,7 @@ fn small_world(seed: u64, obstacles: usize, sigma_rate: f64, semantics: RiskSema
 
 /// A solve that hit the wall-clock safety net (a slow machine): the case is skipped, not
 /// failed, since the claim is about optima, not speed.
-struct Unfinished;
+pub(crate) struct Unfinished;
 
 /// The plain formulation: horizon `n`, risk over `risk_horizon`, no scan cut, no start,
 /// no tube, no shortening.
@@ -57,7 +57,7 @@ fn plain_plan(world: &World, n: usize, risk_horizon: usize) -> Result<Option<Pla
     plain_plan_from(world, &Belief::scanned_at(world.start), n, risk_horizon)
 }
 
-fn plain_plan_from(world: &World, belief: &Belief, n: usize, risk_horizon: usize) -> Result<Option<Plan>, Unfinished> {
+pub(crate) fn plain_plan_from(world: &World, belief: &Belief, n: usize, risk_horizon: usize) -> Result<Option<Plan>, Unfinished> {
     let belief = *belief;
     let f = build_stage(world, &belief, n, risk_horizon, ScanCount::AtLeast(0), None);
     if f.unreachable {
@@ -188,6 +188,9 @@ proptest! {
             prop_assert!((found - opt) / found <= gap + 1e-9, "seed {seed}: true gap above the reported {gap}");
         }
         prop_assert!(same(monolithic, plain), "seed {seed}: monolithic {monolithic:?} vs plain {plain:?}");
+        if let Ok(reach) = searched(&w, MilpAlgorithm::Reach) {
+            prop_assert!(same(reach, plain), "seed {seed}: reach {reach:?} vs plain {plain:?}");
+        }
     }
 
     #[test]

@@ -5,6 +5,7 @@ pub mod grid;
 pub mod highs_backend;
 pub mod model;
 pub mod move_bound;
+pub mod reach;
 pub mod relaxation;
 pub mod search;
 pub mod seed;

@@ -24,6 +24,8 @@ use crate::world::World;
 use super::formulation::{build_stage_among, min_scans, Formulation, ScanCount};
 use super::highs_backend::{solve, SolveOptions};
 use super::move_bound::MoveBounds;
+use super::reach::{reach_search, ReachOutcome, ReachStats};
+use crate::risk::RiskAllocation;
 use super::relaxation::{scan_lower_bound, ScanBound, Tube, COARSE_CELLS, FINE_CELLS};
 use super::seed::{certified_start, certify, heuristic_plans, inscribed_step};
 use crate::heuristic::multi_scan_plan;
@@ -51,6 +53,8 @@ pub struct SearchOutcome {
     pub stages: Vec<StageLog>,
     /// A caller's start (`search_from`) was certified and became the incumbent.
     pub warm_started: bool,
+    /// What the reachable-set search did (algorithm `reach`).
+    pub reach: Option<ReachStats>,
 }
 
 /// One MILP solve of a search.
@@ -377,6 +381,7 @@ pub fn search_from(world: &World, belief: &Belief, starts: &[Plan]) -> Result<Se
             bound_time: 0.0,
             stages: Vec::new(),
             warm_started: false,
+            reach: None,
         },
         time_limited: false,
         active: vec![false; world.obstacles.len()],
@@ -407,6 +412,7 @@ pub fn search_from(world: &World, belief: &Belief, starts: &[Plan]) -> Result<Se
     let mut out = match cfg.solver.algorithm {
         MilpAlgorithm::Monolithic => monolithic(s, n_full),
         MilpAlgorithm::ScanStaged => staged(s, n_full),
+        MilpAlgorithm::Reach => reach_first(s, n_full),
     }?;
     // Fallback: the MILP found nothing (work limit, or its same-edge rows are stricter than
     // the verifier's pointwise check), but the heuristic plan passes the verifier: return it
@@ -419,6 +425,38 @@ pub fn search_from(world: &World, belief: &Belief, starts: &[Plan]) -> Result<Se
         }
     }
     Ok(out)
+}
+
+/// The reachable-set search (`reach`); the scan-staged search if it runs out of pieces or
+/// its plan fails certification against the MILP's rows (rounding at a knife edge).
+fn reach_first(mut s: Search, n_full: usize) -> Result<SearchOutcome, PlannerError> {
+    let cfg = &s.world.planner;
+    let kappa = RiskAllocation::new(cfg, s.world.inflated_polygons().len(), s.risk_horizon).kappa;
+    let incumbent = s.best.as_ref().map_or(f64::INFINITY, |p| p.objective);
+    let t0 = Instant::now();
+    let outcome = reach_search(s.world, s.belief, n_full, kappa, incumbent, cfg.solver.reach_pieces);
+    let (plan, mut stats) = match outcome {
+        ReachOutcome::Finished { plan, stats } => (Some(plan), stats),
+        ReachOutcome::OutOfWork { stats } => (None, stats),
+    };
+    stats.wall_time = t0.elapsed().as_secs_f64();
+    s.out.reach = Some(stats);
+    match plan {
+        // Nothing beats the incumbent (or, without one, nothing reaches the goal set).
+        Some(None) => {
+            let bound = s.best.as_ref().map_or(f64::INFINITY, |p| p.objective);
+            Ok(s.finish(bound, true))
+        }
+        Some(Some(p)) => match certify(s.world, s.belief, &p, s.risk_horizon)? {
+            Some(certified) => {
+                let bound = certified.objective;
+                s.offer(Some(certified));
+                Ok(s.finish(bound, true))
+            }
+            None => staged(s, n_full),
+        },
+        None => staged(s, n_full),
+    }
 }
 
 /// The whole formulation as one MILP, on the horizon that can still beat the incumbent.

@@ -349,7 +349,8 @@ fn parse_algorithm(s: &str) -> Result<MilpAlgorithm, String> {
     match s {
         "scan-staged" => Ok(MilpAlgorithm::ScanStaged),
         "monolithic" => Ok(MilpAlgorithm::Monolithic),
-        _ => Err(format!("'{s}' is not one of: scan-staged, monolithic")),
+        "reach" => Ok(MilpAlgorithm::Reach),
+        _ => Err(format!("'{s}' is not one of: scan-staged, monolithic, reach")),
     }
 }
 

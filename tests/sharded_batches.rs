@@ -156,8 +156,12 @@ fn lines(p: &PathBuf) -> usize {
 fn an_interrupted_batch_keeps_what_finished_and_resumes_to_the_uninterrupted_result() {
     let d = scratch("resume");
     let w = world_path("standard");
-    // The MILP on the point mass: about a second per episode.
-    let base = ["eval", s(&w), "--plant", "point-mass", "--runs", "10", "--seed", "4", "--no-timing", "--quiet"];
+    // The scan-staged MILP on the point mass: about a second per episode, so the
+    // interrupt lands mid-batch (the default `reach` search finishes all ten first).
+    let base = [
+        "eval", s(&w), "--plant", "point-mass", "--runs", "10", "--seed", "4", "--no-timing", "--quiet", "--algorithm",
+        "scan-staged",
+    ];
     let (stream, csv, json) = (d.join("part.jsonl"), d.join("part.csv"), d.join("part.json"));
     let mut args = base.to_vec();
     args.extend(["--stream", s(&stream), "--csv", s(&csv), "--json", s(&json), "--jobs", "1"]);

@@ -58,7 +58,7 @@ impl UncertaintyModel {
     }
 }
 
-/// How the MILP planner searches its formulation (both are exact: same optimum).
+/// How the MILP planner searches its formulation (all three are exact: same optimum).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum MilpAlgorithm {
@@ -67,13 +67,14 @@ pub enum MilpAlgorithm {
     /// (S·T_scan + the fewest moves) reaches the best plan. The scan count is what the LP
     /// relaxation of the edge formulation cannot see; fixing it makes every stage's bound
     /// tight.
-    #[default]
     ScanStaged,
     /// The edge formulation solved as one MILP (the formulation of issue 2), for
     /// comparison.
     Monolithic,
     /// The exact reachable-set search over the same formulation (`milp::reach`): no
-    /// branch-and-bound; falls back to `scan-staged` when it runs out of `reach_pieces`.
+    /// branch-and-bound; falls back to `scan-staged` when it runs out of `reach_pieces`
+    /// (or of time).
+    #[default]
     Reach,
 }
 
@@ -109,7 +110,8 @@ pub struct SolverSettings {
     pub mip_gap: f64,
     /// Solver threads. Default 1 (as fast as 2 on this problem, and deterministic).
     pub threads: u32,
-    /// Search strategy. Default `scan-staged`.
+    /// Search strategy. Default `reach` (exact, no branch-and-bound; `mip_gap` and
+    /// `node_limit` then apply only if it falls back to `scan-staged`).
     pub algorithm: MilpAlgorithm,
     /// Scan-staged only: start at the scan count proven necessary by the grid relaxation
     /// (`milp::relaxation`) instead of trying every smaller count. Default true.
@@ -120,7 +122,8 @@ pub struct SolverSettings {
     pub warm_start: bool,
     /// Reach only: convex pieces the reachable-set search may make per planning call (the
     /// deterministic work limit) before the scan-staged search takes over. Default
-    /// 2,000,000.
+    /// 1,000,000 (about 500 MB and 5–10 s on this machine kind; the 26 first plans of
+    /// the shipped worlds need at most 56,000).
     pub reach_pieces: usize,
     /// Scan-staged and monolithic: solve each model by obstacle generation (start with the
     /// obstacles found to matter so far in the call, add every obstacle the solution
@@ -136,11 +139,11 @@ impl Default for SolverSettings {
             node_limit: 6_000,
             mip_gap: 1e-4,
             threads: 1,
-            algorithm: MilpAlgorithm::ScanStaged,
+            algorithm: MilpAlgorithm::Reach,
             scan_bound: true,
             warm_start: true,
             lazy_obstacles: true,
-            reach_pieces: 2_000_000,
+            reach_pieces: 1_000_000,
         }
     }
 }

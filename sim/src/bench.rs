@@ -1,5 +1,5 @@
-//! `sim bench`: MILP planning time of both search algorithms (scan-staged, monolithic)
-//! against the number of obstacles and the horizon N.
+//! `sim bench`: planning time of the formulation's search algorithms (reach, scan-staged,
+//! monolithic) against the number of obstacles and the horizon N.
 //!
 //! Worlds come from the seeded random generator (k convex quadrilaterals between (0,0) and
 //! (10,10)); each obstacle count is measured on `worlds` seeds (seed, seed+1, …). For the

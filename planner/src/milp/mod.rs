@@ -341,8 +341,9 @@ mod tests {
     fn obstacle_generation_keeps_the_optimum_and_models_only_what_matters() {
         let blocks = "[[obstacles]]\nvertices = [[3.5, -1.0], [4.5, -1.0], [4.5, 1.0], [3.5, 1.0]]\n\
                       [[obstacles]]\nvertices = [[3.0, -2.9], [6.0, -2.9], [6.0, -2.4], [3.0, -2.4]]\n";
-        let lazy = world([8.0, 0.0], blocks, "");
-        let full = world([8.0, 0.0], blocks, "solver.lazy_obstacles = false\n");
+        let staged = "solver.algorithm = \"scan-staged\"\n";
+        let lazy = world([8.0, 0.0], blocks, staged);
+        let full = world([8.0, 0.0], blocks, &format!("{staged}solver.lazy_obstacles = false\n"));
         assert!(lazy.planner.solver.lazy_obstacles && !full.planner.solver.lazy_obstacles);
         let b = Belief::scanned_at(lazy.start);
         let (l, f) = (search(&lazy, &b).unwrap(), search(&full, &b).unwrap());
@@ -392,6 +393,7 @@ mod determinism_tests {
         let w = World::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../worlds/random-02.toml")).unwrap();
         let mut cfg = w.planner.clone();
         cfg.solver.node_limit = 2;
+        cfg.solver.algorithm = crate::config::MilpAlgorithm::ScanStaged;
         let w = w.with_planner(cfg).unwrap();
         let b = Belief::scanned_at(w.start);
         let a = MilpPlanner.plan(&w, &b).unwrap();
@@ -411,6 +413,9 @@ mod determinism_tests {
     #[test]
     fn a_gap_closes_stages_without_a_milp_and_reports_an_honest_gap() {
         let w = World::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../worlds/standard.toml")).unwrap();
+        let mut cfg = w.planner.clone();
+        cfg.solver.algorithm = crate::config::MilpAlgorithm::ScanStaged;
+        let w = w.with_planner(cfg).unwrap();
         let b = Belief::scanned_at(w.start);
         let exact = search(&w, &b).unwrap();
         assert_eq!(exact.status, PlanStatus::Optimal);

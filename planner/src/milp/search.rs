@@ -24,7 +24,7 @@ use crate::world::World;
 use super::formulation::{build_stage_among, min_scans, Formulation, ScanCount};
 use super::highs_backend::{solve, SolveOptions};
 use super::move_bound::MoveBounds;
-use super::reach::{reach_search, ReachOutcome, ReachStats};
+use super::reach::{reach_search, ReachOutcome, ReachQuery, ReachStats};
 use crate::risk::RiskAllocation;
 use super::relaxation::{scan_lower_bound, ScanBound, Tube, COARSE_CELLS, FINE_CELLS};
 use super::seed::{certified_start, certify, heuristic_plans, inscribed_step};
@@ -434,7 +434,15 @@ fn reach_first(mut s: Search, n_full: usize) -> Result<SearchOutcome, PlannerErr
     let kappa = RiskAllocation::new(cfg, s.world.inflated_polygons().len(), s.risk_horizon).kappa;
     let incumbent = s.best.as_ref().map_or(f64::INFINITY, |p| p.objective);
     let t0 = Instant::now();
-    let outcome = reach_search(s.world, s.belief, n_full, kappa, incumbent, cfg.solver.reach_pieces);
+    let query = ReachQuery {
+        belief: s.belief,
+        horizon: n_full,
+        kappa,
+        incumbent,
+        piece_limit: cfg.solver.reach_pieces,
+        deadline: Some(s.deadline),
+    };
+    let outcome = reach_search(s.world, query);
     let (plan, mut stats) = match outcome {
         ReachOutcome::Finished { plan, stats } => (Some(plan), stats),
         ReachOutcome::OutOfWork { stats } => (None, stats),

@@ -35,7 +35,7 @@
 pub mod region;
 pub mod search;
 
-pub use search::{reach_search, ReachOutcome, ReachStats};
+pub use search::{reach_search, ReachOutcome, ReachQuery, ReachStats};
 
 #[cfg(test)]
 mod tests;

@@ -82,7 +82,7 @@ pub enum ReachOutcome {
     /// moves-and-scans cost of the formulation; `None` means that no plan within the
     /// horizon beats the incumbent (without one: that there is no plan at all).
     Finished { plan: Option<Plan>, stats: ReachStats },
-    /// The piece limit was reached first; nothing is proved.
+    /// The piece limit (or the wall-clock safety net) was reached first; nothing is proved.
     OutOfWork { stats: ReachStats },
 }
 
@@ -105,6 +105,8 @@ struct Problem<'a> {
     /// set is within k moves (obstacles aside).
     within: Vec<Vec<(Vec2, f64)>>,
     piece_limit: usize,
+    /// The wall-clock safety net: past it the search stops as out of work.
+    deadline: Option<std::time::Instant>,
 }
 
 impl Problem<'_> {
@@ -281,16 +283,29 @@ fn prune_across(layer: &mut Layer, problem: &Problem) {
     }
 }
 
-/// Runs the search from `belief` with horizon `horizon` (the MILP's N: moves plus scans),
-/// κ = `kappa`, for a plan strictly cheaper than `incumbent` (a cost in s, ∞ for none).
-pub fn reach_search(
-    world: &World,
-    belief: &Belief,
-    horizon: usize,
-    kappa: f64,
-    incumbent: f64,
-    piece_limit: usize,
-) -> ReachOutcome {
+/// What a search is asked: from `belief`, horizon `horizon` (the MILP's N: moves plus
+/// scans), κ = `kappa`, a plan strictly cheaper than `incumbent` (a cost in s, ∞ for
+/// none), within `piece_limit` pieces and, as a safety net, before `deadline`.
+#[derive(Debug, Clone, Copy)]
+pub struct ReachQuery<'a> {
+    pub belief: &'a Belief,
+    pub horizon: usize,
+    pub kappa: f64,
+    pub incumbent: f64,
+    pub piece_limit: usize,
+    pub deadline: Option<std::time::Instant>,
+}
+
+/// Runs the search `query` asks for in `world`.
+pub fn reach_search(world: &World, query: ReachQuery) -> ReachOutcome {
+    let ReachQuery {
+        belief,
+        horizon,
+        kappa,
+        incumbent,
+        piece_limit,
+        deadline,
+    } = query;
     let cfg = &world.planner;
     let sides = cfg.speed_polygon_sides;
     let apothem = cfg.step_length() * (std::f64::consts::PI / sides as f64).cos();
@@ -337,6 +352,7 @@ pub fn reach_search(
         moves,
         within,
         piece_limit,
+        deadline,
     };
     problem.run(incumbent)
 }
@@ -427,7 +443,7 @@ impl Problem<'_> {
                     prune_within(&mut made);
                     next.insert(key_next, made);
                 }
-                if stats.pieces > self.piece_limit {
+                if stats.pieces > self.piece_limit || self.deadline.is_some_and(|d| std::time::Instant::now() > d) {
                     stats.layers = m + 1;
                     return ReachOutcome::OutOfWork { stats };
                 }

@@ -3,7 +3,7 @@
 use proptest::prelude::*;
 use proptest::test_runner::RngSeed;
 
-use super::{reach_search, ReachOutcome};
+use super::{reach_search, ReachOutcome, ReachQuery};
 use crate::config::{MilpAlgorithm, RiskSemantics};
 use crate::milp::exactness_tests::{plain_plan_from, small_world};
 use crate::milp::search::search;
@@ -26,7 +26,15 @@ fn reached(w: &World, piece_limit: usize) -> Option<Option<Plan>> {
     let b = Belief::scanned_at(w.start);
     let n = planning_horizon(w, &b);
     let kappa = RiskAllocation::new(&w.planner, w.inflated_polygons().len(), n).kappa;
-    match reach_search(w, &b, n, kappa, f64::INFINITY, piece_limit) {
+    let query = ReachQuery {
+        belief: &b,
+        horizon: n,
+        kappa,
+        incumbent: f64::INFINITY,
+        piece_limit,
+        deadline: None,
+    };
+    match reach_search(w, query) {
         ReachOutcome::Finished { plan, .. } => Some(plan),
         ReachOutcome::OutOfWork { .. } => None,
     }

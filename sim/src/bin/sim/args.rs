@@ -306,9 +306,10 @@ pub struct BenchArgs {
     /// radius + tracking margin, σ model), as the full body does.
     #[arg(long)]
     pub robot: Option<PathBuf>,
-    /// MILP search algorithms to compare (scan-staged: one stage per scan count, the
-    /// default; monolithic: the whole edge formulation as one MILP).
-    #[arg(long, value_delimiter = ',', value_parser = parse_algorithm, default_values = ["scan-staged", "monolithic"])]
+    /// Search algorithms to compare (reach: the exact reachable-set search, the default;
+    /// scan-staged: one MILP per scan count; monolithic: the whole edge formulation as one
+    /// MILP).
+    #[arg(long, value_delimiter = ',', value_parser = parse_algorithm, default_values = ["reach", "scan-staged"])]
     pub algorithms: Vec<MilpAlgorithm>,
     /// Obstacle counts for the first sweep (automatic horizon).
     #[arg(long, value_delimiter = ',', default_values_t = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12])]
@@ -433,8 +434,9 @@ pub struct RunArgs {
     /// limit (default 6000).
     #[arg(long)]
     pub node_limit: Option<u64>,
-    /// MILP search: scan-staged (default; one stage per scan count) or monolithic (the
-    /// whole edge formulation as one MILP). Both reach the same optimum.
+    /// Search of the MILP planner's formulation: reach (default; the exact reachable-set
+    /// search, no branch-and-bound), scan-staged (one MILP per scan count) or monolithic
+    /// (the whole edge formulation as one MILP). All three reach the same optimum.
     #[arg(long, value_parser = parse_algorithm)]
     pub algorithm: Option<MilpAlgorithm>,
     /// Solver threads per planning call.

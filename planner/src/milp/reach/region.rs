@@ -192,6 +192,34 @@ impl Region {
         }
     }
 
+    /// The convex union with `other` when their union is convex (the hull adds no area
+    /// beyond a relative 1e-9), else `None`.
+    pub fn union_if_convex(&self, other: &Region) -> Option<Region> {
+        let mut points = self.vertices.clone();
+        points.extend_from_slice(&other.vertices);
+        let hull = Region::hull(&points)?;
+        let common = match other.inward_planes() {
+            planes if planes.is_empty() => 0.0,
+            planes => self.clip_all(&planes).map_or(0.0, |r| r.area()),
+        };
+        let union = self.area() + other.area() - common;
+        (hull.area() <= union + 1e-9 * hull.area().max(1.0)).then_some(hull)
+    }
+
+    /// How far `q` lies inside: the least distance to a side for a polygon (negative
+    /// outside), minus the distance for a segment or a point.
+    pub fn depth(&self, q: Vec2) -> f64 {
+        match self.vertices.len() {
+            1 => -(q - self.vertices[0]).norm(),
+            2 => -crate::geometry::point_segment_distance(q, self.vertices[0], self.vertices[1]),
+            _ => self
+                .inward_planes()
+                .iter()
+                .map(|&(n, c)| n.dot(q) - c)
+                .fold(f64::INFINITY, f64::min),
+        }
+    }
+
     /// Axis-aligned bounds (lo, hi).
     pub fn bounds(&self) -> (Vec2, Vec2) {
         let mut lo = Vec2::new(f64::INFINITY, f64::INFINITY);
@@ -332,6 +360,18 @@ mod tests {
             assert!((merged.area() - hull.area()).abs() < 1e-12, "{} vs {}", merged.area(), hull.area());
             assert!(merged.contains(&hull) && hull.contains(&merged));
         }
+    }
+
+    #[test]
+    fn two_halves_of_a_square_merge_and_an_l_shape_does_not() {
+        let left = Region::aabb(Vec2::new(0.0, 0.0), Vec2::new(1.2, 2.0)).unwrap();
+        let right = Region::aabb(Vec2::new(0.8, 0.0), Vec2::new(2.0, 2.0)).unwrap();
+        let whole = left.union_if_convex(&right).expect("overlapping halves of a box");
+        assert!((whole.area() - 4.0).abs() < 1e-12);
+        let top = Region::aabb(Vec2::new(0.0, 1.0), Vec2::new(2.0, 2.0)).unwrap();
+        let post = Region::aabb(Vec2::new(0.0, 0.0), Vec2::new(1.0, 2.0)).unwrap();
+        assert!(top.union_if_convex(&post).is_none(), "an L is not convex");
+        assert!(whole.depth(Vec2::new(1.0, 1.0)) > 0.99 && whole.depth(Vec2::new(3.0, 1.0)) < 0.0);
     }
 
     #[test]

@@ -28,6 +28,10 @@ enum Origin {
 struct Piece {
     region: Region,
     origin: Origin,
+    /// Set when pieces of one set whose union is convex were merged into this one: each
+    /// part's region and origin (the plan is read back through the part that holds its
+    /// point). Empty for a piece with one origin.
+    parts: Vec<(Region, Origin)>,
     /// False once another piece is known to dominate it. Dominated pieces stay in place
     /// (their children refer to them by index) but are neither expanded nor a goal.
     alive: bool,
@@ -44,11 +48,42 @@ impl Piece {
         Piece {
             region,
             origin,
+            parts: Vec::new(),
             alive: true,
             lo,
             hi,
             area,
         }
+    }
+
+    /// Absorbs `other` into this piece as `union` (their convex union).
+    fn absorb(&mut self, other: Piece, union: Region) {
+        if self.parts.is_empty() {
+            self.parts.push((self.region.clone(), self.origin.clone()));
+        }
+        if other.parts.is_empty() {
+            self.parts.push((other.region, other.origin));
+        } else {
+            self.parts.extend(other.parts);
+        }
+        let (lo, hi) = union.bounds();
+        self.area = union.area();
+        self.lo = lo;
+        self.hi = hi;
+        self.region = union;
+    }
+
+    /// The origin to read the plan back through at point `q` of the piece.
+    fn origin_at(&self, q: Vec2) -> &Origin {
+        if self.parts.is_empty() {
+            return &self.origin;
+        }
+        let best = self
+            .parts
+            .iter()
+            .max_by(|a, b| a.0.depth(q).total_cmp(&b.0.depth(q)))
+            .expect("parts");
+        &best.1
     }
 
     /// Whether this piece holds `other`.
@@ -232,16 +267,35 @@ impl Problem<'_> {
 }
 
 /// Marks dead the pieces of `set` that another live piece of it contains (the larger
-/// ones are kept first).
-fn prune_within(set: &mut [Piece]) {
+/// ones are kept first), and merges a piece into a kept one when their union is convex
+/// (exact: the union is the same set of means). Runs before any piece of the set has
+/// children, so merging moves no index a child refers to.
+fn prune_within(set: &mut Vec<Piece>) {
     let mut order: Vec<usize> = (0..set.len()).filter(|&i| set[i].alive).collect();
     order.sort_by(|&a, &b| set[b].area.total_cmp(&set[a].area).then(a.cmp(&b)));
     let mut kept: Vec<usize> = Vec::new();
     for i in order {
         if kept.iter().any(|&k| set[k].holds(&set[i])) {
             set[i].alive = false;
-        } else {
-            kept.push(i);
+            continue;
+        }
+        let merge = kept.iter().find_map(|&k| {
+            let (a, b) = (&set[k], &set[i]);
+            let overlap = a.lo.x <= b.hi.x && b.lo.x <= a.hi.x && a.lo.y <= b.hi.y && b.lo.y <= a.hi.y;
+            if !overlap {
+                return None;
+            }
+            a.region.union_if_convex(&b.region).map(|u| (k, u))
+        });
+        match merge {
+            Some((k, union)) => {
+                // A dead placeholder keeps the indices (nothing refers to it yet).
+                let lo = set[i].lo;
+                let absorbed = std::mem::replace(&mut set[i], Piece::new(Region::point(lo), Origin::Start));
+                set[i].alive = false;
+                set[k].absorb(absorbed, union);
+            }
+            None => kept.push(i),
         }
     }
 }
@@ -473,7 +527,7 @@ impl Problem<'_> {
         let mut steps = Vec::new();
         loop {
             let piece = &layers[m].get(&key)?[i];
-            match &piece.origin {
+            match piece.origin_at(q) {
                 Origin::Start => break,
                 Origin::Scan { since, parent } => {
                     steps.push(Step::Scan);

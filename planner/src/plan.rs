@@ -151,6 +151,9 @@ pub struct SolveStats {
     /// (POMDP); 0 otherwise.
     #[serde(default)]
     pub iterations: usize,
+    /// Convex pieces the reachable-set search made (MILP planner, `reach`); 0 otherwise.
+    #[serde(default)]
+    pub pieces: usize,
 }
 
 /// What a planner returns.

@@ -101,6 +101,7 @@ impl MilpPlanner {
             rows: out.rows,
             gap: out.gap,
             iterations: out.nodes as usize,
+            pieces: out.reach.map_or(0, |r| r.pieces),
         };
         Ok(PlanReport {
             status: out.status,

@@ -297,7 +297,9 @@ fn convex_hull(points: &[Vec2]) -> Vec<Vec2> {
         let start = hull.len();
         let iter: Box<dyn Iterator<Item = &Vec2>> = if pass == 0 { Box::new(p.iter()) } else { Box::new(p.iter().rev()) };
         for &q in iter {
-            while hull.len() >= start + 2 && turn(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 1e-15 {
+            // Exact test: a tolerance here drops real corners when the first point sits a
+            // rounding error off a side (a point 2e-16 left of x = −1 made (−1, −1) vanish).
+            while hull.len() >= start + 2 && turn(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0 {
                 hull.pop();
             }
             hull.push(q);
@@ -360,6 +362,24 @@ mod tests {
             assert!((merged.area() - hull.area()).abs() < 1e-12, "{} vs {}", merged.area(), hull.area());
             assert!(merged.contains(&hull) && hull.contains(&merged));
         }
+    }
+
+    /// A first point a rounding error off the side through the corner below it must not
+    /// cost the hull that corner (it once cut the corner off and merged two pieces into a
+    /// hull larger than their union).
+    #[test]
+    fn the_hull_keeps_a_corner_below_a_nearly_collinear_first_point() {
+        let points = [
+            Vec2::new(-1.0000000000000002, 5.88),
+            Vec2::new(-1.0, -1.0),
+            Vec2::new(-1.0, 3.0),
+            Vec2::new(2.9, -1.0),
+            Vec2::new(5.88, -1.0),
+            Vec2::new(5.88, 1.17),
+        ];
+        let hull = Region::hull(&points).unwrap();
+        assert!(hull.vertices().iter().any(|v| (*v - Vec2::new(-1.0, -1.0)).norm() < 1e-12), "{:?}", hull.vertices());
+        assert!(hull.depth(Vec2::new(-0.9, -0.9)) > 0.0);
     }
 
     #[test]

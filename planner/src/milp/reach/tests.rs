@@ -95,9 +95,10 @@ fn out_of_pieces_it_falls_back_to_the_staged_search() {
     assert!((a.plan.unwrap().objective - c.plan.unwrap().objective).abs() < 1e-9);
 }
 
+/// 24 cases by default (CI); `BLISS_REACH_CASES=200` for a longer run.
 fn config() -> ProptestConfig {
     ProptestConfig {
-        cases: 24,
+        cases: std::env::var("BLISS_REACH_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(24),
         failure_persistence: None,
         rng_seed: RngSeed::Fixed(0x5ea_c4ed),
         ..ProptestConfig::default()

@@ -461,6 +461,8 @@ fn print_episode(world: &World, r: &RunOutcome) {
     for (i, p) in r.plan_log.iter().enumerate() {
         let size = if p.stats.iterations > 0 {
             format!("{} search iterations", p.stats.iterations)
+        } else if p.stats.binaries == 0 && p.stats.pieces > 0 {
+            format!("{} reachable-set pieces", p.stats.pieces)
         } else {
             format!("{} binaries, {} rows", p.stats.binaries, p.stats.rows)
         };

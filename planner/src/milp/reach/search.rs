@@ -270,7 +270,7 @@ impl Problem<'_> {
 /// ones are kept first), and merges a piece into a kept one when their union is convex
 /// (exact: the union is the same set of means). Runs before any piece of the set has
 /// children, so merging moves no index a child refers to.
-fn prune_within(set: &mut Vec<Piece>) {
+fn prune_within(set: &mut [Piece]) {
     let mut order: Vec<usize> = (0..set.len()).filter(|&i| set[i].alive).collect();
     order.sort_by(|&a, &b| set[b].area.total_cmp(&set[a].area).then(a.cmp(&b)));
     let mut kept: Vec<usize> = Vec::new();

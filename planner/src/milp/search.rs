@@ -432,7 +432,9 @@ pub fn search_from(world: &World, belief: &Belief, starts: &[Plan]) -> Result<Se
 fn reach_first(mut s: Search, n_full: usize) -> Result<SearchOutcome, PlannerError> {
     let cfg = &s.world.planner;
     let kappa = RiskAllocation::new(cfg, s.world.inflated_polygons().len(), s.risk_horizon).kappa;
-    let incumbent = s.best.as_ref().map_or(f64::INFINITY, |p| p.objective);
+    // The incumbent's cost recomputed from its steps: a caller's start carries the
+    // objective it was given, and a wrong one would cut the pieces too hard.
+    let incumbent = s.best.as_ref().map_or(f64::INFINITY, |p| p.execution_time(cfg));
     let t0 = Instant::now();
     let query = ReachQuery {
         belief: s.belief,

@@ -20,7 +20,7 @@
 //! Layers are searched by move count, so the first goal found with s scans has the fewest
 //! moves for s; costlier scan counts are searched only while they can still beat the best
 //! plan. Each piece is cut to the means from which the goal is still within the moves
-//! that could beat the best plan (goal ⊕ k·D, exact: D is the move set) and within the
+//! that could beat the best plan (goal ⊕ k·(−D), exact: D is the move set) and within the
 //! horizon N (moves + scans ≤ N, as in the MILP). Pieces inside another piece of a set
 //! with no more scans and no later clock are dominated and dropped. The plan is read
 //! backwards from the goal: each move's start is the centre of the parent piece cut by the

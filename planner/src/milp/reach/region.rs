@@ -101,7 +101,9 @@ impl Region {
         if other.vertices.len() == 1 {
             return self.translated(other.vertices[0]);
         }
-        if self.vertices.len() >= 3 && other.vertices.len() >= 3 {
+        // The merge needs both edge sequences to turn strictly: a flat polygon (a sliver a
+        // clip left along a line) turns by π in rounding noise and would be mangled.
+        if !self.is_flat() && !other.is_flat() {
             return merge_edges(&self.vertices, &other.vertices);
         }
         let mut sums = Vec::with_capacity(self.vertices.len() * other.vertices.len());
@@ -120,7 +122,19 @@ impl Region {
         }
     }
 
-    /// The region scaled about the origin by `s ≥ 0`.
+    /// Whether the region is a point, a segment or a polygon thinner than 1e-9 of its
+    /// extent (a sliver).
+    pub fn is_flat(&self) -> bool {
+        if self.vertices.len() < 3 {
+            return true;
+        }
+        let (lo, hi) = self.bounds();
+        let d = hi - lo;
+        self.area() <= 1e-9 * (d.x * d.x + d.y * d.y)
+    }
+
+    /// The region scaled about the origin by `s` (a negative `s` turns it by π as well,
+    /// which keeps the vertex order counter-clockwise).
     pub fn scaled(&self, s: f64) -> Region {
         Region {
             vertices: self.vertices.iter().map(|v| *v * s).collect(),
@@ -392,6 +406,28 @@ mod tests {
         let post = Region::aabb(Vec2::new(0.0, 0.0), Vec2::new(1.0, 2.0)).unwrap();
         assert!(top.union_if_convex(&post).is_none(), "an L is not convex");
         assert!(whole.depth(Vec2::new(1.0, 1.0)) > 0.99 && whole.depth(Vec2::new(3.0, 1.0)) < 0.0);
+    }
+
+    /// A sliver that a clip left along a side (three vertices on one line) plus a polygon
+    /// with a side parallel to it: the sum is the polygon swept along the sliver, not the
+    /// self-intersecting outline the edge merge made of it (area 0.765 against 2.727).
+    #[test]
+    fn a_flat_sliver_sums_to_the_swept_polygon() {
+        let octagon: Vec<Vec2> = (0..16)
+            .map(|k| {
+                let a = std::f64::consts::TAU * (k as f64 + 0.5) / 16.0;
+                Vec2::new(a.cos(), a.sin()) * 0.5
+            })
+            .collect();
+        let d = Region::hull(&octagon).unwrap();
+        let sliver = Region {
+            vertices: vec![Vec2::new(1.0, 0.3), Vec2::new(0.0, 0.3 - 2e-16), Vec2::new(-1.0, 0.3)],
+        };
+        assert!(sliver.is_flat());
+        let sum = sliver.minkowski(&d);
+        let swept = Region::hull(&[Vec2::new(1.0, 0.3), Vec2::new(-1.0, 0.3)]).unwrap().minkowski(&d);
+        assert!((sum.area() - swept.area()).abs() < 1e-9, "{} vs {}", sum.area(), swept.area());
+        assert!(sum.area() > 2.7);
     }
 
     #[test]

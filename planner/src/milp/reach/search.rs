@@ -136,8 +136,8 @@ struct Problem<'a> {
     goal: Region,
     /// One move's displacements: the speed polygon times Δt.
     moves: Region,
-    /// goal ⊕ k·moves as inward half-planes, k = 0..=horizon: the means from which the goal
-    /// set is within k moves (obstacles aside).
+    /// goal ⊕ k·(−moves) as inward half-planes, k = 0..=horizon: the means from which the
+    /// goal set is within k moves (obstacles aside).
     within: Vec<Vec<(Vec2, f64)>>,
     piece_limit: usize,
     /// The wall-clock safety net: past it the search stops as out of work.
@@ -387,9 +387,10 @@ pub fn reach_search(world: &World, query: ReachQuery) -> ReachOutcome {
         (Vec2::new(-1.0, 0.0), -hi.x),
         (Vec2::new(0.0, -1.0), -hi.y),
     ];
-    let within = (0..=horizon)
-        .map(|k| goal_plus(&goal, &moves, k))
-        .collect();
+    // A move adds d ∈ D, so the means within k moves of the goal are goal ⊕ k·(−D) (the
+    // same set for an even number of sides, not for an odd one).
+    let backwards = moves.scaled(-1.0);
+    let within = (0..=horizon).map(|k| goal_plus(&goal, &backwards, k)).collect();
     let obstacles = world
         .inflated_polygons()
         .iter()
@@ -411,9 +412,9 @@ pub fn reach_search(world: &World, query: ReachQuery) -> ReachOutcome {
     problem.run(incumbent)
 }
 
-/// goal ⊕ k·moves as inward half-planes.
-fn goal_plus(goal: &Region, moves: &Region, k: usize) -> Vec<(Vec2, f64)> {
-    goal.minkowski(&moves.scaled(k as f64)).inward_planes()
+/// goal ⊕ k·`step` as inward half-planes.
+fn goal_plus(goal: &Region, step: &Region, k: usize) -> Vec<(Vec2, f64)> {
+    goal.minkowski(&step.scaled(k as f64)).inward_planes()
 }
 
 impl Problem<'_> {
@@ -545,7 +546,8 @@ impl Problem<'_> {
                             (n, b + ma)
                         })
                         .collect();
-                    planes.extend(self.moves.translated(q).inward_planes());
+                    // The starts p with q − p ∈ D: q ⊕ (−D).
+                    planes.extend(self.moves.scaled(-1.0).translated(q).inward_planes());
                     let p = layers[m - 1].get(&from)?[*parent].region.clip_all(&planes)?.centre();
                     steps.push(Step::Move {
                         to: q,

@@ -74,6 +74,30 @@ vertices = [[3.0, 0.25], [3.4, 0.25], [3.4, 3.0], [3.0, 3.0]]
     assert!(certify(&w, &b, &p, n).unwrap().is_some(), "the plan meets the MILP's rows");
 }
 
+/// With an odd number of speed-polygon sides D ≠ −D: a move west along a vertex covers
+/// 0.5 m, east only 0.5·cos(π/5) = 0.40 m. The means within k moves of a goal to the west
+/// are goal ⊕ k·(−D); with goal ⊕ k·D the search cut off the 8-move dash and called the
+/// heuristic's 10 moves optimal (105 s against the MILP's 104 s).
+#[test]
+fn an_odd_speed_polygon_is_searched_in_the_direction_of_the_moves() {
+    let text = "name = \"t\"\nstart = [0.0, 0.0]\ngoal = [-4.0, 0.0]\n\
+                bounds = { min = [-5.0, -2.0], max = [1.0, 2.0] }\n[planner]\nspeed_polygon_sides = 5\n";
+    let w = World::from_toml_str(text, "odd").unwrap();
+    assert_eq!(w.planner.solver.algorithm, MilpAlgorithm::Reach);
+    let b = Belief {
+        position: w.start,
+        time_since_scan: 2.0,
+    };
+    let n = planning_horizon(&w, &b);
+    let plain = plain_plan_from(&w, &b, n, n).ok().flatten().expect("the MILP has a plan");
+    let out = search(&w, &b).unwrap();
+    assert_eq!(out.status, PlanStatus::Optimal);
+    let found = out.plan.unwrap();
+    assert!((found.objective - plain.objective).abs() < 1e-9, "reach {} vs MILP {}", found.objective, plain.objective);
+    assert!((plain.objective - 104.0).abs() < 1e-9, "8 moves west and a scan: {}", plain.objective);
+    assert_eq!(out.solves, 0, "reach itself, no MILP fallback");
+}
+
 /// Out of pieces, the search says so (no claim), and the `reach` algorithm then falls back
 /// to the scan-staged search with the same optimum.
 #[test]

@@ -311,11 +311,12 @@ pub struct BenchArgs {
     /// MILP).
     #[arg(long, value_delimiter = ',', value_parser = parse_algorithm, default_values = ["reach", "scan-staged"])]
     pub algorithms: Vec<MilpAlgorithm>,
-    /// Obstacle counts for the first sweep (automatic horizon).
-    #[arg(long, value_delimiter = ',', default_values_t = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12])]
+    /// Obstacle counts for the first sweep (automatic horizon; `--obstacles` with no value:
+    /// none).
+    #[arg(long, value_delimiter = ',', num_args = 0.., default_values_t = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12])]
     pub obstacles: Vec<usize>,
-    /// Horizons N for the second sweep (empty: none).
-    #[arg(long, value_delimiter = ',', default_values_t = [20, 30, 40, 50, 60])]
+    /// Horizons N for the second sweep (`--horizons` with no value: none).
+    #[arg(long, value_delimiter = ',', num_args = 0.., default_values_t = [20, 30, 40, 50, 60])]
     pub horizons: Vec<usize>,
     /// Obstacle count used in the horizon sweep.
     #[arg(long, default_value_t = 4)]

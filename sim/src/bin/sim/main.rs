@@ -111,7 +111,7 @@ fn bench_command(b: BenchArgs) -> Result<()> {
         return first_plan_command(b);
     }
     eprintln!(
-        "MILP planning time (HiGHS, 1 thread), {} random worlds per row",
+        "Planning time (1 thread; binaries and rows of the MILPs solved, 0 for reach), {} random worlds per row",
         b.worlds
     );
     let settings = BenchSettings {

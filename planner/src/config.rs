@@ -122,8 +122,9 @@ pub struct SolverSettings {
     pub warm_start: bool,
     /// Reach only: convex pieces the reachable-set search may make per planning call (the
     /// deterministic work limit) before the scan-staged search takes over. Default
-    /// 1,000,000 (about 500 MB and 5–10 s on this machine kind; the 26 first plans of
-    /// the shipped worlds need at most 56,000).
+    /// 1,000,000 (an estimate from the worst 12-obstacle world measured, 185,000 pieces in
+    /// 89 MB and 1.3 s: about 450 MB and 7 s; the 26 first plans of the shipped worlds need
+    /// at most 34,132).
     pub reach_pieces: usize,
     /// Scan-staged and monolithic: solve each model by obstacle generation (start with the
     /// obstacles found to matter so far in the call, add every obstacle the solution

@@ -290,13 +290,7 @@ impl ConvexPolygon {
 
     /// Axis-aligned bounding box (min, max).
     pub fn aabb(&self) -> (Vec2, Vec2) {
-        let mut lo = Vec2::new(f64::INFINITY, f64::INFINITY);
-        let mut hi = Vec2::new(f64::NEG_INFINITY, f64::NEG_INFINITY);
-        for v in &self.vertices {
-            lo = Vec2::new(lo.x.min(v.x), lo.y.min(v.y));
-            hi = Vec2::new(hi.x.max(v.x), hi.y.max(v.y));
-        }
-        (lo, hi)
+        bounding_box(&self.vertices)
     }
 
     pub fn area(&self) -> f64 {
@@ -310,6 +304,17 @@ impl ConvexPolygon {
 /// Distance from `p` to the closed segment `a`–`b`.
 /// Clearance of `p` from the nearest of `obstacles`: minₒ maxᵢ (nᵢ·p − bᵢ), positive
 /// outside all of them (the margin by which the closest one is cleared edge-wise).
+/// Axis-aligned bounding box (min, max) of `points` (±∞ inverted for none).
+pub fn bounding_box(points: &[Vec2]) -> (Vec2, Vec2) {
+    let mut lo = Vec2::new(f64::INFINITY, f64::INFINITY);
+    let mut hi = Vec2::new(f64::NEG_INFINITY, f64::NEG_INFINITY);
+    for v in points {
+        lo = Vec2::new(lo.x.min(v.x), lo.y.min(v.y));
+        hi = Vec2::new(hi.x.max(v.x), hi.y.max(v.y));
+    }
+    (lo, hi)
+}
+
 pub fn clearance(obstacles: &[ConvexPolygon], p: Vec2) -> f64 {
     obstacles
         .iter()

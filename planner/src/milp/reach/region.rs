@@ -25,6 +25,19 @@ impl Region {
         (!vertices.is_empty()).then_some(Region { vertices })
     }
 
+    /// The regular polygon with `sides` vertices at radius `radius` around the origin,
+    /// at angles (j + ½)·2π/`sides`: its sides' normals point at angles j·2π/`sides` (the
+    /// MILP's speed rows).
+    pub fn regular(sides: usize, radius: f64) -> Region {
+        let vertices: Vec<Vec2> = (0..sides)
+            .map(|j| {
+                let a = std::f64::consts::TAU * (j as f64 + 0.5) / sides as f64;
+                Vec2::new(a.cos(), a.sin()) * radius
+            })
+            .collect();
+        Region::hull(&vertices).expect("a regular polygon has vertices")
+    }
+
     /// The single point `p`.
     pub fn point(p: Vec2) -> Region {
         Region { vertices: vec![p] }
@@ -236,13 +249,7 @@ impl Region {
 
     /// Axis-aligned bounds (lo, hi).
     pub fn bounds(&self) -> (Vec2, Vec2) {
-        let mut lo = Vec2::new(f64::INFINITY, f64::INFINITY);
-        let mut hi = Vec2::new(f64::NEG_INFINITY, f64::NEG_INFINITY);
-        for v in &self.vertices {
-            lo = Vec2::new(lo.x.min(v.x), lo.y.min(v.y));
-            hi = Vec2::new(hi.x.max(v.x), hi.y.max(v.y));
-        }
-        (lo, hi)
+        crate::geometry::bounding_box(&self.vertices)
     }
 }
 
@@ -356,13 +363,7 @@ mod tests {
     /// The merge of edge sequences gives the hull of all vertex sums.
     #[test]
     fn merged_minkowski_sums_equal_the_hull_of_vertex_sums() {
-        let octagon: Vec<Vec2> = (0..8)
-            .map(|k| {
-                let a = std::f64::consts::TAU * (k as f64 + 0.5) / 8.0;
-                Vec2::new(a.cos(), a.sin()) * 0.5
-            })
-            .collect();
-        let d = Region::hull(&octagon).unwrap();
+        let d = Region::regular(8, 0.5);
         let shapes = [
             square(0.0, 1.0),
             Region::hull(&[Vec2::new(0.0, 0.0), Vec2::new(3.0, 0.2), Vec2::new(1.0, 2.0)]).unwrap(),
@@ -413,13 +414,7 @@ mod tests {
     /// self-intersecting outline the edge merge made of it (area 0.765 against 2.727).
     #[test]
     fn a_flat_sliver_sums_to_the_swept_polygon() {
-        let octagon: Vec<Vec2> = (0..16)
-            .map(|k| {
-                let a = std::f64::consts::TAU * (k as f64 + 0.5) / 16.0;
-                Vec2::new(a.cos(), a.sin()) * 0.5
-            })
-            .collect();
-        let d = Region::hull(&octagon).unwrap();
+        let d = Region::regular(16, 0.5);
         let sliver = Region {
             vertices: vec![Vec2::new(1.0, 0.3), Vec2::new(0.0, 0.3 - 2e-16), Vec2::new(-1.0, 0.3)],
         };

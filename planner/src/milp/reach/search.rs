@@ -132,10 +132,12 @@ struct Problem<'a> {
     obstacles: Vec<Vec<(Vec2, f64)>>,
     /// The bounds (grown to hold the start) as inward half-planes.
     bounds: Vec<(Vec2, f64)>,
-    /// The goal set's position part: the L1 ball of radius ε_g.
-    goal: Region,
-    /// One move's displacements: the speed polygon times Δt.
+    /// The goal set's position part, the L1 ball of radius ε_g, as inward half-planes.
+    goal_planes: Vec<(Vec2, f64)>,
+    /// One move's displacements D: the speed polygon times Δt.
     moves: Region,
+    /// −D: the starts one move before a point q are q ⊕ (−D).
+    backwards: Region,
     /// goal ⊕ k·(−moves) as inward half-planes, k = 0..=horizon: the means from which the
     /// goal set is within k moves (obstacles aside).
     within: Vec<Vec<(Vec2, f64)>>,
@@ -193,8 +195,8 @@ impl Problem<'_> {
             .all(|edges| edges.iter().any(|&(n, b)| n.dot(p) - b >= margin - REGION_TOL))
     }
 
-    /// The pieces one move from `piece` reaches (set `key`, its successor set `key_next`),
-    /// each within `allowed` moves of the goal set.
+    /// The pieces one move from `piece` (of set `key`) reaches, each within `allowed` moves
+    /// of the goal set, with the edge chosen for every obstacle that had to be decided.
     fn successors(&self, piece: &Region, key: SetKey, allowed: usize) -> Vec<(Region, Vec<(usize, usize)>)> {
         let (ma, mb) = (self.margin(self.tau(key)), self.margin(self.tau(key) + self.world.planner.step_time));
         let mut frame: Vec<(Vec2, f64)> = self.bounds.clone();
@@ -282,10 +284,7 @@ fn prune_within(set: &mut [Piece]) {
         let merge = kept.iter().find_map(|&k| {
             let (a, b) = (&set[k], &set[i]);
             let overlap = a.lo.x <= b.hi.x && b.lo.x <= a.hi.x && a.lo.y <= b.hi.y && b.lo.y <= a.hi.y;
-            if !overlap {
-                return None;
-            }
-            a.region.union_if_convex(&b.region).map(|u| (k, u))
+            overlap.then(|| a.region.union_if_convex(&b.region).map(|u| (k, u))).flatten()
         });
         match merge {
             Some((k, union)) => {
@@ -361,16 +360,9 @@ pub fn reach_search(world: &World, query: ReachQuery) -> ReachOutcome {
         deadline,
     } = query;
     let cfg = &world.planner;
-    let sides = cfg.speed_polygon_sides;
-    let apothem = cfg.step_length() * (std::f64::consts::PI / sides as f64).cos();
-    // The rows cⱼ·u ≤ v·cos(π/n): a regular n-gon with its vertices between the cⱼ.
-    let vertices: Vec<Vec2> = (0..sides)
-        .map(|j| {
-            let a = std::f64::consts::TAU * (j as f64 + 0.5) / sides as f64;
-            Vec2::new(a.cos(), a.sin()) * (apothem / (std::f64::consts::PI / sides as f64).cos())
-        })
-        .collect();
-    let moves = Region::hull(&vertices).expect("a speed polygon has vertices");
+    // The rows cⱼ·u ≤ v·cos(π/n) times Δt: the regular n-gon of circumradius L with its
+    // vertices between the cⱼ.
+    let moves = Region::regular(cfg.speed_polygon_sides, cfg.step_length());
     let eg = cfg.goal_tolerance;
     let g = world.goal;
     let goal = Region::hull(&[
@@ -391,6 +383,7 @@ pub fn reach_search(world: &World, query: ReachQuery) -> ReachOutcome {
     // same set for an even number of sides, not for an odd one).
     let backwards = moves.scaled(-1.0);
     let within = (0..=horizon).map(|k| goal_plus(&goal, &backwards, k)).collect();
+    let goal_planes = goal.inward_planes();
     let obstacles = world
         .inflated_polygons()
         .iter()
@@ -403,8 +396,9 @@ pub fn reach_search(world: &World, query: ReachQuery) -> ReachOutcome {
         kappa,
         obstacles,
         bounds,
-        goal,
+        goal_planes,
         moves,
+        backwards,
         within,
         piece_limit,
         deadline,
@@ -433,8 +427,9 @@ impl Problem<'_> {
         for m in 0.. {
             // Scans within layer m, scan count by scan count.
             let mut layer = std::mem::take(&mut layers[m]);
+            // A scan adds a set of s + 1 scans from the sets of s scans.
             let most_scans = layer.keys().map(|k| k.0).max().unwrap_or(0);
-            for s in 0..=most_scans + 1 {
+            for s in 0..=most_scans {
                 let key = (s + 1, 0);
                 let Some(allowed) = self.moves_allowed(m, key, best) else {
                     continue;
@@ -467,12 +462,11 @@ impl Problem<'_> {
                 if cost >= best - 1e-9 || !self.sigma_in_goal(self.tau(key)) {
                     continue;
                 }
-                let goal_planes = self.goal.inward_planes();
                 if let Some((i, r)) = pieces
                     .iter()
                     .enumerate()
                     .filter(|(_, p)| p.alive)
-                    .find_map(|(i, p)| p.region.clip_all(&goal_planes).map(|r| (i, r)))
+                    .find_map(|(i, p)| p.region.clip_all(&self.goal_planes).map(|r| (i, r)))
                 {
                     best = cost;
                     best_at = Some((m, key, i, r.centre()));
@@ -547,7 +541,7 @@ impl Problem<'_> {
                         })
                         .collect();
                     // The starts p with q − p ∈ D: q ⊕ (−D).
-                    planes.extend(self.moves.scaled(-1.0).translated(q).inward_planes());
+                    planes.extend(self.backwards.translated(q).inward_planes());
                     let p = layers[m - 1].get(&from)?[*parent].region.clip_all(&planes)?.centre();
                     steps.push(Step::Move {
                         to: q,

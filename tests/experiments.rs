@@ -158,7 +158,7 @@ fn sweep_writes_table_csv_json_and_plots() {
 #[test]
 fn calibrate_fits_and_writes_the_model_the_planner_then_uses() {
     let dir = scratch("calibrate");
-    let robot = robot_variant(&dir, "r.toml", "sigma_rate = 0.00972", "sigma_rate = 0.5");
+    let robot = robot_variant(&dir, "r.toml", "sigma_rate = 0.00978", "sigma_rate = 0.5");
     let o = sim(&[
         "calibrate",
         "--robot",

@@ -339,7 +339,7 @@ fn bad_robot_files_give_clear_errors_not_panics() {
     std::fs::write(dir.join("good.urdf"), good).unwrap();
     std::fs::write(
         dir.join("good.toml"),
-        "urdf = \"good.urdf\"\nscan.raise_angles = [0.3]\n[drive]\naxial_gain = 5.0\nlateral_gain = 8.0\n",
+        "urdf = \"good.urdf\"\nscan.raise_angles = [0.3]\n[drive]\naxial_gain = 3.0\nlateral_gain = 4.0\n",
     )
     .unwrap();
     assert!(Robot::load(dir.join("good.toml")).is_ok());

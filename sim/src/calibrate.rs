@@ -98,6 +98,18 @@ pub struct Calibration {
     pub sigma_rate: f64,
     /// Largest |measured − fitted| over the bins, m.
     pub max_residual: f64,
+    /// Legs whose physics went unstable: left out of the bins and the fit, and reported.
+    pub unstable: Vec<UnstableLeg>,
+}
+
+/// A calibration leg that ended because the simulation went unstable.
+#[derive(Debug, Clone, Serialize)]
+pub struct UnstableLeg {
+    /// The leg's index and seed.
+    pub leg: usize,
+    pub seed: u64,
+    /// `PlantError::Unstable`'s message.
+    pub reason: String,
 }
 
 /// Least-squares line through (t, σ) with a non-negative intercept.
@@ -182,12 +194,48 @@ fn drive_leg(robot: &Arc<Robot>, seed: u64, spec: &CalibrationSpec) -> Result<Ve
     Ok(out)
 }
 
+/// Legs' samples, one vector per leg.
+type Legs = Vec<Vec<(f64, f64, f64)>>;
+
+/// The legs that finished, and the unstable ones listed; any other error, or every leg
+/// unstable, is an error.
+fn sort_legs(results: Vec<(usize, u64, Result<Vec<(f64, f64, f64)>, PlantError>)>) -> Result<(Legs, Vec<UnstableLeg>), PlantError> {
+    let mut legs = Vec::with_capacity(results.len());
+    let mut unstable = Vec::new();
+    let mut first_error = None;
+    for (leg, seed, r) in results {
+        match r {
+            Ok(l) => legs.push(l),
+            Err(e @ PlantError::Unstable { .. }) => {
+                unstable.push(UnstableLeg {
+                    leg,
+                    seed,
+                    reason: e.to_string(),
+                });
+                first_error.get_or_insert(e);
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    match first_error {
+        Some(e) if legs.is_empty() => Err(e),
+        _ => Ok((legs, unstable)),
+    }
+}
+
 /// Runs the calibration legs in parallel (results independent of the thread count).
+///
+/// A leg whose physics goes unstable is left out and listed in `unstable` (the others are
+/// still fitted); any other error, or every leg unstable, is an error.
 pub fn run_calibration(robot: Arc<Robot>, spec: &CalibrationSpec) -> Result<Calibration, PlantError> {
-    let legs: Vec<Vec<(f64, f64, f64)>> = (0..spec.legs)
+    let results: Vec<(usize, u64, Result<Vec<(f64, f64, f64)>, PlantError>)> = (0..spec.legs)
         .into_par_iter()
-        .map(|i| drive_leg(&robot, run_seed(spec.seed, i as u64), spec))
-        .collect::<Result<_, _>>()?;
+        .map(|i| {
+            let seed = run_seed(spec.seed, i as u64);
+            (i, seed, drive_leg(&robot, seed, spec))
+        })
+        .collect();
+    let (legs, unstable) = sort_legs(results)?;
     let n_bins = legs.iter().map(|l| l.len()).min().unwrap_or(0);
     let mut bins = Vec::with_capacity(n_bins);
     for b in 0..n_bins {
@@ -217,6 +265,7 @@ pub fn run_calibration(robot: Arc<Robot>, spec: &CalibrationSpec) -> Result<Cali
         sigma_scan,
         sigma_rate,
         max_residual,
+        unstable,
     })
 }
 
@@ -258,12 +307,41 @@ pub fn calibration_table(c: &Calibration) -> String {
         "fit: σ(t) = {:.4} m + {:.5} m/s · t (largest residual {:.3} m)\n",
         c.sigma_scan, c.sigma_rate, c.max_residual
     ));
+    if !c.unstable.is_empty() {
+        s.push_str(&format!(
+            "{} of {} legs went unstable and are left out of the fit:\n",
+            c.unstable.len(),
+            c.spec.legs
+        ));
+        for u in &c.unstable {
+            s.push_str(&format!("  leg {} (seed {}): {}\n", u.leg, u.seed, u.reason));
+        }
+    }
     s
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_unstable_leg_is_left_out_and_listed_and_other_errors_stop_the_calibration() {
+        let unstable = || PlantError::Unstable {
+            time: 3.0,
+            what: "body 9 sank".into(),
+        };
+        let ok = |x: f64| Ok(vec![(0.0, x, 0.0)]);
+        let (legs, bad) = sort_legs(vec![(0, 10, ok(1.0)), (1, 11, Err(unstable())), (2, 12, ok(2.0))]).unwrap();
+        assert_eq!(legs.len(), 2);
+        assert_eq!((legs[0][0].1, legs[1][0].1), (1.0, 2.0));
+        assert_eq!((bad.len(), bad[0].leg, bad[0].seed), (1, 1, 11));
+        assert!(bad[0].reason.contains("body 9 sank"), "{}", bad[0].reason);
+        // Every leg unstable: nothing to fit.
+        assert!(matches!(sort_legs(vec![(0, 10, Err(unstable()))]), Err(PlantError::Unstable { .. })));
+        // A bad start is the caller's error, not a leg to skip.
+        let bad_start = sort_legs(vec![(0, 10, ok(1.0)), (1, 11, Err(PlantError::InvalidStart("inside".into())))]);
+        assert!(matches!(bad_start, Err(PlantError::InvalidStart(_))));
+    }
 
     #[test]
     fn line_fit_recovers_a_line_and_keeps_the_intercept_non_negative() {

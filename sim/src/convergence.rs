@@ -49,6 +49,8 @@ pub struct ConvergenceRow {
     /// rad. A straight snake of cylinders has no roll stiffness: the roll shows whether the
     /// integration is fine enough, which the drift statistics do not.
     pub roll: f64,
+    /// Legs left out of the drift statistics because their physics went unstable.
+    pub unstable_legs: usize,
     /// The closed-loop episodes, if a world was given.
     pub episodes: Option<Summary>,
 }
@@ -101,6 +103,7 @@ pub fn run_convergence(
                 cross: last.map_or(f64::NAN, |b| b.cross),
                 steps_per_second: steps,
                 roll,
+                unstable_legs: cal.unstable.len(),
                 episodes,
             };
             on_row(&row);
@@ -158,6 +161,9 @@ pub fn convergence_table(rows: &[ConvergenceRow]) -> String {
             "{:>6} {:>6} {:>8.0} {:>12.4} {:>13.5} {:>10.3} {:>10.3} {:>11.3}  {ep}",
             r.dt, r.iterations, r.steps_per_second, r.sigma_scan, r.sigma_rate, r.along, r.cross, r.roll
         );
+        if r.unstable_legs > 0 {
+            let _ = writeln!(s, "        ({} unstable legs left out of the drift columns)", r.unstable_legs);
+        }
     }
     s
 }
@@ -193,5 +199,37 @@ mod tests {
         // 10 ms substeps roll a straight-driving snake over (1.6 rad in 30 s); 2.5 ms do not.
         assert!(rows[0].roll > 1.0 && rows[3].roll < 0.3, "roll {} at 10 ms substeps, {} at 2.5 ms", rows[0].roll, rows[3].roll);
         assert!(convergence_table(&rows).lines().count() == 5);
+    }
+
+    /// At Enceladus's gravity (0.113 m/s²) the light body's drift is the same at 5 ms and
+    /// 2.5 ms solver substeps, because the controller asks the screws for no more than
+    /// their grip. Asking for more (the controller before its grip limit) skids the body
+    /// through the legs' turns, and these two settings then part: σ_rate 0.0025 against
+    /// 0.0064 m/s in the 16-leg study, and here 0.0030 against 0.0022 m/s (checked with
+    /// the limit taken out).
+    #[test]
+    fn at_low_gravity_the_drift_is_the_same_at_two_solver_substeps() {
+        let robot = crate::full_body::tests::eels();
+        let spec = ConvergenceSpec {
+            dts: vec![0.02],
+            iterations: vec![4, 8],
+            legs: CalibrationSpec {
+                legs: 8,
+                leg_time: 40.0,
+                turn_sigma: 0.1,
+                seed: 0,
+                gravity: 0.113,
+                ..Default::default()
+            },
+            world: None,
+            episodes: 0,
+            seed: 0,
+        };
+        let rows = run_convergence(&robot, &spec, |_| {}).unwrap();
+        let (coarse, fine) = (&rows[0], &rows[1]);
+        let close = |a: f64, b: f64| (a - b).abs() <= 0.12 * a.abs().max(b.abs());
+        assert!(close(coarse.sigma_rate, fine.sigma_rate), "σ_rate {} vs {} m/s", coarse.sigma_rate, fine.sigma_rate);
+        assert!(close(coarse.along, fine.along), "along-track {} vs {} m", coarse.along, fine.along);
+        assert!(close(coarse.cross, fine.cross), "cross-track {} vs {} m", coarse.cross, fine.cross);
     }
 }

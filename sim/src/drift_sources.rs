@@ -77,15 +77,18 @@ pub struct AblationRow {
     /// Share of the all-on mean squared error that this row removes, per time (for the
     /// all-off row: what is left is the physics').
     pub share: Vec<f64>,
+    /// Legs left out because their physics went unstable (`Calibration::unstable`).
+    pub unstable_legs: usize,
 }
 
 /// The ablation at `times` (s since the scan; the legs must be at least that long).
 pub fn drift_ablation(robot: &Robot, spec: &CalibrationSpec, times: &[f64]) -> Result<Vec<AblationRow>, ConvergenceError> {
-    let run = |off: &[DriftSource]| -> Result<Vec<f64>, ConvergenceError> {
+    let run = |off: &[DriftSource]| -> Result<(Vec<f64>, usize), ConvergenceError> {
         let r = Arc::new(without(robot, off)?);
-        Ok(rms_at(&run_calibration(r, spec)?, times))
+        let c = run_calibration(r, spec)?;
+        Ok((rms_at(&c, times), c.unstable.len()))
     };
-    let all_on = run(&[])?;
+    let (all_on, unstable_legs) = run(&[])?;
     let share = |rms: &[f64]| -> Vec<f64> {
         rms.iter().zip(&all_on).map(|(r, a)| 1.0 - (r * r) / (a * a)).collect()
     };
@@ -93,20 +96,23 @@ pub fn drift_ablation(robot: &Robot, spec: &CalibrationSpec, times: &[f64]) -> R
         off: "none".into(),
         rms: all_on.clone(),
         share: vec![0.0; times.len()],
+        unstable_legs,
     }];
     for s in DriftSource::ALL {
-        let rms = run(&[s])?;
+        let (rms, unstable_legs) = run(&[s])?;
         rows.push(AblationRow {
             off: s.label().into(),
             share: share(&rms),
             rms,
+            unstable_legs,
         });
     }
-    let rms = run(&DriftSource::ALL)?;
+    let (rms, unstable_legs) = run(&DriftSource::ALL)?;
     rows.push(AblationRow {
         off: "all modelled sources (physics left)".into(),
         share: share(&rms),
         rms,
+        unstable_legs,
     });
     Ok(rows)
 }
@@ -123,6 +129,9 @@ pub fn ablation_table(rows: &[AblationRow], times: &[f64]) -> String {
         let _ = write!(s, "{:<38}", r.off);
         for (rms, share) in r.rms.iter().zip(&r.share) {
             let _ = write!(s, "  {rms:>11.3} {:>5.0} %", 100.0 * share);
+        }
+        if r.unstable_legs > 0 {
+            let _ = write!(s, "  ({} unstable legs left out)", r.unstable_legs);
         }
         s.push('\n');
     }

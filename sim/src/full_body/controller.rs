@@ -4,6 +4,9 @@
 //! - Speed: the remaining distance to the current waypoint over the time left in its step,
 //!   capped at the drive's top speed, so the robot keeps the plan's timing (the planner's σ
 //!   grows with time).
+//! - Grip: the screws push at most traction × g per unit mass, so the commanded speed
+//!   changes by at most `grip_use` of that per second and slows on a turn to the speed
+//!   whose centripetal acceleration it can hold ([`TrackingController::with_grip`]).
 //! - Steering: pure pursuit of a carrot `lookahead` metres ahead along the plan; the head
 //!   junction's yaw is set to curvature × junction spacing (within the joint limits).
 //! - Body: follow-the-leader. Junction i takes the angle the head junction had when the
@@ -39,6 +42,12 @@ pub struct TrackingController {
     target: usize,
     /// (odometry distance, head bend), oldest first.
     history: VecDeque<(f64, f64)>,
+    /// Acceleration the controller may ask of the body, m/s² (∞: no limit).
+    grip_acceleration: f64,
+    /// Time between commands, s.
+    dt: f64,
+    /// The last commanded speed, m/s.
+    last_speed: f64,
 }
 
 fn wrap(a: f64) -> f64 {
@@ -56,7 +65,36 @@ impl TrackingController {
             path: Vec::new(),
             target: 0,
             history: VecDeque::new(),
+            grip_acceleration: f64::INFINITY,
+            dt: 0.0,
+            last_speed: 0.0,
         }
+    }
+
+    /// Limits the speed commands to what a grip of `acceleration` (m/s²) can give the body,
+    /// one command every `dt` seconds: the speed changes by at most `acceleration · dt`
+    /// per command, and on a pure-pursuit arc of curvature κ it is at most
+    /// √(`acceleration` / κ).
+    pub fn with_grip(mut self, acceleration: f64, dt: f64) -> Self {
+        self.grip_acceleration = acceleration;
+        self.dt = dt;
+        self
+    }
+
+    /// `speed` within the grip: on a turn of `curvature` (1/m), and within one step's
+    /// change of the last command.
+    fn within_grip(&mut self, speed: f64, curvature: f64) -> f64 {
+        let a = self.grip_acceleration;
+        let mut v = speed;
+        if curvature.abs() > 1e-9 {
+            v = v.min((a / curvature.abs()).sqrt());
+        }
+        if a.is_finite() {
+            let step = a * self.dt;
+            v = v.clamp(self.last_speed - step, self.last_speed + step).max(0.0);
+        }
+        self.last_speed = v;
+        v
     }
 
     /// Forgets the path and the body shape history (new episode or after a scan).
@@ -163,6 +201,7 @@ impl TrackingController {
             // Turning on the spot is not possible; creep while the head comes round.
             speed = speed.min(0.5 * self.params.cruise_speed);
         }
+        let speed = self.within_grip(speed, curvature);
         self.record(distance, head_bend);
         Command {
             speed,
@@ -170,10 +209,11 @@ impl TrackingController {
         }
     }
 
-    /// Standing still: speed zero, the body keeps its shape.
+    /// Standing still: speed zero (reached as fast as the grip allows), the body keeps its
+    /// shape.
     pub fn hold(&mut self, distance: f64) -> Command {
         Command {
-            speed: 0.0,
+            speed: self.within_grip(0.0, 0.0),
             bend: self.bends(distance),
         }
     }
@@ -241,6 +281,32 @@ mod tests {
         // Far behind schedule: capped at top speed.
         assert_eq!(c.command(Vec2::new(-5.0, 0.0), 0.0, 1.0, 0.0).speed, 0.3);
         assert_eq!(c.command(Vec2::new(0.2, 0.0), 0.0, 1.0, 0.0).speed, 0.0);
+    }
+
+    /// With a grip of a = 0.5 m/s² and commands every 0.1 s, the speed rises by 0.05 m/s
+    /// per command, holds on a tight arc at √(a/κ), and falls by 0.05 per command to a stop.
+    #[test]
+    fn speed_changes_no_faster_than_the_grip_allows() {
+        let mut c = ctrl().with_grip(0.5, 0.1);
+        c.set_target(Vec2::new(0.0, 0.0), Vec2::new(10.0, 0.0));
+        let speeds: Vec<f64> = (0..8).map(|_| c.command(Vec2::new(0.0, 0.0), 0.0, 2.0, 0.0).speed).collect();
+        for (k, v) in speeds.iter().enumerate() {
+            let expected = (0.05 * (k + 1) as f64).min(0.3);
+            assert!((v - expected).abs() < 1e-12, "command {k}: {v}, expected {expected}");
+        }
+        let stops: Vec<f64> = (0..3).map(|_| c.hold(0.0).speed).collect();
+        assert!((stops[0] - 0.25).abs() < 1e-12 && (stops[2] - 0.15).abs() < 1e-12, "{stops:?}");
+        // A waypoint 45° to the left at 0.4 m: the pursuit arc has κ = 2 sin 45° / 0.4 m.
+        // (A = 0.1 m/s² and a 10 s command period, so that only the turn binds.)
+        let mut c = ctrl().with_grip(0.1, 10.0);
+        c.set_target(Vec2::new(0.0, 0.0), Vec2::new(2.0, 2.0));
+        let v = c.command(Vec2::new(0.0, 0.0), 0.0, 2.0, 0.0).speed;
+        let kappa = 2.0 * std::f64::consts::FRAC_PI_4.sin() / 0.4;
+        assert!((v - (0.1 / kappa).sqrt()).abs() < 1e-12, "{v} on κ = {kappa}");
+        // Without a grip limit the first command is the schedule's speed at once.
+        let mut free = ctrl();
+        free.set_target(Vec2::new(0.0, 0.0), Vec2::new(10.0, 0.0));
+        assert_eq!(free.command(Vec2::new(0.0, 0.0), 0.0, 2.0, 0.0).speed, 0.3);
     }
 
     #[test]

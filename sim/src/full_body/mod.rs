@@ -434,12 +434,16 @@ impl Plant for FullBodyPlant {
             .iter()
             .map(|j| j.yaw.map_or(0.0, |a| a.limits[0].abs().min(a.limits[1].abs()) as f64))
             .collect();
+        // The grip: traction × the gravity pressing the body onto the ground.
+        let pressing = world.terrain.gravity_along_ground(world.gravity)[2].abs();
+        let grip = robot.params.controller.grip_use * robot.params.drive.traction * pressing;
         let controller = TrackingController::new(
             robot.params.controller.clone(),
             self.spacing,
             limits,
             Self::top_odometry_speed(&robot),
-        );
+        )
+        .with_grip(grip, robot.params.physics.dt);
         let n = robot.model.junctions.len();
         self.stats = PhysicsStats::default();
         self.episode = Some(Episode {

@@ -213,6 +213,14 @@ pub struct ControllerParams {
     /// Extra clearance the planner keeps for tracking error and the body's sweep, m
     /// (added to the body radius). Default 0.05.
     pub tracking_margin: f64,
+    /// Share of the screws' grip the controller asks of the body for speeding up, slowing
+    /// down and turning, in (0, 1]. Default 0.5. The grip gives the body at most
+    /// a = `drive.traction` × g (g the gravity across the ground): the commanded speed
+    /// changes by at most `grip_use` · a per second, and on a turn of curvature κ it is at
+    /// most √(`grip_use` · a / κ). At Earth's gravity this binds only while a move gets
+    /// going (0.1 s); at Enceladus's it keeps the light body from skidding through turns
+    /// and the odometry from counting thread speed the body cannot reach.
+    pub grip_use: f64,
 }
 
 impl Default for ControllerParams {
@@ -221,6 +229,7 @@ impl Default for ControllerParams {
             lookahead: 0.4,
             cruise_speed: 0.25,
             tracking_margin: 0.05,
+            grip_use: 0.5,
         }
     }
 }
@@ -248,13 +257,15 @@ impl Default for PlannerModel {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PhysicsParams {
-    /// Time step, s. Default 0.01.
+    /// Time step, s. Default 0.02 (the drive forces, servo targets and controller are
+    /// updated once per step; rapier's narrow phase runs once per step).
     pub dt: f64,
-    /// Solver iterations (TGS substeps) per step. Default 2. The substep, dt / iterations,
+    /// Solver iterations (TGS substeps) per step. Default 4. The substep, dt / iterations,
     /// decides more than the drift statistics show (`sim physics-convergence`, README): at
-    /// these 5 ms a snake driving straight rolls 1.1 rad in 30 s (0.02 rad at 0.6 ms),
-    /// while at Enceladus's gravity 2.5 ms and 1.25 ms substeps drift metres where 5 ms
-    /// and 0.6 ms agree; no setting at this cost is right for both.
+    /// 5 ms a snake driving straight at Earth's gravity rolls about 0.4 rad in 30 s (0.003
+    /// rad at 0.6 ms), while its drift statistics agree within 6 % with 1.25 ms substeps at
+    /// both Earth's and Enceladus's gravity. dt = 0.02 s with 4 runs about 1.5 times as fast
+    /// as dt = 0.01 s with 2, with the same substep.
     pub solver_iterations: usize,
     /// Minimum body-to-obstacle clearance is evaluated every this many steps. Default 5.
     pub clearance_every: usize,
@@ -265,8 +276,8 @@ pub struct PhysicsParams {
 impl Default for PhysicsParams {
     fn default() -> Self {
         Self {
-            dt: 0.01,
-            solver_iterations: 2,
+            dt: 0.02,
+            solver_iterations: 4,
             clearance_every: 5,
             log_rate: 20.0,
         }
@@ -348,6 +359,12 @@ impl RobotParams {
             c.tracking_margin >= 0.0,
             nonneg,
         )?;
+        check(
+            "controller.grip_use",
+            c.grip_use,
+            c.grip_use > 0.0 && c.grip_use <= 1.0,
+            "must be in (0, 1]",
+        )?;
         let top_speed = d.max_screw_rate * d.lead / std::f64::consts::TAU * d.efficiency * o.speed_factor;
         check(
             "controller.cruise_speed",
@@ -396,5 +413,11 @@ mod tests {
         p.controller.cruise_speed = 5.0;
         let e = p.validate().unwrap_err().to_string();
         assert!(e.contains("top speed"), "{e}");
+        for bad in [0.0, 1.5, f64::NAN] {
+            let mut p = RobotParams::default();
+            p.controller.grip_use = bad;
+            let e = p.validate().unwrap_err().to_string();
+            assert!(e.contains("controller.grip_use"), "{bad}: {e}");
+        }
     }
 }

@@ -194,12 +194,14 @@ fn drive_leg(robot: &Arc<Robot>, seed: u64, spec: &CalibrationSpec) -> Result<Ve
     Ok(out)
 }
 
-/// Legs' samples, one vector per leg.
-type Legs = Vec<Vec<(f64, f64, f64)>>;
+/// One leg's samples: (time since scan, along error, cross error).
+type LegSamples = Vec<(f64, f64, f64)>;
+/// A leg's index, seed and outcome.
+type LegResult = (usize, u64, Result<LegSamples, PlantError>);
 
 /// The legs that finished, and the unstable ones listed; any other error, or every leg
 /// unstable, is an error.
-fn sort_legs(results: Vec<(usize, u64, Result<Vec<(f64, f64, f64)>, PlantError>)>) -> Result<(Legs, Vec<UnstableLeg>), PlantError> {
+fn sort_legs(results: Vec<LegResult>) -> Result<(Vec<LegSamples>, Vec<UnstableLeg>), PlantError> {
     let mut legs = Vec::with_capacity(results.len());
     let mut unstable = Vec::new();
     let mut first_error = None;
@@ -228,7 +230,7 @@ fn sort_legs(results: Vec<(usize, u64, Result<Vec<(f64, f64, f64)>, PlantError>)
 /// A leg whose physics goes unstable is left out and listed in `unstable` (the others are
 /// still fitted); any other error, or every leg unstable, is an error.
 pub fn run_calibration(robot: Arc<Robot>, spec: &CalibrationSpec) -> Result<Calibration, PlantError> {
-    let results: Vec<(usize, u64, Result<Vec<(f64, f64, f64)>, PlantError>)> = (0..spec.legs)
+    let results: Vec<LegResult> = (0..spec.legs)
         .into_par_iter()
         .map(|i| {
             let seed = run_seed(spec.seed, i as u64);

@@ -124,7 +124,7 @@ fn optimistic_model_shows_up_as_collisions() {
     let make = || -> Box<dyn Plant> {
         Box::new(PointMassPlant::new(PointMassParams {
             noise_scale: 4.0,
-            white_noise: 0.0,
+            ..Default::default()
         }))
     };
     let runs = run_batch(&w, &TwoStagePlanner, &make, 20, 3, &EpisodeSettings::default(), None);

@@ -244,6 +244,22 @@ impl World {
         World::from_spec(spec, &self.name)
     }
 
+    /// The same world with the risk tolerance Δc set to `risk` (e.g. what is left of an
+    /// episode's budget after the steps already executed). Only the range of `risk` is
+    /// checked: the rest was validated when the world was built.
+    pub fn with_risk(&self, risk: f64) -> Result<World, WorldError> {
+        let mut planner = self.planner.clone();
+        planner.risk = risk;
+        planner.validate().map_err(|e| WorldError {
+            source_name: self.name.clone(),
+            kind: WorldErrorKind::Config(e),
+        })?;
+        let mut w = self.clone();
+        w.spec.planner.risk = risk;
+        w.planner = planner;
+        Ok(w)
+    }
+
     /// The spec this world was built from (for writing it back out).
     pub fn spec(&self) -> &WorldSpec {
         &self.spec

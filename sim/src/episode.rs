@@ -2,7 +2,9 @@
 //! belief (receding horizon), on any [`Plant`].
 
 use bliss_planner::recovery::recovery_plan;
-use bliss_planner::{verify_plan, Belief, Plan, PlanStatus, Planner, SolveStats, Step, Vec2, World};
+use bliss_planner::risk::RiskAllocation;
+use bliss_planner::{verify_plan, Belief, Plan, PlanStatus, Planner, RiskSemantics, SolveStats, Step, Vec2, World};
+use std::borrow::Cow;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use serde::{Deserialize, Serialize};
@@ -27,6 +29,55 @@ pub struct EpisodeSettings {
     /// `min_clearance`).
     #[serde(default)]
     pub collision_distance: f64,
+    /// Under `episode` risk semantics, what each re-plan may spend. Default `carried`.
+    #[serde(default)]
+    pub risk_budget: RiskBudget,
+}
+
+/// How the risk tolerance Δc is shared between the plans of one episode under `episode`
+/// semantics (per-step semantics bound each step on its own and are not affected).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum RiskBudget {
+    /// Each plan gets what the executed steps of the earlier plans left (Δc − spent),
+    /// allocated over its own horizon, so the union bound over every executed step and
+    /// obstacle, and with it the episode's collision probability under the planner's
+    /// model, stays ≤ Δc. A step spends its plan's δ per obstacle.
+    #[default]
+    Carried,
+    /// Every plan gets the whole Δc over its own horizon (the paper's receding horizon):
+    /// the executed steps of all plans together can carry more than Δc.
+    PerPlan,
+}
+
+/// A carried budget with less than this share of Δc left is spent. The call is still
+/// made (with this share), because a robot already in the goal set needs no risk for the
+/// empty plan; any other plan ends the episode as `PlannerFailed` with status
+/// [`BUDGET_SPENT`], so the executed steps never spend more than Δc.
+pub const MIN_BUDGET_SHARE: f64 = 1e-6;
+
+/// The status of an episode whose carried risk budget ran out before the goal.
+pub const BUDGET_SPENT: &str = "risk-budget-spent";
+
+/// The world a planning call sees: `world` itself, or under carried `episode` budgets the
+/// same world with Δc set to what the executed steps left; and whether that budget is
+/// spent.
+fn budget_world<'w>(world: &'w World, budget: RiskBudget, spent: f64) -> Result<(Cow<'w, World>, bool), String> {
+    let cfg = &world.planner;
+    if cfg.risk_semantics != RiskSemantics::Episode || budget == RiskBudget::PerPlan || spent <= 0.0 {
+        return Ok((Cow::Borrowed(world), false));
+    }
+    let floor = cfg.risk * MIN_BUDGET_SHARE;
+    let left = cfg.risk - spent;
+    let w = world.with_risk(left.max(floor)).map_err(|e| e.to_string())?;
+    Ok((Cow::Owned(w), left <= floor))
+}
+
+/// The risk one executed step of `plan` spends: δ per obstacle, as the plan's call
+/// allocated it (Δc for per-step semantics).
+fn step_risk(world: &World, plan: &Plan) -> f64 {
+    let m = world.obstacles.len().max(1);
+    RiskAllocation::new(&world.planner, m, plan.horizon).delta * m as f64
 }
 
 impl Default for EpisodeSettings {
@@ -37,6 +88,7 @@ impl Default for EpisodeSettings {
             record_trace: false,
             max_recoveries: 5,
             collision_distance: 0.0,
+            risk_budget: RiskBudget::Carried,
         }
     }
 }
@@ -133,6 +185,12 @@ pub struct RunOutcome {
     /// moves, m (∞ without obstacles).
     #[serde(with = "serde_float")]
     pub min_clearance: f64,
+    /// The union bound on the episode's collision probability under the planner's model:
+    /// the sum over the executed steps of their plan's risk per step (δ × obstacles;
+    /// recovery moves carry none). Under `episode` semantics with carried budgets it is
+    /// at most Δc; under per-step semantics it is Δc per step.
+    #[serde(with = "serde_float", default)]
+    pub risk_spent: f64,
     /// Physics speed (full-body plant only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub physics: Option<PhysicsStats>,
@@ -209,6 +267,7 @@ pub fn run_episode_until(
         final_goal_error: f64::NAN,
         min_plan_margin: f64::INFINITY,
         min_clearance: f64::INFINITY,
+        risk_spent: 0.0,
         physics: None,
         plan_log: Vec::new(),
         trace: Vec::new(),
@@ -242,6 +301,14 @@ pub fn run_episode_until(
         }
         out.plans += 1;
         let t0 = std::time::Instant::now();
+        let (call_world, budget_spent) = match budget_world(world, settings.risk_budget, out.risk_spent) {
+            Ok(w) => w,
+            Err(message) => {
+                out.end = EpisodeEnd::Error { message };
+                break;
+            }
+        };
+        let world: &World = &call_world;
         // After a scan the rest of the plan being executed is a warm start.
         let replanned = match previous.take() {
             Some(p) => planner.replan(world, &belief, &p),
@@ -319,7 +386,14 @@ pub fn run_episode_until(
             out.end = EpisodeEnd::Reached;
             break;
         }
+        if budget_spent {
+            out.end = EpisodeEnd::PlannerFailed {
+                status: BUDGET_SPENT.to_string(),
+            };
+            break;
+        }
         plant.observe_plan(&plan, world);
+        let risk_per_step = step_risk(world, &plan);
         let mut t_blind = belief.time_since_scan;
         for step in &plan.steps {
             if stopped() {
@@ -337,6 +411,7 @@ pub fn run_episode_until(
                     };
                     time += cfg.step_time;
                     t_blind += cfg.step_time;
+                    out.risk_spent += risk_per_step;
                     out.moves += 1;
                     out.execution_time += cfg.step_time;
                     record(&mut out, plant, time, cfg.uncertainty.sigma(t_blind), false);
@@ -353,6 +428,7 @@ pub fn run_episode_until(
                         }
                     };
                     time += cfg.scan_time;
+                    out.risk_spent += risk_per_step;
                     out.scans += 1;
                     out.execution_time += cfg.scan_time;
                     belief = Belief::scanned_at(scan.measured);
@@ -451,6 +527,149 @@ mod tests {
         }
         fn truth(&self) -> Vec2 {
             self.at
+        }
+    }
+
+    /// Stands at the goal: each call plans `moves[i]` zero-length moves and a scan with
+    /// risk horizon `horizons[i]`, records the Δc its world had, and after the script
+    /// returns the empty plan.
+    struct Scripted {
+        moves: Vec<usize>,
+        horizons: Vec<usize>,
+        seen: std::sync::Mutex<Vec<f64>>,
+    }
+
+    impl Planner for Scripted {
+        fn name(&self) -> &'static str {
+            "scripted"
+        }
+        fn plan(&self, world: &World, belief: &Belief) -> Result<PlanReport, PlannerError> {
+            let cfg = &world.planner;
+            let mut seen = self.seen.lock().unwrap();
+            let call = seen.len();
+            seen.push(cfg.risk);
+            let (steps, horizon) = match (self.moves.get(call), self.horizons.get(call)) {
+                (Some(&k), Some(&h)) => {
+                    let mut steps: Vec<Step> = (1..=k)
+                        .map(|j| Step::Move {
+                            to: belief.position,
+                            sigma: cfg.uncertainty.sigma(belief.time_since_scan + j as f64 * cfg.step_time),
+                        })
+                        .collect();
+                    steps.push(Step::Scan);
+                    (steps, h)
+                }
+                _ => (Vec::new(), 1),
+            };
+            Ok(PlanReport {
+                status: PlanStatus::Feasible,
+                plan: Some(Plan {
+                    start: *belief,
+                    steps,
+                    horizon,
+                    objective: 0.0,
+                }),
+                stats: SolveStats::default(),
+            })
+        }
+    }
+
+    /// Moves exactly as told, sees exactly where it is.
+    struct Exact(Vec2);
+
+    impl Plant for Exact {
+        fn name(&self) -> &'static str {
+            "exact"
+        }
+        fn reset(&mut self, world: &World, _seed: u64) -> Result<(), PlantError> {
+            self.0 = world.start;
+            Ok(())
+        }
+        fn set_collision_distance(&mut self, _distance: f64) {}
+        fn execute_move(&mut self, to: Vec2, _duration: f64) -> Result<MoveResult, PlantError> {
+            self.0 = to;
+            Ok(MoveResult::default())
+        }
+        fn execute_scan(&mut self, _duration: f64) -> Result<ScanResult, PlantError> {
+            Ok(ScanResult {
+                measured: self.0,
+                collisions: Vec::new(),
+                min_clearance: f64::INFINITY,
+            })
+        }
+        fn estimate(&self) -> Vec2 {
+            self.0
+        }
+        fn truth(&self) -> Vec2 {
+            self.0
+        }
+    }
+
+    fn budget_world(risk: f64, semantics: &str, obstacles: usize) -> World {
+        let mut text = format!(
+            "name='t'\nstart=[0.0,0.0]\ngoal=[0.1,0.0]\nbounds={{min=[-1.0,-1.0],max=[20.0,20.0]}}\n[planner]\nrisk={risk}\nrisk_semantics='{semantics}'\n"
+        );
+        for i in 0..obstacles {
+            let x = 5.0 + 3.0 * i as f64;
+            text.push_str(&format!(
+                "[[obstacles]]\nname='o{i}'\nvertices=[[{x},10.0],[{},10.0],[{},11.0],[{x},11.0]]\n",
+                x + 1.0,
+                x + 1.0
+            ));
+        }
+        World::from_toml_str(&text, "t").unwrap()
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+        /// Under episode semantics with carried budgets, call i sees Δc minus what the
+        /// executed steps of calls 0..i spent (a step spends δ per obstacle, δ = Δc_call /
+        /// (obstacles × horizon)), and the episode never spends more than Δc. With per-plan
+        /// budgets every call sees the whole Δc; per-step semantics are not touched.
+        #[test]
+        fn the_episode_budget_carries_what_executed_steps_spent(
+            script in proptest::collection::vec((0usize..12, 0usize..30), 1..6),
+            risk in 0.01f64..0.5,
+            obstacles in 0usize..4,
+        ) {
+            let moves: Vec<usize> = script.iter().map(|s| s.0).collect();
+            // A plan's horizon holds its steps (moves + the scan) and maybe more.
+            let horizons: Vec<usize> = script.iter().map(|s| s.0 + 1 + s.1).collect();
+            for (semantics, budget) in [("episode", RiskBudget::Carried), ("episode", RiskBudget::PerPlan), ("per-step", RiskBudget::Carried)] {
+                let w = budget_world(risk, semantics, obstacles);
+                let planner = Scripted { moves: moves.clone(), horizons: horizons.clone(), seen: Default::default() };
+                let settings = EpisodeSettings { risk_budget: budget, ..Default::default() };
+                let r = run_episode(&w, &planner, &mut Exact(Vec2::ZERO), 1, &settings);
+                let carried = semantics == "episode" && budget == RiskBudget::Carried;
+                let seen = planner.seen.lock().unwrap().clone();
+                let mut spent = 0.0;
+                let mut ran_out = false;
+                for (i, &call_risk) in seen.iter().enumerate() {
+                    let left = risk - spent;
+                    let expected = if carried { left.max(risk * MIN_BUDGET_SHARE) } else { risk };
+                    proptest::prop_assert!((call_risk - expected).abs() <= 1e-12, "call {}: Δc {} expected {}", i, call_risk, expected);
+                    if carried && spent > 0.0 && left <= risk * MIN_BUDGET_SHARE && i < moves.len() {
+                        // Spent, and this call's plan has steps: the episode ends unexecuted.
+                        ran_out = true;
+                        proptest::prop_assert_eq!(i + 1, seen.len());
+                        break;
+                    }
+                    if i < moves.len() {
+                        let per_step = if semantics == "episode" { call_risk / horizons[i] as f64 } else { call_risk };
+                        spent += (moves[i] + 1) as f64 * per_step;
+                    }
+                }
+                if ran_out {
+                    proptest::prop_assert_eq!(&r.end, &EpisodeEnd::PlannerFailed { status: BUDGET_SPENT.to_string() });
+                } else {
+                    proptest::prop_assert_eq!(&r.end, &EpisodeEnd::Reached);
+                    proptest::prop_assert_eq!(seen.len(), moves.len() + 1);
+                }
+                proptest::prop_assert!((r.risk_spent - spent).abs() <= 1e-12, "spent {} expected {}", r.risk_spent, spent);
+                if budget == RiskBudget::Carried && semantics == "episode" {
+                    proptest::prop_assert!(r.risk_spent <= risk * (1.0 + 1e-12), "spent {} of Δc {}", r.risk_spent, risk);
+                }
+            }
         }
     }
 

@@ -27,8 +27,8 @@ pub mod sweep;
 pub mod tune;
 
 pub use batch::{run_batch, run_episodes, run_seed, Cell};
-pub use episode::{run_episode, run_episode_until, EpisodeEnd, EpisodeSettings, RunOutcome};
+pub use episode::{run_episode, run_episode_until, EpisodeEnd, EpisodeSettings, RiskBudget, RunOutcome};
 pub use full_body::FullBodyPlant;
 pub use plant::{Collision, MoveResult, PhysicsStats, Plant, PlantError, ScanResult};
-pub use point_mass::{PointMassParams, PointMassPlant};
+pub use point_mass::{PointMassError, PointMassParams, PointMassPlant};
 pub use summary::{MeanSd, Summary};

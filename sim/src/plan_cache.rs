@@ -20,10 +20,12 @@ use std::sync::{Arc, Mutex, OnceLock};
 
 use bliss_planner::{Belief, Plan, PlanReport, PlanStatus, Planner, PlannerError, World};
 
-type Key = (u64, u64, u64);
-
-fn key(belief: &Belief) -> Key {
+/// (Δc, belief): within one cell the world differs between calls only in Δc (an
+/// episode's carried risk budget, `RiskBudget::Carried`).
+type Key = (u64, u64, u64, u64);
+fn key(world: &World, belief: &Belief) -> Key {
     (
+        world.planner.risk.to_bits(),
         belief.position.x.to_bits(),
         belief.position.y.to_bits(),
         belief.time_since_scan.to_bits(),
@@ -67,7 +69,7 @@ impl Planner for PlanCache<'_> {
         }
         let slot = {
             let mut entries = self.entries.lock().unwrap_or_else(|e| e.into_inner());
-            entries.entry(key(belief)).or_default().clone()
+            entries.entry(key(world, belief)).or_default().clone()
         };
         let mut error = None;
         let mut computed = false;

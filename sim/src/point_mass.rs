@@ -1,10 +1,17 @@
 //! Point-mass plant: the paper's evaluation model.
 //!
 //! The true position moves with the commanded displacement plus a drift velocity b that is
-//! drawn after every scan, b ~ N(0, (scale·σ_rate)² I), and optional white noise. So the
-//! error after t seconds blind has σ = scale·σ_rate·t: exactly the planner's model when
-//! `noise_scale` = 1. The estimate is dead-reckoned from the commands; a scan sets it to
-//! the truth plus N(0, σ_scan² I). A collision is the true segment of a step coming within
+//! drawn after every scan, and optional white noise. The estimate is dead-reckoned from the
+//! commands; a scan sets it to the truth plus a scan error. Two error models
+//! ([`PointMassError`]):
+//! - `independent` (the default, the paper's): scan error ~ N(0, σ_scan² I) and
+//!   b ~ N(0, (scale·σ_rate)² I), independent. The error after t seconds blind has
+//!   σ = √(σ_scan² + (scale·σ_rate·t)²), below the planner's σ_scan + σ_rate·t.
+//! - `planner`: one z ~ N(0, I) per scan, scan error σ_scan·z and b = scale·σ_rate·z, so
+//!   the error after t blind is (σ_scan + scale·σ_rate·t)·z: with `noise_scale` = 1 its
+//!   distribution at every time is exactly the planner's model N(0, σ(t)² I). It is also
+//!   linear in time between steps, so a step whose ends clear an edge clears it all the
+//!   way. The start is a scan too (the truth starts σ_scan·z from the world's start). A collision is the true segment of a step coming within
 //! the collision distance of an obstacle (default 0: touching or entering it; the point has
 //! no size, obstacles are not inflated).
 
@@ -25,6 +32,8 @@ pub struct PointMassParams {
     pub noise_scale: f64,
     /// Extra white noise on every step, m/√s per axis. Default 0.
     pub white_noise: f64,
+    /// How the scan error and the drift are drawn. Default `independent`.
+    pub error: PointMassError,
 }
 
 impl Default for PointMassParams {
@@ -32,8 +41,20 @@ impl Default for PointMassParams {
         Self {
             noise_scale: 1.0,
             white_noise: 0.0,
+            error: PointMassError::Independent,
         }
     }
+}
+
+/// The point mass's error model (module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum PointMassError {
+    /// Scan error and drift independent (the paper's evaluation): σ(t) below the planner's.
+    #[default]
+    Independent,
+    /// Scan error and drift from one draw per scan: σ(t) exactly the planner's.
+    Planner,
 }
 
 /// The point-mass plant.
@@ -76,6 +97,23 @@ impl PointMassPlant {
     fn draw_drift(&mut self) {
         self.drift = self.gaussian2(self.params.noise_scale * self.model.sigma_rate);
     }
+
+    /// After a scan (or at the start): the drift velocity, and the error of the fix
+    /// (estimate − truth).
+    fn draw_scan_error(&mut self) -> Vec2 {
+        match self.params.error {
+            PointMassError::Independent => {
+                let fix_error = self.gaussian2(self.model.sigma_scan);
+                self.draw_drift();
+                fix_error
+            }
+            PointMassError::Planner => {
+                let z = self.gaussian2(1.0);
+                self.drift = z.scale(self.params.noise_scale * self.model.sigma_rate);
+                z.scale(-self.model.sigma_scan)
+            }
+        }
+    }
 }
 
 impl Plant for PointMassPlant {
@@ -95,10 +133,17 @@ impl Plant for PointMassPlant {
             .map(|o| (o.name.clone(), o.polygon.clone()))
             .collect();
         self.rng = ChaCha8Rng::seed_from_u64(seed);
-        self.truth = world.start;
-        self.estimate = world.start;
         self.time = 0.0;
-        self.draw_drift();
+        self.estimate = world.start;
+        self.truth = world.start;
+        match self.params.error {
+            // The paper's: the robot starts exactly at the start, the drift drawn.
+            PointMassError::Independent => self.draw_drift(),
+            PointMassError::Planner => {
+                let fix_error = self.draw_scan_error();
+                self.truth = world.start - fix_error;
+            }
+        }
         Ok(())
     }
 
@@ -136,9 +181,8 @@ impl Plant for PointMassPlant {
 
     fn execute_scan(&mut self, duration: f64) -> Result<ScanResult, PlantError> {
         self.time += duration;
-        let noise = self.gaussian2(self.model.sigma_scan);
-        self.estimate = self.truth + noise;
-        self.draw_drift();
+        let fix_error = self.draw_scan_error();
+        self.estimate = self.truth + fix_error;
         // The point stands still while it scans.
         let min_clearance = self
             .obstacles
@@ -178,7 +222,7 @@ mod tests {
         // A block whose lower face is at y = 0.01; the point drives along y = `y` in truth.
         let exact = PointMassParams {
             noise_scale: 0.0,
-            white_noise: 0.0,
+            ..Default::default()
         };
         let pass = |rule: f64, y: f64| {
             let w = World::from_toml_str(
@@ -222,12 +266,50 @@ mod tests {
         assert!((sigma - expected).abs() < 0.05 * expected, "σ {sigma} vs {expected}");
     }
 
+    /// The error's spread after t blind, per axis, over many seeds, for each error model:
+    /// the planner's model gives σ_scan + σ_rate·t (exactly what the planner assumes), the
+    /// independent one √(σ_scan² + (σ_rate·t)²).
+    #[test]
+    fn the_planner_error_model_has_the_planners_sigma_at_every_time() {
+        let w = world();
+        let m = w.planner.uncertainty;
+        let spread = |error: PointMassError, blind_steps: usize| {
+            let n = 4000;
+            let mut sq = 0.0;
+            for seed in 0..n {
+                let mut p = PointMassPlant::new(PointMassParams { error, ..Default::default() });
+                p.reset(&w, seed).unwrap();
+                p.execute_scan(1.0).unwrap();
+                let x0 = p.estimate().x;
+                for i in 1..=blind_steps {
+                    p.execute_move(Vec2::new(x0 + 0.25 * i as f64, 0.0), 0.5).unwrap();
+                }
+                let e = p.truth() - p.estimate();
+                sq += e.x * e.x;
+            }
+            (sq / n as f64).sqrt()
+        };
+        for steps in [0, 4, 20] {
+            let t = 0.5 * steps as f64;
+            let planner = spread(PointMassError::Planner, steps);
+            let model = m.sigma(t);
+            assert!((planner - model).abs() < 0.04 * model, "t {t}: σ {planner} vs the model's {model}");
+            let independent = spread(PointMassError::Independent, steps);
+            let expected = (m.sigma_scan.powi(2) + (m.sigma_rate * t).powi(2)).sqrt();
+            assert!((independent - expected).abs() < 0.04 * expected, "t {t}: σ {independent} vs {expected}");
+        }
+        // At the start the planner model's truth is off the start by the scan error.
+        let mut p = PointMassPlant::new(PointMassParams { error: PointMassError::Planner, ..Default::default() });
+        p.reset(&w, 5).unwrap();
+        assert!(p.truth() != p.estimate() && p.estimate() == w.start);
+    }
+
     #[test]
     fn scan_resets_estimate_to_truth_within_scan_noise() {
         let w = world();
         let mut p = PointMassPlant::new(PointMassParams {
             noise_scale: 5.0,
-            white_noise: 0.0,
+            ..Default::default()
         });
         p.reset(&w, 3).unwrap();
         for i in 1..=20 {

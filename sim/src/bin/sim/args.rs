@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use bliss_planner::{MilpAlgorithm, RiskSemantics};
+use bliss_sim::{PointMassError, RiskBudget};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 #[derive(Debug, Parser)]
@@ -419,6 +420,11 @@ pub struct RunArgs {
     /// How Δc is split: per-step (paper: Δc/N_obstacles at every step) or episode (Boole over obstacles × steps).
     #[arg(long, value_parser = parse_semantics)]
     pub risk_semantics: Option<RiskSemantics>,
+    /// Under episode semantics, what each re-plan may spend: carried (what the executed
+    /// steps of the earlier plans left of Δc, so Δc bounds the whole episode under the
+    /// planner's model) or per-plan (every plan gets the whole Δc again, as in the paper).
+    #[arg(long, value_enum, default_value_t = RiskBudget::Carried)]
+    pub risk_budget: RiskBudget,
     /// MILP horizon N in steps (default: automatic from the shortest path).
     #[arg(long)]
     pub horizon: Option<usize>,
@@ -443,9 +449,14 @@ pub struct RunArgs {
     /// Solver threads per planning call.
     #[arg(long)]
     pub threads: Option<u32>,
-    /// Point-mass drift relative to the planner's model (1 = the model is exact).
+    /// Point-mass drift relative to the planner's model (1 = the model's rate).
     #[arg(long, default_value_t = 1.0)]
     pub noise_scale: f64,
+    /// Point-mass error model: independent (the paper's: scan error and drift drawn apart,
+    /// so the error after t blind is √(σ_scan² + (σ_rate·t)²), below the planner's σ(t)) or
+    /// planner (one draw per scan: the error is exactly the planner's N(0, σ(t)²)).
+    #[arg(long, value_enum, default_value_t = PointMassError::Independent)]
+    pub point_mass_error: PointMassError,
     /// The collision rule of both plants, m: the robot (its true shapes, or the point's
     /// path) within this distance of an obstacle is a collision; 0 = touching or
     /// penetrating. Farther passes are near misses (see the clearance histogram of eval).

@@ -167,11 +167,13 @@ pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
     }
     let settings = EpisodeSettings {
         collision_distance: a.collision_distance,
+        risk_budget: a.risk_budget,
         ..EpisodeSettings::default()
     };
     let started = Instant::now();
     let params = PointMassParams {
         noise_scale: a.noise_scale,
+        error: a.point_mass_error,
         ..Default::default()
     };
     let plant_kind = a.plant;
@@ -358,6 +360,7 @@ fn batch_config(
         "seed": a.seed,
         "replay": a.replay,
         "noise_scale": a.noise_scale,
+        "point_mass_error": a.point_mass_error,
         "episode": settings,
         "no_timing": a.batch.no_timing,
     })

@@ -11,9 +11,11 @@
 //!   the error after t blind is (σ_scan + scale·σ_rate·t)·z: with `noise_scale` = 1 its
 //!   distribution at every time is exactly the planner's model N(0, σ(t)² I). It is also
 //!   linear in time between steps, so a step whose ends clear an edge clears it all the
-//!   way. The start is a scan too (the truth starts σ_scan·z from the world's start). A collision is the true segment of a step coming within
-//! the collision distance of an obstacle (default 0: touching or entering it; the point has
-//! no size, obstacles are not inflated).
+//!   way. The start is a scan too (the truth starts σ_scan·z from the world's start).
+//!
+//! A collision is the true segment of a step coming within the collision distance of an
+//! obstacle (default 0: touching or entering it; the point has no size, obstacles are not
+//! inflated).
 
 use bliss_planner::{ConvexPolygon, UncertaintyModel, Vec2, World};
 use rand::SeedableRng;

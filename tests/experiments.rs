@@ -158,7 +158,10 @@ fn sweep_writes_table_csv_json_and_plots() {
 #[test]
 fn calibrate_fits_and_writes_the_model_the_planner_then_uses() {
     let dir = scratch("calibrate");
-    let robot = robot_variant(&dir, "r.toml", "sigma_rate = 0.00978", "sigma_rate = 0.5");
+    // Whatever σ_rate the shipped robot was calibrated to (the line `sigma_rate = …`).
+    let shipped = std::fs::read_to_string(root().join("robots/eels.toml")).unwrap();
+    let line = shipped.lines().find(|l| l.starts_with("sigma_rate = ")).expect("robots/eels.toml has sigma_rate");
+    let robot = robot_variant(&dir, "r.toml", line, "sigma_rate = 0.5");
     let o = sim(&[
         "calibrate",
         "--robot",

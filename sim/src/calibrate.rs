@@ -10,7 +10,7 @@
 use std::path::Path;
 use std::sync::Arc;
 
-use bliss_planner::{Vec2, World};
+use bliss_planner::{Belief, Plan, Step, Vec2, World};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
@@ -185,11 +185,32 @@ fn drive_leg(robot: &Arc<Robot>, seed: u64, spec: &CalibrationSpec) -> Result<Ve
         out.push((t, along, cross));
     };
     record(&plant, 0.0, &mut out);
-    for k in 1..=steps {
-        heading += spec.turn_sigma * rng.sample::<f64, _>(StandardNormal);
-        target = target + Vec2::new(heading.cos(), heading.sin()) * step_len;
-        plant.execute_move(target, step_time)?;
-        record(&plant, k as f64 * step_time, &mut out);
+    let targets: Vec<Vec2> = (0..steps)
+        .map(|_| {
+            heading += spec.turn_sigma * rng.sample::<f64, _>(StandardNormal);
+            target = target + Vec2::new(heading.cos(), heading.sin()) * step_len;
+            target
+        })
+        .collect();
+    // The leg is one plan, known to the controller as a plan would be (it brakes only at
+    // its end).
+    let leg = Plan {
+        start: Belief::scanned_at(plant.estimate()),
+        steps: targets
+            .iter()
+            .enumerate()
+            .map(|(k, &to)| Step::Move {
+                to,
+                sigma: cfg.uncertainty.sigma((k + 1) as f64 * step_time),
+            })
+            .collect(),
+        horizon: steps,
+        objective: steps as f64 * step_time,
+    };
+    plant.observe_plan(&leg, &world);
+    for (k, &to) in targets.iter().enumerate() {
+        plant.execute_move(to, step_time)?;
+        record(&plant, (k + 1) as f64 * step_time, &mut out);
     }
     Ok(out)
 }

@@ -227,6 +227,7 @@ mod tests {
         };
         let rows = run_convergence(&robot, &spec, |_| {}).unwrap();
         let (coarse, fine) = (&rows[0], &rows[1]);
+        assert_eq!((coarse.unstable_legs, fine.unstable_legs), (0, 0), "both rows over the same legs");
         let close = |a: f64, b: f64| (a - b).abs() <= 0.12 * a.abs().max(b.abs());
         assert!(close(coarse.sigma_rate, fine.sigma_rate), "σ_rate {} vs {} m/s", coarse.sigma_rate, fine.sigma_rate);
         assert!(close(coarse.along, fine.along), "along-track {} vs {} m", coarse.along, fine.along);

@@ -40,9 +40,11 @@ pub struct EpisodeSettings {
 #[serde(rename_all = "kebab-case")]
 pub enum RiskBudget {
     /// Each plan gets what the executed steps of the earlier plans left (Δc − spent),
-    /// allocated over its own horizon, so the union bound over every executed step and
-    /// obstacle, and with it the episode's collision probability under the planner's
-    /// model, stays ≤ Δc. A step spends its plan's δ per obstacle.
+    /// allocated over its own horizon, so the union bound over every executed planned
+    /// step and obstacle, and with it the episode's collision probability under the
+    /// planner's model, stays ≤ Δc. A step spends its plan's δ per obstacle. Recovery
+    /// moves (made when no plan meets the budget, counted in `recoveries`) are outside
+    /// the chance constraints and not charged: an episode with one is not covered.
     #[default]
     Carried,
     /// Every plan gets the whole Δc over its own horizon (the paper's receding horizon):
@@ -186,10 +188,11 @@ pub struct RunOutcome {
     #[serde(with = "serde_float")]
     pub min_clearance: f64,
     /// The union bound on the episode's collision probability under the planner's model:
-    /// the sum over the executed steps of their plan's risk per step (δ × obstacles;
-    /// recovery moves carry none). Under `episode` semantics with carried budgets it is
-    /// at most Δc; under per-step semantics it is Δc per step.
-    #[serde(with = "serde_float", default)]
+    /// the sum over the executed planned steps of their plan's risk per step (δ ×
+    /// obstacles; recovery moves are not charged). Under `episode` semantics with carried
+    /// budgets it is at most Δc; under per-step semantics it is Δc per step. NaN in
+    /// records written before it existed.
+    #[serde(with = "serde_float", default = "not_recorded")]
     pub risk_spent: f64,
     /// Physics speed (full-body plant only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -198,6 +201,10 @@ pub struct RunOutcome {
     pub plan_log: Vec<PlanLogEntry>,
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub trace: Vec<TracePoint>,
+}
+
+fn not_recorded() -> f64 {
+    f64::NAN
 }
 
 impl RunOutcome {
@@ -324,6 +331,23 @@ pub fn run_episode_until(
         // A call answered from a batch's plan cache took its original wall time for the
         // robot: CT counts that, not the copy's (zero for a call computed here).
         out.compute_time += (report.stats.wall_time - t0.elapsed().as_secs_f64()).max(0.0);
+        // A spent budget allows only the empty plan (already in the goal set): no
+        // recovery move, whatever the call returned.
+        let at_goal = report.status.has_plan() && report.plan.as_ref().is_some_and(|p| p.steps.is_empty());
+        if budget_spent && !at_goal {
+            out.plan_log.push(PlanLogEntry {
+                status: report.status.label().to_string(),
+                stats: report.stats,
+                objective: report.plan.as_ref().map_or(f64::NAN, |p| p.objective),
+                moves: report.plan.as_ref().map_or(0, |p| p.moves()),
+                scans: report.plan.as_ref().map_or(0, |p| p.scans()),
+            });
+            out.compute_time += t0.elapsed().as_secs_f64();
+            out.end = EpisodeEnd::PlannerFailed {
+                status: BUDGET_SPENT.to_string(),
+            };
+            break;
+        }
         // No plan meets Δc from here (e.g. a scan fix right at a wall): back away, re-plan.
         let recovering = matches!(report.status, PlanStatus::Infeasible | PlanStatus::NoSolution)
             && out.recoveries < settings.max_recoveries;
@@ -384,12 +408,6 @@ pub fn run_episode_until(
         out.min_plan_margin = out.min_plan_margin.min(check.min_margin);
         if plan.steps.is_empty() {
             out.end = EpisodeEnd::Reached;
-            break;
-        }
-        if budget_spent {
-            out.end = EpisodeEnd::PlannerFailed {
-                status: BUDGET_SPENT.to_string(),
-            };
             break;
         }
         plant.observe_plan(&plan, world);
@@ -671,6 +689,46 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A budget spent by the first plan (all its horizon executed): the second call's
+    /// Infeasible ends the episode as risk-budget-spent, with no uncharged recovery move;
+    /// with per-plan budgets the same call gets the whole Δc and recovers.
+    #[test]
+    fn a_spent_budget_ends_the_episode_without_recovery_moves() {
+        struct SpendsAllThenInfeasible(std::sync::Mutex<usize>);
+        impl Planner for SpendsAllThenInfeasible {
+            fn name(&self) -> &'static str {
+                "spends-all"
+            }
+            fn plan(&self, world: &World, belief: &Belief) -> Result<PlanReport, PlannerError> {
+                let mut calls = self.0.lock().unwrap();
+                *calls += 1;
+                let cfg = &world.planner;
+                if *calls == 1 {
+                    let steps = vec![
+                        Step::Move { to: belief.position, sigma: cfg.uncertainty.sigma(cfg.step_time) },
+                        Step::Scan,
+                    ];
+                    return Ok(PlanReport {
+                        status: PlanStatus::Feasible,
+                        plan: Some(Plan { start: *belief, steps, horizon: 2, objective: 0.0 }),
+                        stats: SolveStats::default(),
+                    });
+                }
+                Ok(PlanReport { status: PlanStatus::Infeasible, plan: None, stats: SolveStats::default() })
+            }
+        }
+        let w = budget_world(0.1, "episode", 1);
+        let planner = SpendsAllThenInfeasible(Default::default());
+        let r = run_episode(&w, &planner, &mut Exact(Vec2::ZERO), 1, &EpisodeSettings::default());
+        assert_eq!(r.end, EpisodeEnd::PlannerFailed { status: BUDGET_SPENT.to_string() });
+        assert_eq!((r.recoveries, r.plans), (0, 2));
+        assert!((r.risk_spent - 0.1).abs() < 1e-12, "{}", r.risk_spent);
+        let per_plan = EpisodeSettings { risk_budget: RiskBudget::PerPlan, max_plans: 3, ..Default::default() };
+        let planner = SpendsAllThenInfeasible(Default::default());
+        let r = run_episode(&w, &planner, &mut Exact(Vec2::ZERO), 1, &per_plan);
+        assert!(r.recoveries > 0, "per-plan budgets recover: {r:?}");
     }
 
     #[test]

@@ -76,19 +76,21 @@ impl TrackingController {
     /// per command, and on a pure-pursuit arc of curvature κ it is at most
     /// √(`acceleration` / κ).
     pub fn with_grip(mut self, acceleration: f64, dt: f64) -> Self {
+        assert!(acceleration >= 0.0 && dt.is_finite() && dt >= 0.0, "grip {acceleration} m/s², dt {dt} s");
         self.grip_acceleration = acceleration;
         self.dt = dt;
         self
     }
 
-    /// `speed` within the grip: on a turn of `curvature` (1/m), and within one step's
-    /// change of the last command.
-    fn within_grip(&mut self, speed: f64, curvature: f64) -> f64 {
+    /// `speed` within the grip: on a turn of `curvature` (1/m), slow enough to stop within
+    /// `to_stop` metres, and within one step's change of the last command.
+    fn within_grip(&mut self, speed: f64, curvature: f64, to_stop: f64) -> f64 {
         let a = self.grip_acceleration;
         let mut v = speed;
         if curvature.abs() > 1e-9 {
             v = v.min((a / curvature.abs()).sqrt());
         }
+        v = v.min((2.0 * a * to_stop.max(0.0)).sqrt());
         if a.is_finite() {
             let step = a * self.dt;
             v = v.clamp(self.last_speed - step, self.last_speed + step).max(0.0);
@@ -201,7 +203,10 @@ impl TrackingController {
             // Turning on the spot is not possible; creep while the head comes round.
             speed = speed.min(0.5 * self.params.cruise_speed);
         }
-        let speed = self.within_grip(speed, curvature);
+        // The known path ends where the robot must stand (its next scan, or the plan's
+        // end): brake in time for it.
+        let beyond: f64 = self.path[self.target..].windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+        let speed = self.within_grip(speed, curvature, remaining + beyond);
         self.record(distance, head_bend);
         Command {
             speed,
@@ -213,7 +218,7 @@ impl TrackingController {
     /// shape.
     pub fn hold(&mut self, distance: f64) -> Command {
         Command {
-            speed: self.within_grip(0.0, 0.0),
+            speed: self.within_grip(0.0, 0.0, 0.0),
             bend: self.bends(distance),
         }
     }
@@ -303,6 +308,17 @@ mod tests {
         let v = c.command(Vec2::new(0.0, 0.0), 0.0, 2.0, 0.0).speed;
         let kappa = 2.0 * std::f64::consts::FRAC_PI_4.sin() / 0.4;
         assert!((v - (0.1 / kappa).sqrt()).abs() < 1e-12, "{v} on κ = {kappa}");
+        // Braking for the end of the known path: 0.2 m before it, at most √(2 a d).
+        let mut c = ctrl().with_grip(0.1, 10.0);
+        c.set_path(vec![Vec2::new(0.0, 0.0), Vec2::new(0.2, 0.0)]);
+        c.set_target(Vec2::new(0.0, 0.0), Vec2::new(0.2, 0.0));
+        let v = c.command(Vec2::new(0.0, 0.0), 0.0, 0.1, 0.0).speed;
+        assert!((v - (2.0f64 * 0.1 * 0.2).sqrt()).abs() < 1e-12, "{v}");
+        // With another leg after the waypoint it may go faster (here: the top speed).
+        let mut c = ctrl().with_grip(0.1, 10.0);
+        c.set_path(vec![Vec2::new(0.0, 0.0), Vec2::new(0.2, 0.0), Vec2::new(1.2, 0.0)]);
+        c.set_target(Vec2::new(0.0, 0.0), Vec2::new(0.2, 0.0));
+        assert_eq!(c.command(Vec2::new(0.0, 0.0), 0.0, 0.1, 0.0).speed, 0.3);
         // Without a grip limit the first command is the schedule's speed at once.
         let mut free = ctrl();
         free.set_target(Vec2::new(0.0, 0.0), Vec2::new(10.0, 0.0));

@@ -263,7 +263,7 @@ pub struct PhysicsParams {
     /// Solver iterations (TGS substeps) per step. Default 4. The substep, dt / iterations,
     /// decides more than the drift statistics show (`sim physics-convergence`, README): at
     /// 5 ms a snake driving straight at Earth's gravity rolls about 0.4 rad in 30 s (0.003
-    /// rad at 0.6 ms), while its drift statistics agree within 6 % with 1.25 ms substeps at
+    /// rad at 0.6 ms), while its drift statistics agree within 7 % with 1.25 ms substeps at
     /// both Earth's and Enceladus's gravity. dt = 0.02 s with 4 runs about 1.5 times as fast
     /// as dt = 0.01 s with 2, with the same substep.
     pub solver_iterations: usize,

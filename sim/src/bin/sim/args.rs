@@ -82,6 +82,10 @@ pub struct GateArgs {
 
 #[derive(Debug, Args)]
 pub struct SweepArgs {
+    /// Under episode semantics, what each re-plan may spend: carried (what the executed
+    /// steps left of Δc) or per-plan (the whole Δc every plan, as in the paper).
+    #[arg(long, value_enum, default_value_t = RiskBudget::Carried)]
+    pub risk_budget: RiskBudget,
     /// World files.
     #[arg(value_name = "WORLD", required_unless_present = "from_json")]
     pub worlds: Vec<PathBuf>,
@@ -167,6 +171,10 @@ pub struct CalibrateArgs {
 
 #[derive(Debug, Args)]
 pub struct TuneArgs {
+    /// Under episode semantics, what each re-plan may spend: carried (what the executed
+    /// steps left of Δc) or per-plan (the whole Δc every plan, as in the paper).
+    #[arg(long, value_enum, default_value_t = RiskBudget::Carried)]
+    pub risk_budget: RiskBudget,
     /// World files (tuned one by one).
     #[arg(value_name = "WORLD", required = true)]
     pub worlds: Vec<PathBuf>,

@@ -89,7 +89,10 @@ pub fn sweep_command(a: SweepArgs) -> Result<()> {
     let cells = sweep_cells(&worlds, &robot, &spec)?;
     let makers: Vec<_> = cells.iter().map(|c| plant_maker(c.plant, robot.clone())).collect();
     let jobs = sweep_jobs(&cells, &makers, spec.seed);
-    let settings = EpisodeSettings::default();
+    let settings = EpisodeSettings {
+        risk_budget: a.risk_budget,
+        ..EpisodeSettings::default()
+    };
     let header = Header {
         format: FORMAT.to_string(),
         command: "sweep".to_string(),
@@ -224,6 +227,15 @@ pub fn calibrate_command(a: CalibrateArgs) -> Result<()> {
         let rows = bliss_sim::drift_sources::drift_ablation(&robot, &spec, &times)?;
         print!("{}", bliss_sim::drift_sources::ablation_table(&rows, &times));
     }
+    if a.write && !c.unstable.is_empty() {
+        // The legs that went unstable are likely the worst-drifting ones: a fit without
+        // them is biased low, so it does not go into the robot file.
+        bail!(
+            "not writing the fit: {} of {} legs went unstable (listed above); a fit without them is biased low",
+            c.unstable.len(),
+            spec.legs
+        );
+    }
     if a.write {
         let on_earth_ice = world.is_none()
             && a.gravity == bliss_planner::world::DEFAULT_GRAVITY
@@ -281,7 +293,11 @@ pub fn tune_command(a: TuneArgs) -> Result<()> {
     for w in &worlds {
         let bar = progress_bar(0, &format!("tune {}", w.name));
         bar.set_length((spec.runs * (spec.candidates.len() as f64).log2().ceil() as usize + spec.runs) as u64);
-        let r = tune_risk(w, robot.clone(), &spec, &EpisodeSettings::default(), Some(&bar))?;
+        let settings = EpisodeSettings {
+            risk_budget: a.risk_budget,
+            ..EpisodeSettings::default()
+        };
+        let r = tune_risk(w, robot.clone(), &spec, &settings, Some(&bar))?;
         bar.finish_and_clear();
         results.push(r);
     }
@@ -308,7 +324,10 @@ fn tune_grid(a: &TuneArgs, worlds: &[World], robot: Arc<Robot>, spec: &TuneSpec)
             seed: spec.seed,
         })
         .collect();
-    let settings = EpisodeSettings::default();
+    let settings = EpisodeSettings {
+        risk_budget: a.risk_budget,
+        ..EpisodeSettings::default()
+    };
     let header = Header {
         format: FORMAT.to_string(),
         command: "tune".to_string(),

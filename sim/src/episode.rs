@@ -3,7 +3,7 @@
 
 use bliss_planner::recovery::recovery_plan;
 use bliss_planner::risk::RiskAllocation;
-use bliss_planner::{verify_plan, Belief, Plan, PlanStatus, Planner, RiskSemantics, SolveStats, Step, Vec2, World};
+use bliss_planner::{verify_plan, Belief, Plan, PlanReport, PlanStatus, Planner, RiskSemantics, SolveStats, Step, Vec2, World};
 use std::borrow::Cow;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -233,6 +233,19 @@ pub struct PlanLogEntry {
     pub scans: usize,
 }
 
+impl PlanLogEntry {
+    /// The entry of one planning call's report.
+    fn of(report: &PlanReport) -> Self {
+        Self {
+            status: report.status.label().to_string(),
+            stats: report.stats,
+            objective: report.plan.as_ref().map_or(f64::NAN, |p| p.objective),
+            moves: report.plan.as_ref().map_or(0, |p| p.moves()),
+            scans: report.plan.as_ref().map_or(0, |p| p.scans()),
+        }
+    }
+}
+
 /// Runs one episode of `planner` on `plant` in `world` with noise seed `seed`.
 pub fn run_episode(
     world: &World,
@@ -335,13 +348,7 @@ pub fn run_episode_until(
         // recovery move, whatever the call returned.
         let at_goal = report.status.has_plan() && report.plan.as_ref().is_some_and(|p| p.steps.is_empty());
         if budget_spent && !at_goal {
-            out.plan_log.push(PlanLogEntry {
-                status: report.status.label().to_string(),
-                stats: report.stats,
-                objective: report.plan.as_ref().map_or(f64::NAN, |p| p.objective),
-                moves: report.plan.as_ref().map_or(0, |p| p.moves()),
-                scans: report.plan.as_ref().map_or(0, |p| p.scans()),
-            });
+            out.plan_log.push(PlanLogEntry::of(&report));
             out.compute_time += t0.elapsed().as_secs_f64();
             out.end = EpisodeEnd::PlannerFailed {
                 status: BUDGET_SPENT.to_string(),
@@ -357,13 +364,7 @@ pub fn run_episode_until(
                 report.plan = Some(p);
             }
         }
-        out.plan_log.push(PlanLogEntry {
-            status: report.status.label().to_string(),
-            stats: report.stats,
-            objective: report.plan.as_ref().map_or(f64::NAN, |p| p.objective),
-            moves: report.plan.as_ref().map_or(0, |p| p.moves()),
-            scans: report.plan.as_ref().map_or(0, |p| p.scans()),
-        });
+        out.plan_log.push(PlanLogEntry::of(&report));
         if report.status == PlanStatus::Recovery {
             let Some(Step::Move { to, .. }) = report.plan.as_ref().map(|p| p.steps[0]) else {
                 unreachable!("a recovery plan is one move");

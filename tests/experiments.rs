@@ -174,8 +174,12 @@ fn calibrate_fits_and_writes_the_model_the_planner_then_uses() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let out = stdout(&o);
-    assert!(out.contains("fit: σ(t) =") && out.contains("wrote the fit"), "{out}");
+    assert!(out.contains("fit: σ(t) =") && out.contains("tail fit") && out.contains("wrote the envelope fit"), "{out}");
     let params = bliss_sim::robot::Robot::load(&robot).unwrap().params;
+    // The envelope fit (the default) is what was written.
+    let tail = out.lines().find(|l| l.starts_with("envelope fit")).expect("the envelope fit is printed");
+    let rate: f64 = tail.split(" + ").nth(1).and_then(|r| r.split(' ').next()).and_then(|r| r.parse().ok()).expect(tail);
+    assert!((params.planner.sigma_rate - rate).abs() < 1e-5, "{tail} vs {:?}", params.planner);
     // The odometry drifts centimetres per second, not the 0.5 m/s written before.
     assert!(
         params.planner.sigma_rate > 0.001 && params.planner.sigma_rate < 0.1,

@@ -85,6 +85,10 @@ pub struct CalibrationBin {
     pub sigma: f64,
     /// The fitted model at this time, m.
     pub fitted: f64,
+    /// The tail σ ([`tail_sigma`] of the legs' along and cross errors), m.
+    pub tail: f64,
+    /// The tail fit at this time, m.
+    pub tail_fitted: f64,
 }
 
 /// A calibration result.
@@ -98,6 +102,16 @@ pub struct Calibration {
     pub sigma_rate: f64,
     /// Largest |measured − fitted| over the bins, m.
     pub max_residual: f64,
+    /// The same line fitted to the bins' tail σ (the quantiles the chance constraint
+    /// uses), m and m/s, and its largest residual, m.
+    pub tail_sigma_scan: f64,
+    pub tail_sigma_rate: f64,
+    pub tail_max_residual: f64,
+    /// The line fitted to the larger of the two σ at every time (the RMS where the errors
+    /// are light-tailed, e.g. a per-leg bias; the quantiles where they are heavy), m and m/s:
+    /// what `sim calibrate --write` stores by default.
+    pub envelope_sigma_scan: f64,
+    pub envelope_sigma_rate: f64,
     /// Legs whose physics went unstable: left out of the bins and the fit, and reported.
     pub unstable: Vec<UnstableLeg>,
 }
@@ -110,6 +124,36 @@ pub struct UnstableLeg {
     pub seed: u64,
     /// `PlantError::Unstable`'s message.
     pub reason: String,
+}
+
+/// Quantile levels of the tail fit.
+pub const TAIL_LEVELS: [f64; 3] = [0.90, 0.95, 0.99];
+
+/// The q-quantile of `values` (linear between order statistics; `values` sorted).
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    let pos = q * (sorted.len() - 1) as f64;
+    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+    sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)
+}
+
+/// The σ a normal error would need for its tails to reach the sample's: for each level q in
+/// [`TAIL_LEVELS`] and each axis, Q_q(|x|) / Φ⁻¹((1 + q)/2) (a normal's |x| has that
+/// quantile at σ = 1); the largest of them. For normal errors it is the RMS; for heavier
+/// tails it is larger, as the chance constraint κσ needs. NaN without samples.
+pub fn tail_sigma(along: &[f64], cross: &[f64]) -> f64 {
+    let mut sigma = f64::NAN;
+    for axis in [along, cross] {
+        if axis.is_empty() {
+            continue;
+        }
+        let mut abs: Vec<f64> = axis.iter().map(|x| x.abs()).collect();
+        abs.sort_by(f64::total_cmp);
+        for q in TAIL_LEVELS {
+            let s = quantile(&abs, q) / bliss_planner::risk::normal_quantile(0.5 + 0.5 * q);
+            sigma = if sigma.is_nan() { s } else { sigma.max(s) };
+        }
+    }
+    sigma
 }
 
 /// Least-squares line through (t, σ) with a non-negative intercept.
@@ -266,6 +310,8 @@ pub fn run_calibration(robot: Arc<Robot>, spec: &CalibrationSpec) -> Result<Cali
         let n = samples.len() as f64;
         let along = (samples.iter().map(|s| s.1 * s.1).sum::<f64>() / n).sqrt();
         let cross = (samples.iter().map(|s| s.2 * s.2).sum::<f64>() / n).sqrt();
+        let along_errors: Vec<f64> = samples.iter().map(|s| s.1).collect();
+        let cross_errors: Vec<f64> = samples.iter().map(|s| s.2).collect();
         bins.push(CalibrationBin {
             time: samples[0].0,
             samples: samples.len(),
@@ -273,14 +319,23 @@ pub fn run_calibration(robot: Arc<Robot>, spec: &CalibrationSpec) -> Result<Cali
             cross,
             sigma: along.max(cross),
             fitted: f64::NAN,
+            tail: tail_sigma(&along_errors, &cross_errors),
+            tail_fitted: f64::NAN,
         });
     }
     let points: Vec<(f64, f64)> = bins.iter().map(|b| (b.time, b.sigma)).collect();
     let (sigma_scan, sigma_rate) = fit_line(&points);
+    let tail_points: Vec<(f64, f64)> = bins.iter().map(|b| (b.time, b.tail)).collect();
+    let (tail_sigma_scan, tail_sigma_rate) = fit_line(&tail_points);
+    let envelope_points: Vec<(f64, f64)> = bins.iter().map(|b| (b.time, b.sigma.max(b.tail))).collect();
+    let (envelope_sigma_scan, envelope_sigma_rate) = fit_line(&envelope_points);
     let mut max_residual: f64 = 0.0;
+    let mut tail_max_residual: f64 = 0.0;
     for b in &mut bins {
         b.fitted = sigma_scan + sigma_rate * b.time;
         max_residual = max_residual.max((b.sigma - b.fitted).abs());
+        b.tail_fitted = tail_sigma_scan + tail_sigma_rate * b.time;
+        tail_max_residual = tail_max_residual.max((b.tail - b.tail_fitted).abs());
     }
     Ok(Calibration {
         spec: spec.clone(),
@@ -288,6 +343,11 @@ pub fn run_calibration(robot: Arc<Robot>, spec: &CalibrationSpec) -> Result<Cali
         sigma_scan,
         sigma_rate,
         max_residual,
+        tail_sigma_scan,
+        tail_sigma_rate,
+        tail_max_residual,
+        envelope_sigma_scan,
+        envelope_sigma_rate,
         unstable,
     })
 }
@@ -319,16 +379,24 @@ pub fn write_planner_model(path: &Path, sigma_scan: f64, sigma_rate: f64, note: 
 
 /// The calibration as a text table.
 pub fn calibration_table(c: &Calibration) -> String {
-    let mut s = String::from("   t [s]  legs  along [m]  cross [m]  σ [m]  fit [m]\n");
+    let mut s = String::from("   t [s]  legs  along [m]  cross [m]  σ [m]  fit [m]  tail σ [m]  tail fit [m]\n");
     for b in &c.bins {
         s.push_str(&format!(
-            "{:>8.1} {:>5} {:>10.3} {:>10.3} {:>6.3} {:>8.3}\n",
-            b.time, b.samples, b.along, b.cross, b.sigma, b.fitted
+            "{:>8.1} {:>5} {:>10.3} {:>10.3} {:>6.3} {:>8.3} {:>11.3} {:>13.3}\n",
+            b.time, b.samples, b.along, b.cross, b.sigma, b.fitted, b.tail, b.tail_fitted
         ));
     }
     s.push_str(&format!(
         "fit: σ(t) = {:.4} m + {:.5} m/s · t (largest residual {:.3} m)\n",
         c.sigma_scan, c.sigma_rate, c.max_residual
+    ));
+    s.push_str(&format!(
+        "tail fit (90/95/99 % quantiles of |along| and |cross| as normal σ): σ(t) = {:.4} m + {:.5} m/s · t (largest residual {:.3} m)\n",
+        c.tail_sigma_scan, c.tail_sigma_rate, c.tail_max_residual
+    ));
+    s.push_str(&format!(
+        "envelope fit (the larger σ at every time): σ(t) = {:.4} m + {:.5} m/s · t\n",
+        c.envelope_sigma_scan, c.envelope_sigma_rate
     ));
     if !c.unstable.is_empty() {
         s.push_str(&format!(
@@ -346,6 +414,24 @@ pub fn calibration_table(c: &Calibration) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// For normal errors the tail σ is the RMS; for a heavy-tailed mixture (90 % N(0, 1),
+    /// 10 % N(0, 5²), RMS 1.84) its 99 % quantile puts it far above.
+    #[test]
+    fn the_tail_sigma_is_the_rms_for_normal_errors_and_larger_for_heavy_tails() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let normal: Vec<f64> = (0..20000).map(|_| 2.0 * rng.sample::<f64, _>(StandardNormal)).collect();
+        let t = tail_sigma(&normal, &normal[..10000]);
+        assert!((t - 2.0).abs() < 0.1, "normal σ 2: tail σ {t}");
+        let mixed: Vec<f64> = (0..20000)
+            .map(|i| if i % 10 == 0 { 5.0 } else { 1.0 } * rng.sample::<f64, _>(StandardNormal))
+            .collect();
+        let rms = (mixed.iter().map(|x| x * x).sum::<f64>() / mixed.len() as f64).sqrt();
+        let t = tail_sigma(&mixed, &[]);
+        assert!((rms - 1.84).abs() < 0.1 && t > 1.5 * rms, "RMS {rms}, tail σ {t}");
+        assert!(tail_sigma(&[], &[]).is_nan());
+        assert_eq!(quantile(&[1.0, 2.0, 3.0], 0.75), 2.5);
+    }
 
     #[test]
     fn an_unstable_leg_is_left_out_and_listed_and_other_errors_stop_the_calibration() {

@@ -155,6 +155,12 @@ pub struct CalibrateArgs {
     /// Write the fitted σ_scan and σ_rate into the robot file's [planner] table.
     #[arg(long)]
     pub write: bool,
+    /// Which fit --write stores: envelope (fitted to the larger of the RMS and the tail σ
+    /// at every time), tail (fitted to the 90/95/99 % quantiles of |along| and |cross|,
+    /// each read as a normal's σ: what the chance constraints use) or rms (fitted to the
+    /// RMS error). All three are printed.
+    #[arg(long, value_enum, default_value_t = CalibrationFit::Envelope)]
+    pub fit: CalibrationFit,
     /// Also print where the drift comes from: the legs rerun with each modelled source
     /// switched off in turn (terrain factor, gyro bias, gyro noise, speed noise) and with
     /// all off (what the physics adds), with each one's share of the squared error at 30 s
@@ -544,4 +550,15 @@ fn parse_semantics(s: &str) -> Result<RiskSemantics, String> {
         "episode" => Ok(RiskSemantics::Episode),
         _ => Err(format!("'{s}' is not one of: per-step, episode")),
     }
+}
+
+/// The σ(t) fit `sim calibrate --write` stores.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum CalibrationFit {
+    /// Fitted to the larger of the RMS and the tail σ at every time.
+    Envelope,
+    /// Fitted to the error's 90/95/99 % quantiles (as a normal's σ).
+    Tail,
+    /// Fitted to the RMS error.
+    Rms,
 }

@@ -19,7 +19,7 @@ use bliss_sim::{Cell, EpisodeSettings, RunOutcome};
 
 use crate::driver::{drive, interrupted_error, parse_shard};
 
-use crate::args::{CalibrateArgs, PlantKind, SweepArgs, TuneArgs};
+use crate::args::{CalibrateArgs, CalibrationFit, PlantKind, SweepArgs, TuneArgs};
 
 fn set_jobs(jobs: Option<usize>) -> Result<()> {
     if let Some(j) = jobs {
@@ -246,12 +246,17 @@ pub fn calibrate_command(a: CalibrateArgs) -> Result<()> {
         };
         // σ just after a scan is at least the scan's own noise (a fit through 0 would give
         // a robot file the validation refuses).
-        let sigma_scan = c.sigma_scan.max(robot.params.scan.position_sigma);
-        if sigma_scan > c.sigma_scan {
+        let (fit_scan, fit_rate, which) = match a.fit {
+            CalibrationFit::Envelope => (c.envelope_sigma_scan, c.envelope_sigma_rate, "envelope fit"),
+            CalibrationFit::Tail => (c.tail_sigma_scan, c.tail_sigma_rate, "tail fit"),
+            CalibrationFit::Rms => (c.sigma_scan, c.sigma_rate, "RMS fit"),
+        };
+        let sigma_scan = fit_scan.max(robot.params.scan.position_sigma);
+        if sigma_scan > fit_scan {
             println!("σ_scan raised to the scan's position noise, {sigma_scan} m");
         }
-        write_planner_model(Path::new(&a.robot), sigma_scan, c.sigma_rate, (!on_earth_ice).then_some(note.as_str()))?;
-        println!("wrote the fit into [planner] of {}", a.robot.display());
+        write_planner_model(Path::new(&a.robot), sigma_scan, fit_rate, (!on_earth_ice).then_some(note.as_str()))?;
+        println!("wrote the {which} into [planner] of {}", a.robot.display());
     }
     Ok(())
 }

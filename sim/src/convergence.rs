@@ -172,23 +172,22 @@ pub fn convergence_table(rows: &[ConvergenceRow]) -> String {
 mod tests {
     use super::*;
 
-    #[test]
-    fn every_setting_runs_with_its_own_time_step_and_iterations() {
-        let robot = crate::full_body::tests::eels();
-        let spec = ConvergenceSpec {
-            dts: vec![0.02, 0.01],
-            iterations: vec![2, 4],
-            legs: CalibrationSpec {
-                legs: 2,
-                leg_time: 4.0,
-                turn_sigma: 0.1,
-                seed: 3,
-                ..Default::default()
-            },
+    /// The study at `dts` × `iterations` over `legs`, without episodes.
+    fn legs_only(dts: Vec<f64>, iterations: Vec<usize>, legs: CalibrationSpec) -> ConvergenceSpec {
+        ConvergenceSpec {
+            dts,
+            iterations,
+            legs,
             world: None,
             episodes: 0,
             seed: 0,
-        };
+        }
+    }
+
+    #[test]
+    fn every_setting_runs_with_its_own_time_step_and_iterations() {
+        let robot = crate::full_body::tests::eels();
+        let spec = legs_only(vec![0.02, 0.01], vec![2, 4], CalibrationSpec { legs: 2, leg_time: 4.0, seed: 3, ..Default::default() });
         let rows = run_convergence(&robot, &spec, |_| {}).unwrap();
         assert_eq!(rows.iter().map(|r| (r.dt, r.iterations)).collect::<Vec<_>>(), [(0.02, 2), (0.02, 4), (0.01, 2), (0.01, 4)]);
         // The step really changes: 50 vs 100 physics steps per simulated second.
@@ -210,21 +209,8 @@ mod tests {
     #[test]
     fn at_low_gravity_the_drift_is_the_same_at_two_solver_substeps() {
         let robot = crate::full_body::tests::eels();
-        let spec = ConvergenceSpec {
-            dts: vec![0.02],
-            iterations: vec![4, 8],
-            legs: CalibrationSpec {
-                legs: 8,
-                leg_time: 40.0,
-                turn_sigma: 0.1,
-                seed: 0,
-                gravity: 0.113,
-                ..Default::default()
-            },
-            world: None,
-            episodes: 0,
-            seed: 0,
-        };
+        let legs = CalibrationSpec { legs: 8, leg_time: 40.0, gravity: 0.113, ..Default::default() };
+        let spec = legs_only(vec![0.02], vec![4, 8], legs);
         let rows = run_convergence(&robot, &spec, |_| {}).unwrap();
         let (coarse, fine) = (&rows[0], &rows[1]);
         assert_eq!((coarse.unstable_legs, fine.unstable_legs), (0, 0), "both rows over the same legs");

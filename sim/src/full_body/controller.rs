@@ -5,8 +5,9 @@
 //!   capped at the drive's top speed, so the robot keeps the plan's timing (the planner's σ
 //!   grows with time).
 //! - Grip: the screws push at most traction × g per unit mass, so the commanded speed
-//!   changes by at most `grip_use` of that per second and slows on a turn to the speed
-//!   whose centripetal acceleration it can hold ([`TrackingController::with_grip`]).
+//!   changes by at most `grip_use` of that per second, slows on a turn to the speed whose
+//!   centripetal acceleration it can hold, and brakes in time for the end of the known
+//!   path ([`TrackingController::with_grip`]).
 //! - Steering: pure pursuit of a carrot `lookahead` metres ahead along the plan; the head
 //!   junction's yaw is set to curvature × junction spacing (within the joint limits).
 //! - Body: follow-the-leader. Junction i takes the angle the head junction had when the
@@ -48,6 +49,8 @@ pub struct TrackingController {
     dt: f64,
     /// The last commanded speed, m/s.
     last_speed: f64,
+    /// Length of the known path after the current waypoint, m (set with the waypoint).
+    beyond_target: f64,
 }
 
 fn wrap(a: f64) -> f64 {
@@ -68,13 +71,15 @@ impl TrackingController {
             grip_acceleration: f64::INFINITY,
             dt: 0.0,
             last_speed: 0.0,
+            beyond_target: 0.0,
         }
     }
 
     /// Limits the speed commands to what a grip of `acceleration` (m/s²) can give the body,
     /// one command every `dt` seconds: the speed changes by at most `acceleration · dt`
-    /// per command, and on a pure-pursuit arc of curvature κ it is at most
-    /// √(`acceleration` / κ).
+    /// per command, on a pure-pursuit arc of curvature κ it is at most
+    /// √(`acceleration` / κ), and d metres before the end of the known path (the next
+    /// scan, or the plan's end) at most √(2 · `acceleration` · d).
     pub fn with_grip(mut self, acceleration: f64, dt: f64) -> Self {
         assert!(acceleration >= 0.0 && dt.is_finite() && dt >= 0.0, "grip {acceleration} m/s², dt {dt} s");
         self.grip_acceleration = acceleration;
@@ -122,6 +127,7 @@ impl TrackingController {
                 self.target = 1;
             }
         }
+        self.beyond_target = self.path[self.target..].windows(2).map(|w| (w[1] - w[0]).norm()).sum();
     }
 
     /// The current waypoint, if any.
@@ -205,8 +211,7 @@ impl TrackingController {
         }
         // The known path ends where the robot must stand (its next scan, or the plan's
         // end): brake in time for it.
-        let beyond: f64 = self.path[self.target..].windows(2).map(|w| (w[1] - w[0]).norm()).sum();
-        let speed = self.within_grip(speed, curvature, remaining + beyond);
+        let speed = self.within_grip(speed, curvature, remaining + self.beyond_target);
         self.record(distance, head_bend);
         Command {
             speed,

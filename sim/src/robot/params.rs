@@ -216,10 +216,12 @@ pub struct ControllerParams {
     /// Share of the screws' grip the controller asks of the body for speeding up, slowing
     /// down and turning, in (0, 1]. Default 0.5. The grip gives the body at most
     /// a = `drive.traction` × g (g the gravity across the ground): the commanded speed
-    /// changes by at most `grip_use` · a per second, and on a turn of curvature κ it is at
-    /// most √(`grip_use` · a / κ). At Earth's gravity this binds only while a move gets
-    /// going (0.1 s); at Enceladus's it keeps the light body from skidding through turns
-    /// and the odometry from counting thread speed the body cannot reach.
+    /// changes by at most `grip_use` · a per second, on a turn of curvature κ it is at most
+    /// √(`grip_use` · a / κ), and d metres before the end of the known path (the next
+    /// scan) at most √(2 · `grip_use` · a · d). At Earth's gravity this binds only while a
+    /// move gets going (0.1 s) and in the last centimetre before a scan; at Enceladus's it
+    /// keeps the light body from skidding through turns and the odometry from counting
+    /// thread speed the body cannot reach.
     pub grip_use: f64,
 }
 
@@ -264,7 +266,7 @@ pub struct PhysicsParams {
     /// decides more than the drift statistics show (`sim physics-convergence`, README): at
     /// 5 ms a snake driving straight at Earth's gravity rolls about 0.4 rad in 30 s (0.003
     /// rad at 0.6 ms), while its drift statistics agree within 7 % with 1.25 ms substeps at
-    /// both Earth's and Enceladus's gravity. dt = 0.02 s with 4 runs about 1.5 times as fast
+    /// both Earth's and Enceladus's gravity. dt = 0.02 s with 4 runs about 1.3 times as fast
     /// as dt = 0.01 s with 2, with the same substep.
     pub solver_iterations: usize,
     /// Minimum body-to-obstacle clearance is evaluated every this many steps. Default 5.

@@ -82,10 +82,8 @@ pub struct GateArgs {
 
 #[derive(Debug, Args)]
 pub struct SweepArgs {
-    /// Under episode semantics, what each re-plan may spend: carried (what the executed
-    /// steps left of Δc) or per-plan (the whole Δc every plan, as in the paper).
-    #[arg(long, value_enum, default_value_t = RiskBudget::Carried)]
-    pub risk_budget: RiskBudget,
+    #[command(flatten)]
+    pub budget: BudgetArgs,
     /// World files.
     #[arg(value_name = "WORLD", required_unless_present = "from_json")]
     pub worlds: Vec<PathBuf>,
@@ -177,10 +175,8 @@ pub struct CalibrateArgs {
 
 #[derive(Debug, Args)]
 pub struct TuneArgs {
-    /// Under episode semantics, what each re-plan may spend: carried (what the executed
-    /// steps left of Δc) or per-plan (the whole Δc every plan, as in the paper).
-    #[arg(long, value_enum, default_value_t = RiskBudget::Carried)]
-    pub risk_budget: RiskBudget,
+    #[command(flatten)]
+    pub budget: BudgetArgs,
     /// World files (tuned one by one).
     #[arg(value_name = "WORLD", required = true)]
     pub worlds: Vec<PathBuf>,
@@ -434,11 +430,8 @@ pub struct RunArgs {
     /// How Δc is split: per-step (paper: Δc/N_obstacles at every step) or episode (Boole over obstacles × steps).
     #[arg(long, value_parser = parse_semantics)]
     pub risk_semantics: Option<RiskSemantics>,
-    /// Under episode semantics, what each re-plan may spend: carried (what the executed
-    /// steps of the earlier plans left of Δc, so Δc bounds the whole episode under the
-    /// planner's model) or per-plan (every plan gets the whole Δc again, as in the paper).
-    #[arg(long, value_enum, default_value_t = RiskBudget::Carried)]
-    pub risk_budget: RiskBudget,
+    #[command(flatten)]
+    pub budget: BudgetArgs,
     /// MILP horizon N in steps (default: automatic from the shortest path).
     #[arg(long)]
     pub horizon: Option<usize>,
@@ -493,6 +486,26 @@ pub struct RunArgs {
     pub quiet: bool,
     #[command(flatten)]
     pub batch: BatchArgs,
+}
+
+/// How an episode shares Δc between its plans (`sim`, `eval`, `sweep`, `tune`).
+#[derive(Debug, Clone, Args)]
+pub struct BudgetArgs {
+    /// Under episode semantics, what each re-plan may spend: carried (what the executed
+    /// steps of the earlier plans left of Δc, so Δc bounds the whole episode under the
+    /// planner's model) or per-plan (every plan gets the whole Δc again, as in the paper).
+    #[arg(long, value_enum, default_value_t = RiskBudget::Carried)]
+    pub risk_budget: RiskBudget,
+}
+
+impl BudgetArgs {
+    /// The default episode settings with this budget.
+    pub fn settings(&self) -> bliss_sim::EpisodeSettings {
+        bliss_sim::EpisodeSettings {
+            risk_budget: self.risk_budget,
+            ..Default::default()
+        }
+    }
 }
 
 /// Sharding, streaming and resuming of batches (`sim eval`, `sim WORLD… --runs N`).

@@ -15,7 +15,7 @@ use bliss_sim::results::{CellInfo, Header, FORMAT};
 use bliss_sim::shard::Shard;
 use bliss_sim::sweep::{plant_maker, sweep_cells, sweep_jobs, sweep_summaries, SweepPlant, SweepSpec};
 use bliss_sim::tune::{episodes_needed, sorted_candidates, tune_cell, tune_risk, tune_with, TuneResult, TuneSpec};
-use bliss_sim::{Cell, EpisodeSettings, RunOutcome};
+use bliss_sim::{Cell, RunOutcome};
 
 use crate::driver::{drive, interrupted_error, parse_shard};
 
@@ -89,10 +89,7 @@ pub fn sweep_command(a: SweepArgs) -> Result<()> {
     let cells = sweep_cells(&worlds, &robot, &spec)?;
     let makers: Vec<_> = cells.iter().map(|c| plant_maker(c.plant, robot.clone())).collect();
     let jobs = sweep_jobs(&cells, &makers, spec.seed);
-    let settings = EpisodeSettings {
-        risk_budget: a.risk_budget,
-        ..EpisodeSettings::default()
-    };
+    let settings = a.budget.settings();
     let header = Header {
         format: FORMAT.to_string(),
         command: "sweep".to_string(),
@@ -298,11 +295,7 @@ pub fn tune_command(a: TuneArgs) -> Result<()> {
     for w in &worlds {
         let bar = progress_bar(0, &format!("tune {}", w.name));
         bar.set_length((spec.runs * (spec.candidates.len() as f64).log2().ceil() as usize + spec.runs) as u64);
-        let settings = EpisodeSettings {
-            risk_budget: a.risk_budget,
-            ..EpisodeSettings::default()
-        };
-        let r = tune_risk(w, robot.clone(), &spec, &settings, Some(&bar))?;
+        let r = tune_risk(w, robot.clone(), &spec, &a.budget.settings(), Some(&bar))?;
         bar.finish_and_clear();
         results.push(r);
     }
@@ -329,10 +322,7 @@ fn tune_grid(a: &TuneArgs, worlds: &[World], robot: Arc<Robot>, spec: &TuneSpec)
             seed: spec.seed,
         })
         .collect();
-    let settings = EpisodeSettings {
-        risk_budget: a.risk_budget,
-        ..EpisodeSettings::default()
-    };
+    let settings = a.budget.settings();
     let header = Header {
         format: FORMAT.to_string(),
         command: "tune".to_string(),

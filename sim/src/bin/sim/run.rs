@@ -167,8 +167,7 @@ pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
     }
     let settings = EpisodeSettings {
         collision_distance: a.collision_distance,
-        risk_budget: a.risk_budget,
-        ..EpisodeSettings::default()
+        ..a.budget.settings()
     };
     let started = Instant::now();
     let params = PointMassParams {

@@ -169,7 +169,11 @@ fn recovery_move_instead_of_giving_up_next_to_a_wall() {
         run_episode(&w, &MilpPlanner, &mut plant, 3, &settings)
     };
     let without = run(0);
-    assert!(matches!(without.end, bliss_sim::EpisodeEnd::PlannerFailed { .. }), "{:?}", without.end);
+    assert!(
+        matches!(without.end, bliss_sim::EpisodeEnd::PlannerFailed { .. }),
+        "{:?}",
+        without.end
+    );
     let with = run(5);
     assert!(with.recoveries >= 1);
     assert_eq!(with.plan_log[0].status, "recovery");

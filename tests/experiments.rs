@@ -160,7 +160,10 @@ fn calibrate_fits_and_writes_the_model_the_planner_then_uses() {
     let dir = scratch("calibrate");
     // Whatever σ_rate the shipped robot was calibrated to (the line `sigma_rate = …`).
     let shipped = std::fs::read_to_string(root().join("robots/eels.toml")).unwrap();
-    let line = shipped.lines().find(|l| l.starts_with("sigma_rate = ")).expect("robots/eels.toml has sigma_rate");
+    let line = shipped
+        .lines()
+        .find(|l| l.starts_with("sigma_rate = "))
+        .expect("robots/eels.toml has sigma_rate");
     let robot = robot_variant(&dir, "r.toml", line, "sigma_rate = 0.5");
     let o = sim(&[
         "calibrate",
@@ -174,12 +177,27 @@ fn calibrate_fits_and_writes_the_model_the_planner_then_uses() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let out = stdout(&o);
-    assert!(out.contains("fit: σ(t) =") && out.contains("tail fit") && out.contains("wrote the envelope fit"), "{out}");
+    assert!(
+        out.contains("fit: σ(t) =") && out.contains("tail fit") && out.contains("wrote the envelope fit"),
+        "{out}"
+    );
     let params = bliss_sim::robot::Robot::load(&robot).unwrap().params;
     // The envelope fit (the default) is what was written.
-    let tail = out.lines().find(|l| l.starts_with("envelope fit")).expect("the envelope fit is printed");
-    let rate: f64 = tail.split(" + ").nth(1).and_then(|r| r.split(' ').next()).and_then(|r| r.parse().ok()).expect(tail);
-    assert!((params.planner.sigma_rate - rate).abs() < 1e-5, "{tail} vs {:?}", params.planner);
+    let tail = out
+        .lines()
+        .find(|l| l.starts_with("envelope fit"))
+        .expect("the envelope fit is printed");
+    let rate: f64 = tail
+        .split(" + ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|r| r.parse().ok())
+        .expect(tail);
+    assert!(
+        (params.planner.sigma_rate - rate).abs() < 1e-5,
+        "{tail} vs {:?}",
+        params.planner
+    );
     // The odometry drifts centimetres per second, not the 0.5 m/s written before.
     assert!(
         params.planner.sigma_rate > 0.001 && params.planner.sigma_rate < 0.1,

@@ -192,9 +192,19 @@ fn the_mcap_world_scene_shows_the_terrain_patches() {
     assert!(o.status.success(), "{}", stderr(&o));
     let v = world_scene(&path);
     let entities = v["entities"].as_array().unwrap();
-    for (id, label) in [("terrain/soft snow", "traction 0.8"), ("terrain/regolith", "traction 1.2")] {
-        let e = entities.iter().find(|e| e["id"] == id).unwrap_or_else(|| panic!("no entity {id}"));
-        assert_eq!(e["triangles"][0]["points"].as_array().unwrap().len(), 3, "{id}: one triangle");
+    for (id, label) in [
+        ("terrain/soft snow", "traction 0.8"),
+        ("terrain/regolith", "traction 1.2"),
+    ] {
+        let e = entities
+            .iter()
+            .find(|e| e["id"] == id)
+            .unwrap_or_else(|| panic!("no entity {id}"));
+        assert_eq!(
+            e["triangles"][0]["points"].as_array().unwrap().len(),
+            3,
+            "{id}: one triangle"
+        );
         assert!(e["texts"][0]["text"].as_str().unwrap().contains(label), "{id}");
     }
 }
@@ -210,7 +220,10 @@ fn the_mcap_world_scene_shows_the_uneven_ground() {
     assert!(o.status.success(), "{}", stderr(&o));
     let v = world_scene(&path);
     let entities = v["entities"].as_array().unwrap();
-    let ground = entities.iter().find(|e| e["id"] == "terrain/ground").expect("a ground mesh");
+    let ground = entities
+        .iter()
+        .find(|e| e["id"] == "terrain/ground")
+        .expect("a ground mesh");
     let mesh = &ground["triangles"][0];
     let points = mesh["points"].as_array().unwrap();
     let indices = mesh["indices"].as_array().unwrap();
@@ -219,8 +232,13 @@ fn the_mcap_world_scene_shows_the_uneven_ground() {
     assert!(!indices.is_empty() && indices.len() % 3 == 0);
     assert!(indices.iter().all(|i| (i.as_u64().unwrap() as usize) < points.len()));
     let z: Vec<f64> = points.iter().map(|p| p["z"].as_f64().unwrap()).collect();
-    let (low, high) = z.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &h| (a.min(h), b.max(h)));
-    assert!(low < -0.01 && high > 0.01 && low >= -0.06 - 1e-9 && high <= 0.06 + 1e-9, "{low} .. {high}");
+    let (low, high) = z
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &h| (a.min(h), b.max(h)));
+    assert!(
+        low < -0.01 && high > 0.01 && low >= -0.06 - 1e-9 && high <= 0.06 + 1e-9,
+        "{low} .. {high}"
+    );
     let block = entities.iter().find(|e| e["id"] == "obstacle/block").unwrap();
     let block_low = block["triangles"][0]["points"]
         .as_array()

@@ -72,7 +72,16 @@ fn shards_merge_into_the_single_run_bit_for_bit_whatever_the_threads() {
     let records = |k: usize| String::from_utf8(bytes(&shard(k))).unwrap().lines().count() - 1;
     assert_eq!((records(0), records(1), records(2)), (5, 5, 4));
     let (mcsv, mjson) = (d.join("merged.csv"), d.join("merged.json"));
-    let merged = ok(&sim(&["merge", s(&shard(2)), s(&shard(0)), s(&shard(1)), "--csv", s(&mcsv), "--json", s(&mjson)]));
+    let merged = ok(&sim(&[
+        "merge",
+        s(&shard(2)),
+        s(&shard(0)),
+        s(&shard(1)),
+        "--csv",
+        s(&mcsv),
+        "--json",
+        s(&mjson),
+    ]));
     assert_eq!(bytes(&csv), bytes(&mcsv), "merged CSV differs from the single run's");
     assert_eq!(bytes(&json), bytes(&mjson), "merged JSON differs from the single run's");
     // The same table (the single run adds its throughput line).
@@ -95,7 +104,11 @@ fn shards_merge_into_the_single_run_bit_for_bit_whatever_the_threads() {
         l.sort();
         l
     };
-    assert_eq!(sorted(&d.join("slurm.jsonl")), sorted(&shard(2)), "--shard slurm is not shard 2/3");
+    assert_eq!(
+        sorted(&d.join("slurm.jsonl")),
+        sorted(&shard(2)),
+        "--shard slurm is not shard 2/3"
+    );
 }
 
 #[test]
@@ -105,22 +118,39 @@ fn merge_refuses_other_batches_and_missing_shards() {
     let b = d.join("b.jsonl");
     eval(&d, &["--shard", "0/2", "--stream", s(&a)]);
     let mut args: Vec<String> = vec!["eval".into()];
-    args.extend(batch_args(&d).into_iter().map(|x| if x == "11" { "12".into() } else { x }));
+    args.extend(
+        batch_args(&d)
+            .into_iter()
+            .map(|x| if x == "11" { "12".into() } else { x }),
+    );
     args.extend(["--shard", "1/2", "--stream", s(&b)].map(String::from));
     ok(&sim(&args.iter().map(String::as_str).collect::<Vec<_>>()));
     let o = sim(&["merge", s(&a), s(&b)]);
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("different batch") && err.contains("seed: 11 vs 12"), "{err}");
+    assert!(
+        !o.status.success() && err.contains("different batch") && err.contains("seed: 11 vs 12"),
+        "{err}"
+    );
     let o = sim(&["merge", s(&a)]);
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("7 of 14 episodes are missing") && err.contains("1/2"), "{err}");
+    assert!(
+        !o.status.success() && err.contains("7 of 14 episodes are missing") && err.contains("1/2"),
+        "{err}"
+    );
     assert!(sim(&["merge", s(&a), "--allow-missing"]).status.success());
     let o = sim(&["merge", s(&a), "--allow-missing", "--gate", "--confidence", "1.5"]);
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--confidence must be in (0, 1)"));
     let o = sim(&["merge", s(&d.join("absent.jsonl"))]);
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("absent.jsonl"));
     // A shard without a results file is refused up front.
-    let o = sim(&["eval", s(&world_path("standard")), "--plant", "point-mass", "--shard", "0/2"]);
+    let o = sim(&[
+        "eval",
+        s(&world_path("standard")),
+        "--plant",
+        "point-mass",
+        "--shard",
+        "0/2",
+    ]);
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("needs --stream"));
 }
 
@@ -135,7 +165,10 @@ fn spawn(args: &[&str]) -> Child {
 }
 
 fn signal(child: &Child, sig: &str) {
-    let st = Command::new("kill").args([sig, &child.id().to_string()]).status().unwrap();
+    let st = Command::new("kill")
+        .args([sig, &child.id().to_string()])
+        .status()
+        .unwrap();
     assert!(st.success(), "kill {sig} failed");
 }
 
@@ -159,15 +192,36 @@ fn an_interrupted_batch_keeps_what_finished_and_resumes_to_the_uninterrupted_res
     // The scan-staged MILP on the point mass: about a second per episode, so the
     // interrupt lands mid-batch (the default `reach` search finishes all ten first).
     let base = [
-        "eval", s(&w), "--plant", "point-mass", "--runs", "10", "--seed", "4", "--no-timing", "--quiet", "--algorithm",
+        "eval",
+        s(&w),
+        "--plant",
+        "point-mass",
+        "--runs",
+        "10",
+        "--seed",
+        "4",
+        "--no-timing",
+        "--quiet",
+        "--algorithm",
         "scan-staged",
     ];
     let (stream, csv, json) = (d.join("part.jsonl"), d.join("part.csv"), d.join("part.json"));
     let mut args = base.to_vec();
-    args.extend(["--stream", s(&stream), "--csv", s(&csv), "--json", s(&json), "--jobs", "1"]);
+    args.extend([
+        "--stream",
+        s(&stream),
+        "--csv",
+        s(&csv),
+        "--json",
+        s(&json),
+        "--jobs",
+        "1",
+    ]);
     let child = spawn(&args);
     // Interrupt once two episodes are on disk.
-    wait_for(Duration::from_secs(120), "two streamed episodes", || lines(&stream) >= 3);
+    wait_for(Duration::from_secs(120), "two streamed episodes", || {
+        lines(&stream) >= 3
+    });
     signal(&child, "-INT");
     let out = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
@@ -188,12 +242,35 @@ fn an_interrupted_batch_keeps_what_finished_and_resumes_to_the_uninterrupted_res
     let mut args = base.to_vec();
     args.extend(["--csv", s(&fcsv), "--json", s(&fjson)]);
     ok(&sim(&args));
-    assert_eq!(bytes(&csv), bytes(&fcsv), "resumed CSV differs from the uninterrupted run's");
-    assert_eq!(bytes(&json), bytes(&fjson), "resumed JSON differs from the uninterrupted run's");
+    assert_eq!(
+        bytes(&csv),
+        bytes(&fcsv),
+        "resumed CSV differs from the uninterrupted run's"
+    );
+    assert_eq!(
+        bytes(&json),
+        bytes(&fjson),
+        "resumed JSON differs from the uninterrupted run's"
+    );
     // Resuming another batch is refused.
-    let o = sim(&["eval", s(&w), "--plant", "point-mass", "--runs", "11", "--seed", "4", "--no-timing", "--resume", s(&stream)]);
+    let o = sim(&[
+        "eval",
+        s(&w),
+        "--plant",
+        "point-mass",
+        "--runs",
+        "11",
+        "--seed",
+        "4",
+        "--no-timing",
+        "--resume",
+        s(&stream),
+    ]);
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("(command line vs file): runs per cell: 11 vs 10"), "{err}");
+    assert!(
+        !o.status.success() && err.contains("(command line vs file): runs per cell: 11 vs 10"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -213,7 +290,11 @@ fn an_interrupted_episode_leaves_a_readable_mcap() {
     let data = bytes(&path);
     let summary = mcap::read::Summary::read(&data).expect("an MCAP with a summary section");
     assert!(summary.is_some(), "the MCAP has no summary: not finalised");
-    let messages = mcap::MessageStream::new(&data).unwrap().collect::<Result<Vec<_>, _>>().unwrap().len();
+    let messages = mcap::MessageStream::new(&data)
+        .unwrap()
+        .collect::<Result<Vec<_>, _>>()
+        .unwrap()
+        .len();
     assert!(messages > 100, "{messages} messages");
 }
 
@@ -256,7 +337,10 @@ fn sweep_shards_merge_into_the_single_sweep_with_its_plots() {
     assert!(!unused.exists(), "a shard wrote the sweep's files");
     let merged = d.join("merged");
     ok(&sim(&["merge", s(&shards[1]), s(&shards[0]), "--out", s(&merged)]));
-    let mut names: Vec<_> = std::fs::read_dir(&single).unwrap().map(|e| e.unwrap().file_name()).collect();
+    let mut names: Vec<_> = std::fs::read_dir(&single)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
     names.sort();
     assert!(names.len() >= 4, "{names:?}");
     for n in names {
@@ -277,7 +361,18 @@ fn without_timing(mut v: serde_json::Value) -> serde_json::Value {
 #[test]
 fn a_sharded_tune_merges_into_the_sequential_bisection_result() {
     let d = scratch("tune");
-    let base = ["tune", "worlds/standard.toml", "--candidates", "0.02,0.05,0.2", "--runs", "2", "--target", "0.5", "--seed", "3"];
+    let base = [
+        "tune",
+        "worlds/standard.toml",
+        "--candidates",
+        "0.02,0.05,0.2",
+        "--runs",
+        "2",
+        "--target",
+        "0.5",
+        "--seed",
+        "3",
+    ];
     let seq = d.join("sequential.json");
     let mut args = base.to_vec();
     args.extend(["--json", s(&seq)]);
@@ -290,9 +385,19 @@ fn a_sharded_tune_merges_into_the_sequential_bisection_result() {
         ok(&sim(&args));
     }
     let merged_json = d.join("merged.json");
-    let merged = ok(&sim(&["merge", s(&shards[0]), s(&shards[1]), "--json", s(&merged_json)]));
+    let merged = ok(&sim(&[
+        "merge",
+        s(&shards[0]),
+        s(&shards[1]),
+        "--json",
+        s(&merged_json),
+    ]));
     let read = |p: &Path| without_timing(serde_json::from_slice(&bytes(p)).unwrap());
-    assert_eq!(read(&seq), read(&merged_json), "the merged grid's bisection differs from the sequential one");
+    assert_eq!(
+        read(&seq),
+        read(&merged_json),
+        "the merged grid's bisection differs from the sequential one"
+    );
     let choice = |t: &str| t.lines().find(|l| l.starts_with("=>")).map(String::from);
     assert_eq!(choice(&sequential), choice(&merged));
     assert!(choice(&merged).is_some_and(|c| c.contains("Δc = 0.2")), "{merged}");

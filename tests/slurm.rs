@@ -23,7 +23,11 @@ impl Cluster {
             .args(["start", dir.to_str().unwrap()])
             .status()
             .expect("run local-cluster.sh");
-        assert!(st.success(), "the local SLURM did not start (logs in {})", dir.join("log").display());
+        assert!(
+            st.success(),
+            "the local SLURM did not start (logs in {})",
+            dir.join("log").display()
+        );
         Cluster { dir: dir.to_path_buf() }
     }
 
@@ -70,7 +74,11 @@ fn a_job_array_of_shards_merges_into_the_single_machine_result() {
         .output()
         .expect("run submit.sh");
     let said = String::from_utf8_lossy(&submitted.stdout).to_string();
-    assert!(submitted.status.success(), "{said}{}", String::from_utf8_lossy(&submitted.stderr));
+    assert!(
+        submitted.status.success(),
+        "{said}{}",
+        String::from_utf8_lossy(&submitted.stderr)
+    );
     assert!(said.contains("(2 shards)"), "{said}");
     // Wait for both jobs to leave the queue.
     let t0 = Instant::now();
@@ -91,7 +99,10 @@ fn a_job_array_of_shards_merges_into_the_single_machine_result() {
         .collect::<Vec<_>>()
         .join("\n");
     for k in 0..2 {
-        assert!(out.join(format!("shard-{k}-of-2.jsonl")).exists(), "shard {k} wrote nothing: {logs}");
+        assert!(
+            out.join(format!("shard-{k}-of-2.jsonl")).exists(),
+            "shard {k} wrote nothing: {logs}"
+        );
     }
     let table = std::fs::read_to_string(out.join("table.txt")).unwrap_or_else(|_| panic!("no merge output: {logs}"));
     assert!(table.contains("18 episodes from 2 files (2 shards)"), "{table}");
@@ -99,11 +110,25 @@ fn a_job_array_of_shards_merges_into_the_single_machine_result() {
     let (csv, json) = (d.join("single.csv"), d.join("single.json"));
     let mut args = vec!["eval"];
     args.extend(batch);
-    args.extend(["--quiet", "--csv", csv.to_str().unwrap(), "--json", json.to_str().unwrap()]);
+    args.extend([
+        "--quiet",
+        "--csv",
+        csv.to_str().unwrap(),
+        "--json",
+        json.to_str().unwrap(),
+    ]);
     let single = sim(&args);
     assert!(single.status.success(), "{}", String::from_utf8_lossy(&single.stderr));
     let read = |p: PathBuf| std::fs::read(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
-    assert_eq!(read(out.join("runs.csv")), read(csv), "the cluster's CSV differs from the single run's");
-    assert_eq!(read(out.join("results.json")), read(json), "the cluster's JSON differs from the single run's");
+    assert_eq!(
+        read(out.join("runs.csv")),
+        read(csv),
+        "the cluster's CSV differs from the single run's"
+    );
+    assert_eq!(
+        read(out.join("results.json")),
+        read(json),
+        "the cluster's JSON differs from the single run's"
+    );
     drop(cluster);
 }

@@ -114,7 +114,9 @@ fn empty_bounds_and_bad_height() {
 fn bad_terrain_and_gravity() {
     let m = error_of("[[terrain.patches]]\nname = \"bog\"\nvertices = [[2.0, 2.0], [5.0, 2.0], [3.0, 3.0], [5.0, 5.0], [2.0, 5.0]]\n");
     assert_mentions(&m, &["terrain patch", "'bog'", "not convex"]);
-    let m = error_of("[[terrain.patches]]\nname = \"bog\"\nvertices = [[1.0, 1.0], [2.0, 1.0], [2.0, 2.0]]\ntraction = -1.0\n");
+    let m = error_of(
+        "[[terrain.patches]]\nname = \"bog\"\nvertices = [[1.0, 1.0], [2.0, 1.0], [2.0, 2.0]]\ntraction = -1.0\n",
+    );
     assert_mentions(&m, &["'bog'", "traction -1", "(0, 2]"]);
     let m = error_of("[[terrain.patches]]\nvertices = [[1.0, 1.0], [2.0, 1.0], [2.0, 2.0]]\nfriction = 5.0\n");
     assert_mentions(&m, &["'#0'", "friction 5"]);
@@ -144,13 +146,25 @@ fn shipped_worlds_all_load() {
             n += 1;
         }
     }
-    assert!(n >= 16, "standard, entrapped, narrow, ten random maps and three terrain worlds; found {n}");
+    assert!(
+        n >= 16,
+        "standard, entrapped, narrow, ten random maps and three terrain worlds; found {n}"
+    );
     let snow = World::load(common::root().join("worlds/snowfield.toml")).unwrap();
     assert_eq!(snow.terrain.patches.len(), 2);
-    assert_eq!(snow.terrain.ground_at(bliss_planner::Vec2::new(6.5, 3.0), snow.ground_friction), (0.15, 0.8));
+    assert_eq!(
+        snow.terrain
+            .ground_at(bliss_planner::Vec2::new(6.5, 3.0), snow.ground_friction),
+        (0.15, 0.8)
+    );
     let enceladus = World::load(common::root().join("worlds/enceladus.toml")).unwrap();
     assert_eq!(enceladus.gravity, 0.113);
     let dunes = World::load(common::root().join("worlds/dunes.toml")).unwrap();
-    let (low, high) = dunes.terrain.heightfield.as_ref().unwrap().range(dunes.bounds.lo(), dunes.bounds.hi());
+    let (low, high) = dunes
+        .terrain
+        .heightfield
+        .as_ref()
+        .unwrap()
+        .range(dunes.bounds.lo(), dunes.bounds.hi());
     assert!((high.max(-low) - 0.06).abs() < 1e-9, "{low} .. {high}");
 }

@@ -338,21 +338,38 @@ mod tests {
 
     #[test]
     fn segment_distance_is_zero_touching_and_exact_apart() {
-        let sq = ConvexPolygon::new(&[Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(1.0, 1.0), Vec2::new(0.0, 1.0)]).unwrap();
+        let sq = ConvexPolygon::new(&[
+            Vec2::new(0.0, 0.0),
+            Vec2::new(1.0, 0.0),
+            Vec2::new(1.0, 1.0),
+            Vec2::new(0.0, 1.0),
+        ])
+        .unwrap();
         let d = |a: (f64, f64), b: (f64, f64)| sq.distance_to_segment(Vec2::new(a.0, a.1), Vec2::new(b.0, b.1));
         assert_eq!(d((-1.0, 0.5), (2.0, 0.5)), 0.0, "through");
         assert_eq!(d((-1.0, 1.0), (2.0, 1.0)), 0.0, "along the top edge");
         assert_eq!(d((0.5, 2.0), (2.0, 0.5)), (2.0f64).sqrt() / 4.0, "past the corner");
         assert!((d((-1.0, 1.01), (2.0, 1.01)) - 0.01).abs() < 1e-12, "1 cm above");
-        assert!((d((2.0, 3.0), (3.0, 3.0)) - (5.0f64).sqrt()).abs() < 1e-12, "apart: end to vertex");
+        assert!(
+            (d((2.0, 3.0), (3.0, 3.0)) - (5.0f64).sqrt()).abs() < 1e-12,
+            "apart: end to vertex"
+        );
         assert_eq!(d((0.5, 0.5), (0.6, 0.6)), 0.0, "inside");
         // Against sampling the segment finely: never above it, and within the step.
         for k in 0..50 {
             let t = k as f64 * 0.37;
-            let (a, b) = (Vec2::new(2.0 * t.cos() + 0.5, 2.0 * t.sin() + 0.5), Vec2::new(-1.5 * (2.0 * t).sin() + 0.5, 1.7 * (3.0 * t).cos() + 0.5));
-            let sampled = (0..=2000).map(|i| sq.distance_to_point(a.lerp(b, i as f64 / 2000.0))).fold(f64::INFINITY, f64::min);
+            let (a, b) = (
+                Vec2::new(2.0 * t.cos() + 0.5, 2.0 * t.sin() + 0.5),
+                Vec2::new(-1.5 * (2.0 * t).sin() + 0.5, 1.7 * (3.0 * t).cos() + 0.5),
+            );
+            let sampled = (0..=2000)
+                .map(|i| sq.distance_to_point(a.lerp(b, i as f64 / 2000.0)))
+                .fold(f64::INFINITY, f64::min);
             let exact = sq.distance_to_segment(a, b);
-            assert!(exact <= sampled + 1e-12 && sampled - exact <= (b - a).norm() / 2000.0 + 1e-12, "{a:?}–{b:?}: {exact} vs {sampled}");
+            assert!(
+                exact <= sampled + 1e-12 && sampled - exact <= (b - a).norm() / 2000.0 + 1e-12,
+                "{a:?}–{b:?}: {exact} vs {sampled}"
+            );
         }
     }
 

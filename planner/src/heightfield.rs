@@ -75,11 +75,17 @@ pub struct Heightfield {
 impl Heightfield {
     /// Validates `spec` over the map bounds `lo..hi`; the error says what is wrong.
     pub fn from_spec(spec: &HeightfieldSpec, lo: Vec2, hi: Vec2) -> Result<Heightfield, String> {
-        let generator = [spec.amplitude.is_some(), spec.wavelength.is_some(), spec.resolution.is_some(), spec.seed.is_some()];
+        let generator = [
+            spec.amplitude.is_some(),
+            spec.wavelength.is_some(),
+            spec.resolution.is_some(),
+            spec.seed.is_some(),
+        ];
         match &spec.heights {
-            Some(_) if generator.iter().any(|&g| g) => {
-                Err("give either `heights` or the generator (`amplitude`, `wavelength`, `resolution`, `seed`), not both".into())
-            }
+            Some(_) if generator.iter().any(|&g| g) => Err(
+                "give either `heights` or the generator (`amplitude`, `wavelength`, `resolution`, `seed`), not both"
+                    .into(),
+            ),
             Some(rows) => Self::from_grid(rows, lo, hi),
             None => {
                 let (Some(amplitude), Some(wavelength)) = (spec.amplitude, spec.wavelength) else {
@@ -93,13 +99,25 @@ impl Heightfield {
                 }
                 let resolution = spec.resolution.unwrap_or(wavelength / 10.0);
                 if !(resolution.is_finite() && resolution > 0.0 && resolution <= wavelength / 2.0) {
-                    return Err(format!("resolution {resolution} must be in (0, wavelength / 2 = {}] m", wavelength / 2.0));
+                    return Err(format!(
+                        "resolution {resolution} must be in (0, wavelength / 2 = {}] m",
+                        wavelength / 2.0
+                    ));
                 }
                 let cells = ((hi.x - lo.x) / resolution) * ((hi.y - lo.y) / resolution);
                 if cells > 4.0e6 {
-                    return Err(format!("resolution {resolution} m gives {cells:.0} cells over the map (at most 4e6)"));
+                    return Err(format!(
+                        "resolution {resolution} m gives {cells:.0} cells over the map (at most 4e6)"
+                    ));
                 }
-                Ok(Self::generated(amplitude, wavelength, resolution, spec.seed.unwrap_or(0), lo, hi))
+                Ok(Self::generated(
+                    amplitude,
+                    wavelength,
+                    resolution,
+                    spec.seed.unwrap_or(0),
+                    lo,
+                    hi,
+                ))
             }
         }
     }
@@ -107,14 +125,23 @@ impl Heightfield {
     fn from_grid(rows: &[Vec<f64>], lo: Vec2, hi: Vec2) -> Result<Heightfield, String> {
         let columns = rows.first().map_or(0, Vec::len);
         if rows.len() < 2 || columns < 2 {
-            return Err(format!("heights must be at least 2 × 2, got {} × {columns}", rows.len()));
+            return Err(format!(
+                "heights must be at least 2 × 2, got {} × {columns}",
+                rows.len()
+            ));
         }
         if let Some(i) = rows.iter().position(|r| r.len() != columns) {
-            return Err(format!("row {i} of heights has {} values, row 0 has {columns}", rows[i].len()));
+            return Err(format!(
+                "row {i} of heights has {} values, row 0 has {columns}",
+                rows[i].len()
+            ));
         }
         for (i, r) in rows.iter().enumerate() {
             if let Some(j) = r.iter().position(|h| !(h.is_finite() && h.abs() <= MAX_HEIGHT)) {
-                return Err(format!("heights[{i}][{j}] = {} must be finite and within ±{MAX_HEIGHT} m", r[j]));
+                return Err(format!(
+                    "heights[{i}][{j}] = {} must be finite and within ±{MAX_HEIGHT} m",
+                    r[j]
+                ));
             }
         }
         let spacing_x = (hi.x - lo.x) / (columns - 1) as f64;
@@ -154,7 +181,9 @@ impl Heightfield {
     /// Height of the ground at `p`, m.
     pub fn height_at(&self, p: Vec2) -> f64 {
         match &self.source {
-            Source::Modes { modes, scale } => scale * modes.iter().map(|(k, phase)| (k.dot(p) + phase).cos()).sum::<f64>(),
+            Source::Modes { modes, scale } => {
+                scale * modes.iter().map(|(k, phase)| (k.dot(p) + phase).cos()).sum::<f64>()
+            }
             Source::Grid(rows) => {
                 let (nr, nc) = (rows.len(), rows[0].len());
                 let u = ((p.x - self.lo.x) / (self.hi.x - self.lo.x) * (nc - 1) as f64).clamp(0.0, (nc - 1) as f64);
@@ -204,14 +233,26 @@ mod tests {
 
     #[test]
     fn a_grid_is_read_north_to_south_and_interpolated() {
-        let h = Heightfield::from_spec(&spec("heights = [[0.0, 1.0], [2.0, 3.0]]"), Vec2::new(0.0, 0.0), Vec2::new(2.0, 4.0)).unwrap();
+        let h = Heightfield::from_spec(
+            &spec("heights = [[0.0, 1.0], [2.0, 3.0]]"),
+            Vec2::new(0.0, 0.0),
+            Vec2::new(2.0, 4.0),
+        )
+        .unwrap();
         // North-west, north-east, south-west, south-east corners.
         assert_eq!(h.height_at(Vec2::new(0.0, 4.0)), 0.0);
         assert_eq!(h.height_at(Vec2::new(2.0, 4.0)), 1.0);
         assert_eq!(h.height_at(Vec2::new(0.0, 0.0)), 2.0);
         assert_eq!(h.height_at(Vec2::new(2.0, 0.0)), 3.0);
-        assert!((h.height_at(Vec2::new(1.0, 2.0)) - 1.5).abs() < 1e-12, "bilinear in the middle");
-        assert_eq!(h.height_at(Vec2::new(-5.0, 9.0)), 0.0, "the edge value beyond the bounds");
+        assert!(
+            (h.height_at(Vec2::new(1.0, 2.0)) - 1.5).abs() < 1e-12,
+            "bilinear in the middle"
+        );
+        assert_eq!(
+            h.height_at(Vec2::new(-5.0, 9.0)),
+            0.0,
+            "the edge value beyond the bounds"
+        );
         assert_eq!(h.resolution, GRID_SAMPLING, "a coarse grid is sampled finer");
     }
 

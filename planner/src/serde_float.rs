@@ -53,15 +53,31 @@ mod tests {
 
     #[test]
     fn every_value_reads_back_bit_for_bit() {
-        for v in [0.0, -0.0, 1.0 / 3.0, 1e-300, f64::MAX, f64::MIN_POSITIVE, f64::INFINITY, f64::NEG_INFINITY, f64::NAN] {
+        for v in [
+            0.0,
+            -0.0,
+            1.0 / 3.0,
+            1e-300,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+        ] {
             let text = serde_json::to_string(&T { v }).unwrap();
             let back: T = serde_json::from_str(&text).unwrap();
-            assert!(back.v.to_bits() == v.to_bits() || (v.is_nan() && back.v.is_nan()), "{v} → {text} → {}", back.v);
+            assert!(
+                back.v.to_bits() == v.to_bits() || (v.is_nan() && back.v.is_nan()),
+                "{v} → {text} → {}",
+                back.v
+            );
         }
         // Arbitrary bit patterns (a float parser that is not correctly rounded misses some).
         let mut bits = 0x9e37_79b9_7f4a_7c15u64;
         for _ in 0..20_000 {
-            bits = bits.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            bits = bits
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
             let v = f64::from_bits(bits >> 2);
             let back: T = serde_json::from_str(&serde_json::to_string(&T { v }).unwrap()).unwrap();
             assert_eq!(back.v.to_bits(), v.to_bits(), "{v:e}");

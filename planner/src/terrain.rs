@@ -144,8 +144,14 @@ impl Terrain {
         let Some(field) = &self.heightfield else {
             return (0.0, 0.0);
         };
-        let lo = vertices.iter().fold(Vec2::new(f64::INFINITY, f64::INFINITY), |a, v| Vec2::new(a.x.min(v.x), a.y.min(v.y)));
-        let hi = vertices.iter().fold(Vec2::new(f64::NEG_INFINITY, f64::NEG_INFINITY), |a, v| Vec2::new(a.x.max(v.x), a.y.max(v.y)));
+        let lo = vertices.iter().fold(Vec2::new(f64::INFINITY, f64::INFINITY), |a, v| {
+            Vec2::new(a.x.min(v.x), a.y.min(v.y))
+        });
+        let hi = vertices
+            .iter()
+            .fold(Vec2::new(f64::NEG_INFINITY, f64::NEG_INFINITY), |a, v| {
+                Vec2::new(a.x.max(v.x), a.y.max(v.y))
+            });
         field.range(lo, hi)
     }
 
@@ -156,7 +162,8 @@ impl Terrain {
 
     /// (friction, traction factor) of the ground at `p`.
     pub fn ground_at(&self, p: Vec2, ground_friction: f64) -> (f64, f64) {
-        self.patch_at(p).map_or((ground_friction, 1.0), |patch| (patch.friction, patch.traction))
+        self.patch_at(p)
+            .map_or((ground_friction, 1.0), |patch| (patch.friction, patch.traction))
     }
 }
 
@@ -172,12 +179,21 @@ mod tests {
 
     #[test]
     fn a_heightfield_is_validated_with_the_terrain() {
-        let t = Terrain::from_spec(&spec("[heightfield]\namplitude = 0.05\nwavelength = 2.0\n"), 0.1, LO, HI).unwrap();
+        let t = Terrain::from_spec(
+            &spec("[heightfield]\namplitude = 0.05\nwavelength = 2.0\n"),
+            0.1,
+            LO,
+            HI,
+        )
+        .unwrap();
         assert!(t.heightfield.is_some());
         assert!(t.height_at(Vec2::new(3.0, 4.0)).abs() <= 0.05 + 1e-12);
         assert_eq!(Terrain::default().height_at(Vec2::new(3.0, 4.0)), 0.0);
         let e = Terrain::from_spec(&spec("[heightfield]\namplitude = 0.05\n"), 0.1, LO, HI).unwrap_err();
-        assert!(e.to_string().contains("heightfield") && e.to_string().contains("wavelength"), "{e}");
+        assert!(
+            e.to_string().contains("heightfield") && e.to_string().contains("wavelength"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -192,10 +208,22 @@ mod tests {
             HI,
         )
         .unwrap();
-        assert_eq!(t.ground_at(Vec2::new(0.5, 0.5), 0.1), (0.1, 0.5), "snow keeps the world's friction");
-        assert_eq!(t.ground_at(Vec2::new(1.5, 1.2), 0.1), (0.1, 0.5), "the first patch wins where they overlap");
+        assert_eq!(
+            t.ground_at(Vec2::new(0.5, 0.5), 0.1),
+            (0.1, 0.5),
+            "snow keeps the world's friction"
+        );
+        assert_eq!(
+            t.ground_at(Vec2::new(1.5, 1.2), 0.1),
+            (0.1, 0.5),
+            "the first patch wins where they overlap"
+        );
         assert_eq!(t.ground_at(Vec2::new(2.8, 2.5), 0.1), (0.4, 1.0));
-        assert_eq!(t.ground_at(Vec2::new(-1.0, 0.0), 0.1), (0.1, 1.0), "outside every patch: the world's ground");
+        assert_eq!(
+            t.ground_at(Vec2::new(-1.0, 0.0), 0.1),
+            (0.1, 1.0),
+            "outside every patch: the world's ground"
+        );
         assert_eq!(t.patches[1].name, "#1");
     }
 
@@ -209,19 +237,35 @@ mod tests {
         let theta = 0.2f64.atan();
         assert!((gx + 9.81 * theta.sin()).abs() < 1e-12 && gy == 0.0);
         assert!((gz + 9.81 * theta.cos()).abs() < 1e-12);
-        assert!(Terrain::from_spec(&spec("slope = [1.5, 0.0]\n"), 0.1, LO, HI).unwrap_err().to_string().contains("slope"));
+        assert!(Terrain::from_spec(&spec("slope = [1.5, 0.0]\n"), 0.1, LO, HI)
+            .unwrap_err()
+            .to_string()
+            .contains("slope"));
     }
 
     #[test]
     fn bad_patches_are_named_in_the_error() {
         let bad = [
-            ("vertices = [[2.0, 2.0], [5.0, 2.0], [3.0, 3.0], [5.0, 5.0], [2.0, 5.0]]", "not convex"),
-            ("vertices = [[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]]\nfriction = 3.0", "friction"),
-            ("vertices = [[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]]\ntraction = 0.0", "traction"),
-            ("vertices = [[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]]\ntraction = nan", "traction"),
+            (
+                "vertices = [[2.0, 2.0], [5.0, 2.0], [3.0, 3.0], [5.0, 5.0], [2.0, 5.0]]",
+                "not convex",
+            ),
+            (
+                "vertices = [[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]]\nfriction = 3.0",
+                "friction",
+            ),
+            (
+                "vertices = [[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]]\ntraction = 0.0",
+                "traction",
+            ),
+            (
+                "vertices = [[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]]\ntraction = nan",
+                "traction",
+            ),
         ];
         for (body, what) in bad {
-            let e = Terrain::from_spec(&spec(&format!("[[patches]]\nname = \"p\"\n{body}\n")), 0.1, LO, HI).unwrap_err();
+            let e =
+                Terrain::from_spec(&spec(&format!("[[patches]]\nname = \"p\"\n{body}\n")), 0.1, LO, HI).unwrap_err();
             let text = e.to_string();
             assert!(text.contains("'p'"), "{text}");
             assert!(text.contains(what), "{what}: {text}");

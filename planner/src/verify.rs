@@ -14,8 +14,10 @@
 
 use serde::Serialize;
 
+use crate::config::RiskSemantics;
 use crate::geometry::{ConvexPolygon, Vec2};
 use crate::plan::{Plan, Step};
+use crate::plan_risk::plan_risk;
 use crate::risk::RiskAllocation;
 use crate::world::World;
 
@@ -48,6 +50,11 @@ pub enum Violation {
         step: usize,
         obstacle: String,
         margin: f64,
+    },
+    /// Episode semantics: the plan's total risk (`plan_risk`) is above Δc.
+    EpisodeRisk {
+        risk: f64,
+        budget: f64,
     },
     LongerThanHorizon {
         steps: usize,
@@ -85,6 +92,9 @@ impl std::fmt::Display for Violation {
                 "step {step}: chance constraint on obstacle '{obstacle}' violated by {:.4} m",
                 -margin
             ),
+            Violation::EpisodeRisk { risk, budget } => {
+                write!(f, "the plan's collision risk {risk:.3e} is above its Δc {budget:.3e}")
+            }
             Violation::LongerThanHorizon { steps, horizon } => {
                 write!(f, "{steps} steps exceed the horizon {horizon}")
             }
@@ -100,11 +110,15 @@ impl std::fmt::Display for Violation {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Verification {
     pub violations: Vec<Violation>,
-    /// Smallest chance-constraint margin over all segments and obstacles, m (∞ without
-    /// obstacles). Negative means violated.
+    /// Smallest chance-constraint margin over all segments and obstacles at the uniform κ,
+    /// m (∞ without obstacles). Under per-step semantics negative means violated; under
+    /// episode semantics the plan is held to its total risk instead, and a plan that spends
+    /// more on its tight steps than the uniform split has negative margins there.
     pub min_margin: f64,
-    /// The κ used.
+    /// The uniform κ = Φ⁻¹(1 − δ) of the world's Δc over the plan's obstacles and horizon.
     pub kappa: f64,
+    /// The plan's total risk under the planner's model (`plan_risk`).
+    pub risk: f64,
 }
 
 impl Verification {
@@ -147,7 +161,10 @@ pub fn segment_margin(poly: &ConvexPolygon, a: Vec2, b: Vec2, sigma_a: f64, sigm
 }
 
 /// Verifies `plan` against `world` (its obstacles, inflation, bounds, speed, goal set and
-/// risk allocation).
+/// risk). Per-step semantics: every segment and obstacle at δ = Δc / obstacles. Episode
+/// semantics: the plan's total risk (the union bound over its steps and obstacles,
+/// `plan_risk`) at most Δc, however it is spread; a plan within the uniform split
+/// δ = Δc / (obstacles × horizon) always is.
 pub fn verify_plan(world: &World, plan: &Plan) -> Verification {
     let cfg = &world.planner;
     let model = cfg.uncertainty;
@@ -193,7 +210,7 @@ pub fn verify_plan(world: &World, plan: &Plan) -> Verification {
                 for (poly, obstacle) in polygons.iter().zip(&world.obstacles) {
                     let margin = segment_margin(poly, p, to, model.sigma(t), recomputed, alloc.kappa);
                     min_margin = min_margin.min(margin);
-                    if margin < -VERIFY_TOL {
+                    if margin < -VERIFY_TOL && cfg.risk_semantics == RiskSemantics::PerStep {
                         violations.push(Violation::ChanceConstraint {
                             step: k,
                             obstacle: obstacle.name.clone(),
@@ -206,6 +223,10 @@ pub fn verify_plan(world: &World, plan: &Plan) -> Verification {
             }
         }
     }
+    let risk = plan_risk(world, plan).total;
+    if cfg.risk_semantics == RiskSemantics::Episode && risk > cfg.risk * (1.0 + 1e-12) {
+        violations.push(Violation::EpisodeRisk { risk, budget: cfg.risk });
+    }
     let l1_distance = (p - world.goal).l1();
     let sigma = model.sigma(t);
     if l1_distance > cfg.goal_tolerance + VERIFY_TOL || sigma > cfg.goal_sigma + VERIFY_TOL {
@@ -215,6 +236,7 @@ pub fn verify_plan(world: &World, plan: &Plan) -> Verification {
         violations,
         min_margin,
         kappa: alloc.kappa,
+        risk,
     }
 }
 

@@ -114,7 +114,9 @@ pub fn continuations(world: &World, belief: &Belief, previous: &Plan, step_lengt
 
     if step_length > 0.0 && !legs[0].points.is_empty() {
         let mut rewalked = legs.clone();
-        let polyline: Vec<Vec2> = std::iter::once(belief.position).chain(legs[0].points.iter().copied()).collect();
+        let polyline: Vec<Vec2> = std::iter::once(belief.position)
+            .chain(legs[0].points.iter().copied())
+            .collect();
         rewalked[0].points = GridPath { points: polyline }.resample(step_length)[1..].to_vec();
         candidates.push(rewalked);
     }
@@ -184,11 +186,16 @@ bounds = { min = [-1.0, -2.0], max = [5.0, 2.0] }
             assert!(matches!(p.steps.last(), Some(Step::Scan)));
             assert_eq!(p.objective, p.execution_time(cfg));
             // σ restarts from the fix's clock.
-            let Step::Move { sigma, .. } = p.steps[0] else { panic!("a move first") };
+            let Step::Move { sigma, .. } = p.steps[0] else {
+                panic!("a move first")
+            };
             assert_eq!(sigma, cfg.uncertainty.sigma(cfg.step_time));
         }
         // As planned: the same targets.
-        assert_eq!(plans[0].waypoints()[1..4], [Vec2::new(2.0, 0.0), Vec2::new(3.0, 0.0), Vec2::new(4.0, 0.0)]);
+        assert_eq!(
+            plans[0].waypoints()[1..4],
+            [Vec2::new(2.0, 0.0), Vec2::new(3.0, 0.0), Vec2::new(4.0, 0.0)]
+        );
         // Shifted by the fix's offset (0.1, 0.3): the end leaves the goal set (tolerance
         // 0.25 in L1), so one more move goes to the goal.
         let shifted = plans[1].waypoints();

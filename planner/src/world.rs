@@ -10,8 +10,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::PlannerConfig;
 use crate::error::{WorldError, WorldErrorKind};
-use crate::terrain::{Terrain, TerrainSpec};
 use crate::geometry::{ConvexPolygon, Vec2};
+use crate::terrain::{Terrain, TerrainSpec};
 
 /// Default obstacle height, m.
 pub const DEFAULT_OBSTACLE_HEIGHT: f64 = 1.0;
@@ -320,11 +320,17 @@ bounds = { min = [-1.0, -1.0], max = [11.0, 11.0] }
         assert_eq!(load("").unwrap().gravity, DEFAULT_GRAVITY);
         let enceladus = load("gravity = 0.113\n").unwrap();
         assert_eq!(enceladus.gravity, 0.113);
-        assert_eq!(World::from_toml_str(&enceladus.to_toml(), "again").unwrap().gravity, 0.113);
+        assert_eq!(
+            World::from_toml_str(&enceladus.to_toml(), "again").unwrap().gravity,
+            0.113
+        );
         for bad in ["0.0", "-9.81", "nan", "inf", "1000.0"] {
             let e = load(&format!("gravity = {bad}\n")).unwrap_err();
             assert!(matches!(e.kind, WorldErrorKind::Gravity(_)), "{bad}: {e}");
-            assert!(e.to_string().contains("test.toml") && e.to_string().contains("gravity"), "{e}");
+            assert!(
+                e.to_string().contains("test.toml") && e.to_string().contains("gravity"),
+                "{e}"
+            );
         }
     }
 }

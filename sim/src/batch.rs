@@ -164,7 +164,11 @@ mod tests {
         fn deterministic(&self) -> bool {
             true
         }
-        fn plan(&self, world: &World, belief: &bliss_planner::Belief) -> Result<bliss_planner::PlanReport, bliss_planner::PlannerError> {
+        fn plan(
+            &self,
+            world: &World,
+            belief: &bliss_planner::Belief,
+        ) -> Result<bliss_planner::PlanReport, bliss_planner::PlannerError> {
             self.calls.fetch_add(1, Ordering::SeqCst);
             bliss_planner::MilpPlanner.plan(world, belief)
         }
@@ -196,7 +200,11 @@ mod tests {
         let runs = run_batch(&w, &planner, &make, 4, 9, &settings, None);
         // `plan` is called for each episode's first plan only (re-plans go to `replan`).
         assert!(runs.iter().all(|r| r.plans >= 1 && r.recoveries == 0));
-        assert_eq!(planner.calls.load(Ordering::SeqCst), 1, "the first plan was computed more than once");
+        assert_eq!(
+            planner.calls.load(Ordering::SeqCst),
+            1,
+            "the first plan was computed more than once"
+        );
         let strip = |r: &RunOutcome| {
             let mut r = r.clone();
             r.compute_time = 0.0;
@@ -207,9 +215,18 @@ mod tests {
         };
         for (i, batched) in runs.iter().enumerate() {
             let mut plant = crate::point_mass::PointMassPlant::new(Default::default());
-            let alone = crate::episode::run_episode(&w, &bliss_planner::MilpPlanner, &mut plant, run_seed(9, i as u64), &settings);
+            let alone = crate::episode::run_episode(
+                &w,
+                &bliss_planner::MilpPlanner,
+                &mut plant,
+                run_seed(9, i as u64),
+                &settings,
+            );
             assert_eq!(strip(batched), strip(&alone), "run {i}");
-            assert!(batched.compute_time >= batched.plan_log[0].stats.wall_time, "CT counts the shared call");
+            assert!(
+                batched.compute_time >= batched.plan_log[0].stats.wall_time,
+                "CT counts the shared call"
+            );
         }
     }
 }

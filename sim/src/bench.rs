@@ -88,7 +88,12 @@ fn with_horizon(base: &World, n: usize) -> Result<World, String> {
     base.with_planner(cfg).map_err(|e| e.to_string())
 }
 
-fn measure(algorithm: MilpAlgorithm, obstacles: usize, horizon: Option<usize>, worlds: &[World]) -> Result<BenchRow, String> {
+fn measure(
+    algorithm: MilpAlgorithm,
+    obstacles: usize,
+    horizon: Option<usize>,
+    worlds: &[World],
+) -> Result<BenchRow, String> {
     let mut times = Vec::new();
     let mut row = BenchRow {
         algorithm: algorithm.to_string(),
@@ -107,7 +112,9 @@ fn measure(algorithm: MilpAlgorithm, obstacles: usize, horizon: Option<usize>, w
     let mut others: Vec<(String, usize)> = Vec::new();
     let mut objectives = Vec::new();
     for w in worlds {
-        let r = MilpPlanner.plan(w, &Belief::scanned_at(w.start)).map_err(|e| e.to_string())?;
+        let r = MilpPlanner
+            .plan(w, &Belief::scanned_at(w.start))
+            .map_err(|e| e.to_string())?;
         times.push(r.stats.wall_time);
         row.binaries = row.binaries.max(r.stats.binaries);
         row.rows = row.rows.max(r.stats.rows);
@@ -130,7 +137,11 @@ fn measure(algorithm: MilpAlgorithm, obstacles: usize, horizon: Option<usize>, w
         row.median_time = median(&times);
         row.max_time = times[times.len() - 1];
     }
-    row.others = others.iter().map(|(s, n)| format!("{s} ×{n}")).collect::<Vec<_>>().join(", ");
+    row.others = others
+        .iter()
+        .map(|(s, n)| format!("{s} ×{n}"))
+        .collect::<Vec<_>>()
+        .join(", ");
     if !objectives.is_empty() {
         row.mean_objective = objectives.iter().sum::<f64>() / objectives.len() as f64;
     }
@@ -183,7 +194,17 @@ pub fn bench_table(rows: &[BenchRow]) -> String {
     let _ = writeln!(
         s,
         "{:<12} {:>9} {:>5} {:>6} {:>8} {:>6} {:>10} {:>9} {:>8} {:>7} {:>10}  other",
-        "algorithm", "obstacles", "N", "worlds", "binaries", "rows", "median s", "max s", "max gap", "optimal", "objective"
+        "algorithm",
+        "obstacles",
+        "N",
+        "worlds",
+        "binaries",
+        "rows",
+        "median s",
+        "max s",
+        "max gap",
+        "optimal",
+        "objective"
     );
     for r in rows {
         let n = r.horizon.map_or("auto".to_string(), |n| n.to_string());
@@ -306,7 +327,17 @@ pub fn first_plan_table(rows: &[FirstPlanRow]) -> String {
     let _ = writeln!(
         s,
         "{:<14} {:<10} {:<12} {:>11} {:>8} {:>7} {:>9} {:>5} {:>8} {:>7} {:>8}",
-        "world", "settings", "algorithm", "status", "time s", "gap", "objective", "scans", "binaries", "nodes", "pieces"
+        "world",
+        "settings",
+        "algorithm",
+        "status",
+        "time s",
+        "gap",
+        "objective",
+        "scans",
+        "binaries",
+        "nodes",
+        "pieces"
     );
     for r in rows {
         let _ = writeln!(
@@ -332,7 +363,10 @@ pub fn first_plan_table(rows: &[FirstPlanRow]) -> String {
     for a in algorithms {
         let mut t: Vec<f64> = rows.iter().filter(|r| r.algorithm == a).map(|r| r.time).collect();
         t.sort_by(f64::total_cmp);
-        let optimal = rows.iter().filter(|r| r.algorithm == a && r.status == "optimal").count();
+        let optimal = rows
+            .iter()
+            .filter(|r| r.algorithm == a && r.status == "optimal")
+            .count();
         let _ = writeln!(
             s,
             "{a}: {} calls, median {:.3} s, max {:.3} s, {optimal} proven optimal",

@@ -177,8 +177,11 @@ pub fn fit_line(points: &[(f64, f64)]) -> (f64, f64) {
 
 /// Open ground, no obstacles, Earth's gravity and ice.
 pub fn open_world() -> World {
-    open_ground(bliss_planner::world::DEFAULT_GRAVITY, bliss_planner::world::DEFAULT_GROUND_FRICTION)
-        .expect("valid calibration world")
+    open_ground(
+        bliss_planner::world::DEFAULT_GRAVITY,
+        bliss_planner::world::DEFAULT_GROUND_FRICTION,
+    )
+    .expect("valid calibration world")
 }
 
 /// Open ground, no obstacles, with this gravity (m/s²) and friction: the world of the
@@ -202,8 +205,14 @@ pub fn leg_world(robot: &Robot, spec: &CalibrationSpec) -> Result<World, PlantEr
     let mut w = world.clone();
     w.obstacles.clear();
     let reach = robot.planner_config(&w.planner).max_speed * spec.leg_time + 5.0;
-    w.bounds.min = [w.start.x.min(w.bounds.min[0]) - reach, w.start.y.min(w.bounds.min[1]) - reach];
-    w.bounds.max = [w.start.x.max(w.bounds.max[0]) + reach, w.start.y.max(w.bounds.max[1]) + reach];
+    w.bounds.min = [
+        w.start.x.min(w.bounds.min[0]) - reach,
+        w.start.y.min(w.bounds.min[1]) - reach,
+    ];
+    w.bounds.max = [
+        w.start.x.max(w.bounds.max[0]) + reach,
+        w.start.y.max(w.bounds.max[1]) + reach,
+    ];
     Ok(w)
 }
 
@@ -356,7 +365,12 @@ pub fn run_calibration(robot: Arc<Robot>, spec: &CalibrationSpec) -> Result<Cali
 /// rest of the file (comments included) as it is.
 /// `note`, when given, is written as a comment after σ_rate (e.g. the ground it was
 /// calibrated on).
-pub fn write_planner_model(path: &Path, sigma_scan: f64, sigma_rate: f64, note: Option<&str>) -> Result<(), RobotError> {
+pub fn write_planner_model(
+    path: &Path,
+    sigma_scan: f64,
+    sigma_rate: f64,
+    note: Option<&str>,
+) -> Result<(), RobotError> {
     let err = |kind| RobotError {
         path: path.display().to_string(),
         kind,
@@ -446,9 +460,15 @@ mod tests {
         assert_eq!((bad.len(), bad[0].leg, bad[0].seed), (1, 1, 11));
         assert!(bad[0].reason.contains("body 9 sank"), "{}", bad[0].reason);
         // Every leg unstable: nothing to fit.
-        assert!(matches!(sort_legs(vec![(0, 10, Err(unstable()))]), Err(PlantError::Unstable { .. })));
+        assert!(matches!(
+            sort_legs(vec![(0, 10, Err(unstable()))]),
+            Err(PlantError::Unstable { .. })
+        ));
         // A bad start is the caller's error, not a leg to skip.
-        let bad_start = sort_legs(vec![(0, 10, ok(1.0)), (1, 11, Err(PlantError::InvalidStart("inside".into())))]);
+        let bad_start = sort_legs(vec![
+            (0, 10, ok(1.0)),
+            (1, 11, Err(PlantError::InvalidStart("inside".into()))),
+        ]);
         assert!(matches!(bad_start, Err(PlantError::InvalidStart(_))));
     }
 
@@ -483,16 +503,33 @@ mod tests {
                 gravity,
                 ..Default::default()
             };
-            run_calibration(robot.clone(), &spec).unwrap().bins.last().unwrap().along
+            run_calibration(robot.clone(), &spec)
+                .unwrap()
+                .bins
+                .last()
+                .unwrap()
+                .along
         };
         let (earth_on, earth_off) = (along_at_end(&robot, 9.81), along_at_end(&quiet, 9.81));
         let (low_on, low_off) = (along_at_end(&robot, 0.113), along_at_end(&quiet, 0.113));
         // Measured (6 legs of 60 s): Earth 0.567 of 0.580 m left with every source off.
-        assert!(earth_off > 0.8 * earth_on, "Earth: {earth_off} m without the modelled sources, {earth_on} m with");
-        assert!(low_on > 1.5 * earth_on, "blind error after 60 s: {low_on} m at g = 0.113, {earth_on} m on Earth");
-        assert!(low_off > 1.5 * earth_off, "the physics alone: {low_off} m at g = 0.113, {earth_off} m on Earth");
+        assert!(
+            earth_off > 0.8 * earth_on,
+            "Earth: {earth_off} m without the modelled sources, {earth_on} m with"
+        );
+        assert!(
+            low_on > 1.5 * earth_on,
+            "blind error after 60 s: {low_on} m at g = 0.113, {earth_on} m on Earth"
+        );
+        assert!(
+            low_off > 1.5 * earth_off,
+            "the physics alone: {low_off} m at g = 0.113, {earth_off} m on Earth"
+        );
         assert!(open_ground(0.0, 0.1).is_err() && open_ground(0.113, 3.0).is_err());
-        assert!(open_ground(f64::NAN, 0.1).unwrap_err().to_string().contains("gravity NaN"));
+        assert!(open_ground(f64::NAN, 0.1)
+            .unwrap_err()
+            .to_string()
+            .contains("gravity NaN"));
     }
 
     #[test]
@@ -507,7 +544,10 @@ mod tests {
         let v: toml::Value = toml::from_str(&text).unwrap();
         assert_eq!(v["planner"]["sigma_scan"].as_float(), Some(0.0312));
         assert_eq!(v["planner"]["sigma_rate"].as_float(), Some(0.01235));
-        assert!(text.contains("sigma_rate = 0.01235 # calibrated at g = 0.113 m/s²"), "{text}");
+        assert!(
+            text.contains("sigma_rate = 0.01235 # calibrated at g = 0.113 m/s²"),
+            "{text}"
+        );
         std::fs::remove_dir_all(&dir).ok();
     }
 

@@ -91,7 +91,15 @@ pub fn run_convergence(
                 let w = w.with_planner(cfg).expect("robot settings validated");
                 let rc = r.clone();
                 let make = move || -> Box<dyn Plant> { Box::new(FullBodyPlant::new(rc.clone())) };
-                let runs = run_batch(&w, &MilpPlanner, &make, spec.episodes, spec.seed, &EpisodeSettings::default(), None);
+                let runs = run_batch(
+                    &w,
+                    &MilpPlanner,
+                    &make,
+                    spec.episodes,
+                    spec.seed,
+                    &EpisodeSettings::default(),
+                    None,
+                );
                 Summary::new(&w.name, "milp", "full-body", &w.planner, &runs)
             });
             let row = ConvergenceRow {
@@ -162,7 +170,11 @@ pub fn convergence_table(rows: &[ConvergenceRow]) -> String {
             r.dt, r.iterations, r.steps_per_second, r.sigma_scan, r.sigma_rate, r.along, r.cross, r.roll
         );
         if r.unstable_legs > 0 {
-            let _ = writeln!(s, "        ({} unstable legs left out of the drift columns)", r.unstable_legs);
+            let _ = writeln!(
+                s,
+                "        ({} unstable legs left out of the drift columns)",
+                r.unstable_legs
+            );
         }
     }
     s
@@ -187,16 +199,33 @@ mod tests {
     #[test]
     fn every_setting_runs_with_its_own_time_step_and_iterations() {
         let robot = crate::full_body::tests::eels();
-        let spec = legs_only(vec![0.02, 0.01], vec![2, 4], CalibrationSpec { legs: 2, leg_time: 4.0, seed: 3, ..Default::default() });
+        let spec = legs_only(
+            vec![0.02, 0.01],
+            vec![2, 4],
+            CalibrationSpec {
+                legs: 2,
+                leg_time: 4.0,
+                seed: 3,
+                ..Default::default()
+            },
+        );
         let rows = run_convergence(&robot, &spec, |_| {}).unwrap();
-        assert_eq!(rows.iter().map(|r| (r.dt, r.iterations)).collect::<Vec<_>>(), [(0.02, 2), (0.02, 4), (0.01, 2), (0.01, 4)]);
+        assert_eq!(
+            rows.iter().map(|r| (r.dt, r.iterations)).collect::<Vec<_>>(),
+            [(0.02, 2), (0.02, 4), (0.01, 2), (0.01, 4)]
+        );
         // The step really changes: 50 vs 100 physics steps per simulated second.
         assert_eq!(rows[0].steps_per_second, 50.0);
         assert_eq!(rows[2].steps_per_second, 100.0);
         // The iterations reach the solver: the same legs drift differently.
         assert_ne!(rows[2].along.to_bits(), rows[3].along.to_bits());
         // 10 ms substeps roll a straight-driving snake over (1.6 rad in 30 s); 2.5 ms do not.
-        assert!(rows[0].roll > 1.0 && rows[3].roll < 0.3, "roll {} at 10 ms substeps, {} at 2.5 ms", rows[0].roll, rows[3].roll);
+        assert!(
+            rows[0].roll > 1.0 && rows[3].roll < 0.3,
+            "roll {} at 10 ms substeps, {} at 2.5 ms",
+            rows[0].roll,
+            rows[3].roll
+        );
         assert!(convergence_table(&rows).lines().count() == 5);
     }
 
@@ -209,14 +238,38 @@ mod tests {
     #[test]
     fn at_low_gravity_the_drift_is_the_same_at_two_solver_substeps() {
         let robot = crate::full_body::tests::eels();
-        let legs = CalibrationSpec { legs: 8, leg_time: 40.0, gravity: 0.113, ..Default::default() };
+        let legs = CalibrationSpec {
+            legs: 8,
+            leg_time: 40.0,
+            gravity: 0.113,
+            ..Default::default()
+        };
         let spec = legs_only(vec![0.02], vec![4, 8], legs);
         let rows = run_convergence(&robot, &spec, |_| {}).unwrap();
         let (coarse, fine) = (&rows[0], &rows[1]);
-        assert_eq!((coarse.unstable_legs, fine.unstable_legs), (0, 0), "both rows over the same legs");
+        assert_eq!(
+            (coarse.unstable_legs, fine.unstable_legs),
+            (0, 0),
+            "both rows over the same legs"
+        );
         let close = |a: f64, b: f64| (a - b).abs() <= 0.12 * a.abs().max(b.abs());
-        assert!(close(coarse.sigma_rate, fine.sigma_rate), "σ_rate {} vs {} m/s", coarse.sigma_rate, fine.sigma_rate);
-        assert!(close(coarse.along, fine.along), "along-track {} vs {} m", coarse.along, fine.along);
-        assert!(close(coarse.cross, fine.cross), "cross-track {} vs {} m", coarse.cross, fine.cross);
+        assert!(
+            close(coarse.sigma_rate, fine.sigma_rate),
+            "σ_rate {} vs {} m/s",
+            coarse.sigma_rate,
+            fine.sigma_rate
+        );
+        assert!(
+            close(coarse.along, fine.along),
+            "along-track {} vs {} m",
+            coarse.along,
+            fine.along
+        );
+        assert!(
+            close(coarse.cross, fine.cross),
+            "cross-track {} vs {} m",
+            coarse.cross,
+            fine.cross
+        );
     }
 }

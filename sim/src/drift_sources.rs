@@ -82,16 +82,18 @@ pub struct AblationRow {
 }
 
 /// The ablation at `times` (s since the scan; the legs must be at least that long).
-pub fn drift_ablation(robot: &Robot, spec: &CalibrationSpec, times: &[f64]) -> Result<Vec<AblationRow>, ConvergenceError> {
+pub fn drift_ablation(
+    robot: &Robot,
+    spec: &CalibrationSpec,
+    times: &[f64],
+) -> Result<Vec<AblationRow>, ConvergenceError> {
     let run = |off: &[DriftSource]| -> Result<(Vec<f64>, usize), ConvergenceError> {
         let r = Arc::new(without(robot, off)?);
         let c = run_calibration(r, spec)?;
         Ok((rms_at(&c, times), c.unstable.len()))
     };
     let (all_on, unstable_legs) = run(&[])?;
-    let share = |rms: &[f64]| -> Vec<f64> {
-        rms.iter().zip(&all_on).map(|(r, a)| 1.0 - (r * r) / (a * a)).collect()
-    };
+    let share = |rms: &[f64]| -> Vec<f64> { rms.iter().zip(&all_on).map(|(r, a)| 1.0 - (r * r) / (a * a)).collect() };
     let mut rows = vec![AblationRow {
         off: "none".into(),
         rms: all_on.clone(),

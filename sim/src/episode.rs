@@ -2,8 +2,10 @@
 //! belief (receding horizon), on any [`Plant`].
 
 use bliss_planner::recovery::recovery_plan;
-use bliss_planner::risk::RiskAllocation;
-use bliss_planner::{verify_plan, Belief, Plan, PlanReport, PlanStatus, Planner, RiskSemantics, SolveStats, Step, Vec2, World};
+use bliss_planner::{
+    plan_risk, verify_plan, Belief, Plan, PlanReport, PlanStatus, Planner, RiskSearch, RiskSemantics, SolveStats, Step,
+    Vec2, World,
+};
 use std::borrow::Cow;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -32,6 +34,15 @@ pub struct EpisodeSettings {
     /// Under `episode` risk semantics, what each re-plan may spend. Default `carried`.
     #[serde(default)]
     pub risk_budget: RiskBudget,
+    /// Under `episode` semantics, the calls of the risk search after the uniform one
+    /// (`bliss_planner::RiskSearch`): each plan spends its Δc where its steps are tight
+    /// instead of splitting it evenly. 0: the uniform split only. Default 3.
+    #[serde(default = "default_risk_search_steps")]
+    pub risk_search_steps: usize,
+}
+
+fn default_risk_search_steps() -> usize {
+    RiskSearch::default().steps
 }
 
 /// How the risk tolerance Δc is shared between the plans of one episode under `episode`
@@ -39,10 +50,11 @@ pub struct EpisodeSettings {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum RiskBudget {
-    /// Each plan gets what the executed steps of the earlier plans left (Δc − spent),
-    /// allocated over its own horizon, so the union bound over every executed planned
+    /// Each plan gets what the executed steps of the earlier plans left (Δc − spent) as
+    /// the bound on its own total risk, so the union bound over every executed planned
     /// step and obstacle, and with it the episode's collision probability under the
-    /// planner's model, stays ≤ Δc. A step spends its plan's δ per obstacle. Recovery
+    /// planner's model, stays ≤ Δc. A step spends its risk under its plan's model
+    /// (`bliss_planner::plan_risk`: Φ(−κ*) per obstacle; a scan none). Recovery
     /// moves (made when no plan meets the budget, counted in `recoveries`) are outside
     /// the chance constraints and not charged: an episode with one is not covered.
     #[default]
@@ -75,13 +87,6 @@ fn budget_world<'w>(world: &'w World, budget: RiskBudget, spent: f64) -> Result<
     Ok((Cow::Owned(w), left <= floor))
 }
 
-/// The risk one executed step of `plan` spends: δ per obstacle, as the plan's call
-/// allocated it (Δc for per-step semantics).
-fn step_risk(world: &World, plan: &Plan) -> f64 {
-    let m = world.obstacles.len().max(1);
-    RiskAllocation::new(&world.planner, m, plan.horizon).delta * m as f64
-}
-
 impl Default for EpisodeSettings {
     fn default() -> Self {
         Self {
@@ -91,6 +96,7 @@ impl Default for EpisodeSettings {
             max_recoveries: 5,
             collision_distance: 0.0,
             risk_budget: RiskBudget::Carried,
+            risk_search_steps: default_risk_search_steps(),
         }
     }
 }
@@ -188,10 +194,11 @@ pub struct RunOutcome {
     #[serde(with = "serde_float")]
     pub min_clearance: f64,
     /// The union bound on the episode's collision probability under the planner's model:
-    /// the sum over the executed planned steps of their plan's risk per step (δ ×
-    /// obstacles; recovery moves are not charged). Under `episode` semantics with carried
-    /// budgets it is at most Δc; under per-step semantics it is Δc per step. NaN in
-    /// records written before it existed.
+    /// the sum over the executed planned steps of their risk under their plan's model
+    /// (`bliss_planner::plan_risk`; recovery moves are not charged). Under `episode`
+    /// semantics with carried budgets it is at most Δc; under per-step semantics each
+    /// step is held to Δc on its own. Records written before the risk search charged
+    /// δ × obstacles per step (scans included); NaN in records older than that.
     #[serde(with = "serde_float", default = "not_recorded")]
     pub risk_spent: f64,
     /// Physics speed (full-body plant only).
@@ -231,17 +238,39 @@ pub struct PlanLogEntry {
     pub objective: f64,
     pub moves: usize,
     pub scans: usize,
+    /// The plan's collision risk under the planner's model (`plan_risk`; NaN without a
+    /// plan or in records older than it).
+    #[serde(with = "serde_float", default = "not_recorded")]
+    pub risk: f64,
+    /// Planner calls of the risk search behind this plan (1: no search).
+    #[serde(default = "one")]
+    pub search_calls: usize,
+    /// The plan was planned with the uniform split of this multiple of Δc (1: uniform).
+    #[serde(with = "serde_float", default = "one_f64")]
+    pub risk_scale: f64,
+}
+
+fn one() -> usize {
+    1
+}
+
+fn one_f64() -> f64 {
+    1.0
 }
 
 impl PlanLogEntry {
-    /// The entry of one planning call's report.
-    fn of(report: &PlanReport) -> Self {
+    /// The entry of one planning call's report in `world`, after `calls` calls of the risk
+    /// search that chose `scale`.
+    fn of(report: &PlanReport, world: &World, calls: usize, scale: f64) -> Self {
         Self {
             status: report.status.label().to_string(),
             stats: report.stats,
             objective: report.plan.as_ref().map_or(f64::NAN, |p| p.objective),
             moves: report.plan.as_ref().map_or(0, |p| p.moves()),
             scans: report.plan.as_ref().map_or(0, |p| p.scans()),
+            risk: report.plan.as_ref().map_or(f64::NAN, |p| plan_risk(world, p).total),
+            search_calls: calls,
+            risk_scale: scale,
         }
     }
 }
@@ -330,17 +359,17 @@ pub fn run_episode_until(
         };
         let world: &World = &call_world;
         // After a scan the rest of the plan being executed is a warm start.
-        let replanned = match previous.take() {
-            Some(p) => planner.replan(world, &belief, &p),
-            None => planner.plan(world, &belief),
+        let search = RiskSearch {
+            steps: settings.risk_search_steps,
         };
-        let mut report = match replanned {
+        let searched = match search.plan(planner, world, &belief, previous.take().as_ref()) {
             Ok(r) => r,
             Err(e) => {
                 out.end = EpisodeEnd::Error { message: e.to_string() };
                 break;
             }
         };
+        let (mut report, search_calls, risk_scale) = (searched.report, searched.calls, searched.scale);
         // A call answered from a batch's plan cache took its original wall time for the
         // robot: CT counts that, not the copy's (zero for a call computed here).
         out.compute_time += (report.stats.wall_time - t0.elapsed().as_secs_f64()).max(0.0);
@@ -348,7 +377,8 @@ pub fn run_episode_until(
         // recovery move, whatever the call returned.
         let at_goal = report.status.has_plan() && report.plan.as_ref().is_some_and(|p| p.steps.is_empty());
         if budget_spent && !at_goal {
-            out.plan_log.push(PlanLogEntry::of(&report));
+            out.plan_log
+                .push(PlanLogEntry::of(&report, world, search_calls, risk_scale));
             out.compute_time += t0.elapsed().as_secs_f64();
             out.end = EpisodeEnd::PlannerFailed {
                 status: BUDGET_SPENT.to_string(),
@@ -364,7 +394,8 @@ pub fn run_episode_until(
                 report.plan = Some(p);
             }
         }
-        out.plan_log.push(PlanLogEntry::of(&report));
+        out.plan_log
+            .push(PlanLogEntry::of(&report, world, search_calls, risk_scale));
         if report.status == PlanStatus::Recovery {
             let Some(Step::Move { to, .. }) = report.plan.as_ref().map(|p| p.steps[0]) else {
                 unreachable!("a recovery plan is one move");
@@ -385,7 +416,13 @@ pub fn run_episode_until(
                 position: to,
                 time_since_scan: belief.time_since_scan + cfg.step_time,
             };
-            record(&mut out, plant, time, cfg.uncertainty.sigma(belief.time_since_scan), false);
+            record(
+                &mut out,
+                plant,
+                time,
+                cfg.uncertainty.sigma(belief.time_since_scan),
+                false,
+            );
             if take_contacts(&mut out, r.collisions, r.min_clearance, settings) {
                 break;
             }
@@ -412,9 +449,9 @@ pub fn run_episode_until(
             break;
         }
         plant.observe_plan(&plan, world);
-        let risk_per_step = step_risk(world, &plan);
+        let step_risks = plan_risk(world, &plan).per_step;
         let mut t_blind = belief.time_since_scan;
-        for step in &plan.steps {
+        for (step, &step_risk) in plan.steps.iter().zip(&step_risks) {
             if stopped() {
                 out.end = EpisodeEnd::Interrupted;
                 break 'episode;
@@ -430,7 +467,7 @@ pub fn run_episode_until(
                     };
                     time += cfg.step_time;
                     t_blind += cfg.step_time;
-                    out.risk_spent += risk_per_step;
+                    out.risk_spent += step_risk;
                     out.moves += 1;
                     out.execution_time += cfg.step_time;
                     record(&mut out, plant, time, cfg.uncertainty.sigma(t_blind), false);
@@ -447,7 +484,7 @@ pub fn run_episode_until(
                         }
                     };
                     time += cfg.scan_time;
-                    out.risk_spent += risk_per_step;
+                    out.risk_spent += step_risk;
                     out.scans += 1;
                     out.execution_time += cfg.scan_time;
                     belief = Belief::scanned_at(scan.measured);
@@ -550,12 +587,12 @@ mod tests {
     }
 
     /// Stands at the goal: each call plans `moves[i]` zero-length moves and a scan with
-    /// risk horizon `horizons[i]`, records the Δc its world had, and after the script
-    /// returns the empty plan.
+    /// risk horizon `horizons[i]`, records the Δc its world had and the plan, and after
+    /// the script returns the empty plan.
     struct Scripted {
         moves: Vec<usize>,
         horizons: Vec<usize>,
-        seen: std::sync::Mutex<Vec<f64>>,
+        seen: std::sync::Mutex<Vec<(f64, Plan)>>,
     }
 
     impl Planner for Scripted {
@@ -566,7 +603,6 @@ mod tests {
             let cfg = &world.planner;
             let mut seen = self.seen.lock().unwrap();
             let call = seen.len();
-            seen.push(cfg.risk);
             let (steps, horizon) = match (self.moves.get(call), self.horizons.get(call)) {
                 (Some(&k), Some(&h)) => {
                     let mut steps: Vec<Step> = (1..=k)
@@ -580,14 +616,16 @@ mod tests {
                 }
                 _ => (Vec::new(), 1),
             };
+            let plan = Plan {
+                start: *belief,
+                steps,
+                horizon,
+                objective: 0.0,
+            };
+            seen.push((cfg.risk, plan.clone()));
             Ok(PlanReport {
                 status: PlanStatus::Feasible,
-                plan: Some(Plan {
-                    start: *belief,
-                    steps,
-                    horizon,
-                    objective: 0.0,
-                }),
+                plan: Some(plan),
                 stats: SolveStats::default(),
             })
         }
@@ -624,16 +662,18 @@ mod tests {
         }
     }
 
+    /// Start and goal at (0.1, 0); `obstacles` blocks to the east, the nearest 0.4 m away,
+    /// so a robot standing at the goal takes a risk that grows with its blind time.
     fn budget_world(risk: f64, semantics: &str, obstacles: usize) -> World {
         let mut text = format!(
-            "name='t'\nstart=[0.0,0.0]\ngoal=[0.1,0.0]\nbounds={{min=[-1.0,-1.0],max=[20.0,20.0]}}\n[planner]\nrisk={risk}\nrisk_semantics='{semantics}'\n"
+            "name='t'\nstart=[0.1,0.0]\ngoal=[0.1,0.0]\nbounds={{min=[-1.0,-1.0],max=[20.0,20.0]}}\n[planner]\nrisk={risk}\nrisk_semantics='{semantics}'\n"
         );
         for i in 0..obstacles {
-            let x = 5.0 + 3.0 * i as f64;
+            let x = 0.5 + 0.3 * i as f64;
             text.push_str(&format!(
-                "[[obstacles]]\nname='o{i}'\nvertices=[[{x},10.0],[{},10.0],[{},11.0],[{x},11.0]]\n",
-                x + 1.0,
-                x + 1.0
+                "[[obstacles]]\nname='o{i}'\nvertices=[[{x},-1.0],[{},-1.0],[{},1.0],[{x},1.0]]\n",
+                x + 0.2,
+                x + 0.2
             ));
         }
         World::from_toml_str(&text, "t").unwrap()
@@ -642,9 +682,10 @@ mod tests {
     proptest::proptest! {
         #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
         /// Under episode semantics with carried budgets, call i sees Δc minus what the
-        /// executed steps of calls 0..i spent (a step spends δ per obstacle, δ = Δc_call /
-        /// (obstacles × horizon)), and the episode never spends more than Δc. With per-plan
-        /// budgets every call sees the whole Δc; per-step semantics are not touched.
+        /// executed steps of calls 0..i spent (each its risk under its plan's model,
+        /// `plan_risk`), a plan over what is left is rejected, and the episode never spends
+        /// more than Δc. With per-plan budgets every call sees the whole Δc; per-step
+        /// semantics are not touched.
         #[test]
         fn the_episode_budget_carries_what_executed_steps_spent(
             script in proptest::collection::vec((0usize..12, 0usize..30), 1..6),
@@ -657,44 +698,54 @@ mod tests {
             for (semantics, budget) in [("episode", RiskBudget::Carried), ("episode", RiskBudget::PerPlan), ("per-step", RiskBudget::Carried)] {
                 let w = budget_world(risk, semantics, obstacles);
                 let planner = Scripted { moves: moves.clone(), horizons: horizons.clone(), seen: Default::default() };
-                let settings = EpisodeSettings { risk_budget: budget, ..Default::default() };
-                let r = run_episode(&w, &planner, &mut Exact(Vec2::ZERO), 1, &settings);
+                // The scripted planner ignores Δc: no search, one call per plan.
+                let settings = EpisodeSettings { risk_budget: budget, risk_search_steps: 0, ..Default::default() };
+                let r = run_episode(&w, &planner, &mut Exact(Vec2::new(0.1, 0.0)), 1, &settings);
                 let carried = semantics == "episode" && budget == RiskBudget::Carried;
                 let seen = planner.seen.lock().unwrap().clone();
                 let mut spent = 0.0;
-                let mut ran_out = false;
-                for (i, &call_risk) in seen.iter().enumerate() {
+                let mut ended = None;
+                for (i, (call_risk, plan)) in seen.iter().enumerate() {
                     let left = risk - spent;
                     let expected = if carried { left.max(risk * MIN_BUDGET_SHARE) } else { risk };
                     proptest::prop_assert!((call_risk - expected).abs() <= 1e-12, "call {}: Δc {} expected {}", i, call_risk, expected);
-                    if carried && spent > 0.0 && left <= risk * MIN_BUDGET_SHARE && i < moves.len() {
-                        // Spent, and this call's plan has steps: the episode ends unexecuted.
-                        ran_out = true;
-                        proptest::prop_assert_eq!(i + 1, seen.len());
+                    if i >= moves.len() {
                         break;
                     }
-                    if i < moves.len() {
-                        let per_step = if semantics == "episode" { call_risk / horizons[i] as f64 } else { call_risk };
-                        spent += (moves[i] + 1) as f64 * per_step;
+                    if carried && spent > 0.0 && left <= risk * MIN_BUDGET_SHARE {
+                        // Spent, and this call's plan has steps: the episode ends unexecuted.
+                        ended = Some(EpisodeEnd::PlannerFailed { status: BUDGET_SPENT.to_string() });
+                        break;
+                    }
+                    let call_world = w.with_risk(*call_risk).unwrap();
+                    let check = verify_plan(&call_world, plan);
+                    if !check.is_valid() {
+                        ended = Some(EpisodeEnd::PlanRejected { violations: check.violations.iter().map(|v| v.to_string()).collect() });
+                        break;
+                    }
+                    spent += plan_risk(&w, plan).total;
+                }
+                match ended {
+                    Some(end) => {
+                        proptest::prop_assert_eq!(&r.end, &end);
+                    }
+                    None => {
+                        proptest::prop_assert_eq!(&r.end, &EpisodeEnd::Reached);
+                        proptest::prop_assert_eq!(seen.len(), moves.len() + 1);
                     }
                 }
-                if ran_out {
-                    proptest::prop_assert_eq!(&r.end, &EpisodeEnd::PlannerFailed { status: BUDGET_SPENT.to_string() });
-                } else {
-                    proptest::prop_assert_eq!(&r.end, &EpisodeEnd::Reached);
-                    proptest::prop_assert_eq!(seen.len(), moves.len() + 1);
-                }
                 proptest::prop_assert!((r.risk_spent - spent).abs() <= 1e-12, "spent {} expected {}", r.risk_spent, spent);
-                if budget == RiskBudget::Carried && semantics == "episode" {
+                if carried {
                     proptest::prop_assert!(r.risk_spent <= risk * (1.0 + 1e-12), "spent {} of Δc {}", r.risk_spent, risk);
                 }
             }
         }
     }
 
-    /// A budget spent by the first plan (all its horizon executed): the second call's
-    /// Infeasible ends the episode as risk-budget-spent, with no uncharged recovery move;
-    /// with per-plan budgets the same call gets the whole Δc and recovers.
+    /// A budget spent by the first plan (one move beside a wall that takes all of Δc but
+    /// 1e-7 of it): the second call's Infeasible ends the episode as risk-budget-spent, with
+    /// no uncharged recovery move; with per-plan budgets the same call gets the whole Δc and
+    /// recovers.
     #[test]
     fn a_spent_budget_ends_the_episode_without_recovery_moves() {
         struct SpendsAllThenInfeasible(std::sync::Mutex<usize>);
@@ -708,28 +759,100 @@ mod tests {
                 let cfg = &world.planner;
                 if *calls == 1 {
                     let steps = vec![
-                        Step::Move { to: belief.position, sigma: cfg.uncertainty.sigma(cfg.step_time) },
+                        Step::Move {
+                            to: belief.position,
+                            sigma: cfg.uncertainty.sigma(cfg.step_time),
+                        },
                         Step::Scan,
                     ];
                     return Ok(PlanReport {
                         status: PlanStatus::Feasible,
-                        plan: Some(Plan { start: *belief, steps, horizon: 2, objective: 0.0 }),
+                        plan: Some(Plan {
+                            start: *belief,
+                            steps,
+                            horizon: 2,
+                            objective: 0.0,
+                        }),
                         stats: SolveStats::default(),
                     });
                 }
-                Ok(PlanReport { status: PlanStatus::Infeasible, plan: None, stats: SolveStats::default() })
+                Ok(PlanReport {
+                    status: PlanStatus::Infeasible,
+                    plan: None,
+                    stats: SolveStats::default(),
+                })
             }
         }
-        let w = budget_world(0.1, "episode", 1);
+        let sigma = bliss_planner::UncertaintyModel::default().sigma(0.5);
+        let taken = 0.1 * (1.0 - 1e-7);
+        let wall = sigma * bliss_planner::risk::normal_quantile(1.0 - taken) - bliss_planner::verify::VERIFY_TOL;
+        let w = World::from_toml_str(
+            &format!(
+                "name='t'\nstart=[0.0,0.0]\ngoal=[0.0,0.0]\nbounds={{min=[-1.0,-1.0],max=[2.0,1.0]}}\n\
+                 [planner]\nrisk=0.1\nrisk_semantics='episode'\n\
+                 [[obstacles]]\nname='wall'\nvertices=[[{wall},-1.0],[1.5,-1.0],[1.5,1.0],[{wall},1.0]]\n"
+            ),
+            "t",
+        )
+        .unwrap();
         let planner = SpendsAllThenInfeasible(Default::default());
         let r = run_episode(&w, &planner, &mut Exact(Vec2::ZERO), 1, &EpisodeSettings::default());
-        assert_eq!(r.end, EpisodeEnd::PlannerFailed { status: BUDGET_SPENT.to_string() });
+        assert_eq!(
+            r.end,
+            EpisodeEnd::PlannerFailed {
+                status: BUDGET_SPENT.to_string()
+            }
+        );
         assert_eq!((r.recoveries, r.plans), (0, 2));
-        assert!((r.risk_spent - 0.1).abs() < 1e-12, "{}", r.risk_spent);
-        let per_plan = EpisodeSettings { risk_budget: RiskBudget::PerPlan, max_plans: 3, ..Default::default() };
+        assert!((r.risk_spent - taken).abs() < 1e-9, "{}", r.risk_spent);
+        let per_plan = EpisodeSettings {
+            risk_budget: RiskBudget::PerPlan,
+            max_plans: 3,
+            ..Default::default()
+        };
         let planner = SpendsAllThenInfeasible(Default::default());
         let r = run_episode(&w, &planner, &mut Exact(Vec2::ZERO), 1, &per_plan);
         assert!(r.recoveries > 0, "per-plan budgets recover: {r:?}");
+    }
+
+    /// Episodes use the risk search: on a wall gap that the uniform split can only pass
+    /// after a scan, the searched episode is faster, spends at most Δc and logs its calls.
+    #[test]
+    fn episodes_spend_their_budget_where_the_plan_is_tight() {
+        let w = World::from_toml_str(
+            "name='gap'\nstart=[0.0,0.0]\ngoal=[6.0,0.0]\nbounds={min=[-1.0,-3.0],max=[7.0,3.0]}\n\
+             [planner]\nrisk=0.05\nrisk_semantics='episode'\nuncertainty={sigma_scan=0.02,sigma_rate=0.03}\n\
+             [[obstacles]]\nname='south'\nvertices=[[3.0,-3.0],[3.4,-3.0],[3.4,-0.35],[3.0,-0.35]]\n\
+             [[obstacles]]\nname='north'\nvertices=[[3.0,0.35],[3.4,0.35],[3.4,3.0],[3.0,3.0]]\n",
+            "gap",
+        )
+        .unwrap();
+        let run = |steps: usize| {
+            let settings = EpisodeSettings {
+                risk_search_steps: steps,
+                ..Default::default()
+            };
+            run_episode(&w, &bliss_planner::MilpPlanner, &mut Exact(w.start), 1, &settings)
+        };
+        let (uniform, searched) = (run(0), run(3));
+        assert_eq!(
+            (&uniform.end, &searched.end),
+            (&EpisodeEnd::Reached, &EpisodeEnd::Reached)
+        );
+        assert!(
+            searched.execution_time < uniform.execution_time,
+            "{} vs {}",
+            searched.execution_time,
+            uniform.execution_time
+        );
+        assert!(
+            searched.risk_spent <= 0.05 * (1.0 + 1e-12) && searched.risk_spent > uniform.risk_spent,
+            "{} vs {}",
+            searched.risk_spent,
+            uniform.risk_spent
+        );
+        assert_eq!(searched.plan_log[0].search_calls, 4);
+        assert!(searched.plan_log[0].risk_scale > 1.0 && uniform.plan_log[0].risk_scale == 1.0);
     }
 
     #[test]

@@ -47,7 +47,11 @@ pub enum BenchGround {
 /// The benchmark world: open ground with a long wall 1.5 m ahead of the start, at an angle.
 pub fn bench_world(ground: BenchGround) -> World {
     let bumps = "[terrain.heightfield]\namplitude = 0.06\nwavelength = 2.5\nresolution = 0.25\nseed = 3\n";
-    let text = format!("{}{}", BENCH_WORLD, if ground == BenchGround::Bumps { bumps } else { "" });
+    let text = format!(
+        "{}{}",
+        BENCH_WORLD,
+        if ground == BenchGround::Bumps { bumps } else { "" }
+    );
     World::from_toml_str(&text, "<physics-bench>").expect("valid bench world")
 }
 

@@ -1,8 +1,8 @@
 //! The plant interface: what executes a plan's steps and reports truth and estimate.
 //! Point-mass and full-body plants implement it; the episode loop only sees this.
 
-use bliss_planner::{Plan, Vec2, World};
 use bliss_planner::serde_float;
+use bliss_planner::{Plan, Vec2, World};
 use serde::{Deserialize, Serialize};
 
 /// A contact between the robot and an obstacle.

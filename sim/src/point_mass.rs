@@ -243,7 +243,10 @@ mod tests {
             p.execute_move(Vec2::new(5.0, y) - off, 1.0).unwrap()
         };
         let a = pass(0.0, 0.0);
-        assert!(a.collisions.is_empty() && (a.min_clearance - 0.01).abs() < 1e-9, "{a:?}");
+        assert!(
+            a.collisions.is_empty() && (a.min_clearance - 0.01).abs() < 1e-9,
+            "{a:?}"
+        );
         assert_eq!(pass(0.02, 0.0).collisions.len(), 1, "a 2 cm rule misses a 1 cm pass");
         assert_eq!(pass(0.0, 0.01).collisions.len(), 1, "grazing the face is no collision");
     }
@@ -279,7 +282,10 @@ mod tests {
             let n = 4000;
             let mut sq = 0.0;
             for seed in 0..n {
-                let mut p = PointMassPlant::new(PointMassParams { error, ..Default::default() });
+                let mut p = PointMassPlant::new(PointMassParams {
+                    error,
+                    ..Default::default()
+                });
                 p.reset(&w, seed).unwrap();
                 p.execute_scan(1.0).unwrap();
                 let x0 = p.estimate().x;
@@ -295,13 +301,22 @@ mod tests {
             let t = 0.5 * steps as f64;
             let planner = spread(PointMassError::Planner, steps);
             let model = m.sigma(t);
-            assert!((planner - model).abs() < 0.04 * model, "t {t}: σ {planner} vs the model's {model}");
+            assert!(
+                (planner - model).abs() < 0.04 * model,
+                "t {t}: σ {planner} vs the model's {model}"
+            );
             let independent = spread(PointMassError::Independent, steps);
             let expected = (m.sigma_scan.powi(2) + (m.sigma_rate * t).powi(2)).sqrt();
-            assert!((independent - expected).abs() < 0.04 * expected, "t {t}: σ {independent} vs {expected}");
+            assert!(
+                (independent - expected).abs() < 0.04 * expected,
+                "t {t}: σ {independent} vs {expected}"
+            );
         }
         // At the start the planner model's truth is off the start by the scan error.
-        let mut p = PointMassPlant::new(PointMassParams { error: PointMassError::Planner, ..Default::default() });
+        let mut p = PointMassPlant::new(PointMassParams {
+            error: PointMassError::Planner,
+            ..Default::default()
+        });
         p.reset(&w, 5).unwrap();
         assert!(p.truth() != p.estimate() && p.estimate() == w.start);
     }

@@ -11,7 +11,19 @@ pub fn table(rows: &[Summary]) -> String {
     let _ = writeln!(
         s,
         "{:<12} {:<10} {:<10} {:>5} {:>4} {:>6} {:>4} {:>4} {:>18} {:>16} {:>12} {:>12} {:>4}",
-        "world", "planner", "plant", "Δc", "runs", "SR %", "coll", "fail", "ET [s]", "CT [s]", "scans", "drift [m]", "rec"
+        "world",
+        "planner",
+        "plant",
+        "Δc",
+        "runs",
+        "SR %",
+        "coll",
+        "fail",
+        "ET [s]",
+        "CT [s]",
+        "scans",
+        "drift [m]",
+        "rec"
     );
     for r in rows {
         let _ = writeln!(
@@ -149,7 +161,8 @@ pub const CLEARANCE_BINS: [f64; 5] = [0.0, 0.01, 0.02, 0.05, 0.1];
 /// the first bin (distance ≤ the collision distance, by default 0); the next ones are the
 /// near misses. One line per batch; episodes without a measured clearance are left out.
 pub fn clearance_histogram(batches: &[(String, String, Vec<RunOutcome>)]) -> String {
-    let mut s = String::from("minimum clearance per episode (episodes):        ≤0  0–1 cm  1–2 cm  2–5 cm  5–10 cm  >10 cm\n");
+    let mut s =
+        String::from("minimum clearance per episode (episodes):        ≤0  0–1 cm  1–2 cm  2–5 cm  5–10 cm  >10 cm\n");
     for (world, planner, runs) in batches {
         let mut counts = [0usize; CLEARANCE_BINS.len() + 1];
         for r in runs.iter().filter(|r| !r.min_clearance.is_nan()) {

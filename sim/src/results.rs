@@ -78,7 +78,11 @@ fn first_difference(a: &serde_json::Value, b: &serde_json::Value, path: String) 
     match (a, b) {
         (Value::Object(x), Value::Object(y)) => {
             for key in x.keys().chain(y.keys()) {
-                let here = if path.is_empty() { key.clone() } else { format!("{path}.{key}") };
+                let here = if path.is_empty() {
+                    key.clone()
+                } else {
+                    format!("{path}.{key}")
+                };
                 match (x.get(key), y.get(key)) {
                     (Some(u), Some(v)) => {
                         if let Some(d) = first_difference(u, v, here) {
@@ -130,7 +134,11 @@ pub enum ResultsError {
     #[error("{path}: not a bliss results file (line 1 is not a {FORMAT} header: {message})")]
     NotResults { path: PathBuf, message: String },
     #[error("{path}:{line}: {message}")]
-    BadRecord { path: PathBuf, line: usize, message: String },
+    BadRecord {
+        path: PathBuf,
+        line: usize,
+        message: String,
+    },
     #[error("{path} is from a different batch than {first} (theirs vs its): {difference}")]
     Mismatch {
         path: PathBuf,
@@ -190,11 +198,13 @@ impl ResultsFile {
                         message: e.to_string(),
                     })?)
                 }
-                Some(_) => records.push(serde_json::from_str::<Record>(line).map_err(|e| ResultsError::BadRecord {
-                    path: path.into(),
-                    line: i + 1,
-                    message: e.to_string(),
-                })?),
+                Some(_) => records.push(
+                    serde_json::from_str::<Record>(line).map_err(|e| ResultsError::BadRecord {
+                        path: path.into(),
+                        line: i + 1,
+                        message: e.to_string(),
+                    })?,
+                ),
             }
         }
         let complete_len = complete_len as u64;
@@ -282,12 +292,19 @@ pub fn merge(files: &[ResultsFile], allow_missing: bool) -> Result<Merged, Resul
     let missing = slots.iter().flatten().filter(|s| s.is_none()).count();
     if missing > 0 && !allow_missing {
         let absent: Vec<usize> = (0..count).filter(|k| !seen.contains_key(k)).collect();
-        let in_absent: usize = absent.iter().map(|&k| h.episodes_of(Shard { index: k, count }).len()).sum();
+        let in_absent: usize = absent
+            .iter()
+            .map(|&k| h.episodes_of(Shard { index: k, count }).len())
+            .sum();
         let absent: Vec<String> = absent.iter().map(|k| format!("{k}/{count}")).collect();
         return Err(ResultsError::Missing {
             missing,
             total,
-            shards: if absent.is_empty() { "none".into() } else { absent.join(", ") },
+            shards: if absent.is_empty() {
+                "none".into()
+            } else {
+                absent.join(", ")
+            },
             unfinished: missing.saturating_sub(in_absent),
         });
     }

@@ -52,7 +52,11 @@ impl Shard {
                 .parse()
                 .map_err(|_| ShardError::BadVariable { variable, value })
         };
-        let number = |t: &str| t.trim().parse::<usize>().map_err(|_| ShardError::Syntax(text.to_string()));
+        let number = |t: &str| {
+            t.trim()
+                .parse::<usize>()
+                .map_err(|_| ShardError::Syntax(text.to_string()))
+        };
         match text.trim() {
             "slurm" => {
                 let id = var("slurm", "SLURM_ARRAY_TASK_ID", "sbatch --array")?;
@@ -61,7 +65,10 @@ impl Shard {
                     Some(_) => var("slurm", "SLURM_ARRAY_TASK_MIN", "sbatch --array")?,
                     None => 0,
                 };
-                Shard::new(id.checked_sub(min).ok_or(ShardError::Range { index: id, count })?, count)
+                Shard::new(
+                    id.checked_sub(min).ok_or(ShardError::Range { index: id, count })?,
+                    count,
+                )
             }
             t => {
                 let (k, n) = t.split_once('/').ok_or_else(|| ShardError::Syntax(text.to_string()))?;
@@ -99,11 +106,18 @@ mod tests {
     #[test]
     fn parses_every_form() {
         assert_eq!(Shard::parse("1/4", env(&[])), Ok(Shard { index: 1, count: 4 }));
-        let slurm = [("SLURM_ARRAY_TASK_ID", "7"), ("SLURM_ARRAY_TASK_COUNT", "3"), ("SLURM_ARRAY_TASK_MIN", "5")];
+        let slurm = [
+            ("SLURM_ARRAY_TASK_ID", "7"),
+            ("SLURM_ARRAY_TASK_COUNT", "3"),
+            ("SLURM_ARRAY_TASK_MIN", "5"),
+        ];
         assert_eq!(Shard::parse("slurm", env(&slurm)), Ok(Shard { index: 2, count: 3 }));
         let slurm0 = [("SLURM_ARRAY_TASK_ID", "1"), ("SLURM_ARRAY_TASK_COUNT", "2")];
         assert_eq!(Shard::parse("slurm", env(&slurm0)), Ok(Shard { index: 1, count: 2 }));
-        assert_eq!(Shard::parse("k8s/5", env(&[("JOB_COMPLETION_INDEX", "4")])), Ok(Shard { index: 4, count: 5 }));
+        assert_eq!(
+            Shard::parse("k8s/5", env(&[("JOB_COMPLETION_INDEX", "4")])),
+            Ok(Shard { index: 4, count: 5 })
+        );
     }
 
     #[test]
@@ -111,10 +125,19 @@ mod tests {
         assert!(matches!(Shard::parse("4/4", env(&[])), Err(ShardError::Range { .. })));
         assert!(matches!(Shard::parse("0/0", env(&[])), Err(ShardError::Range { .. })));
         assert!(matches!(Shard::parse("two", env(&[])), Err(ShardError::Syntax(_))));
-        assert!(matches!(Shard::parse("slurm", env(&[])), Err(ShardError::MissingVariable { .. })));
+        assert!(matches!(
+            Shard::parse("slurm", env(&[])),
+            Err(ShardError::MissingVariable { .. })
+        ));
         let bad = [("JOB_COMPLETION_INDEX", "x")];
-        assert!(matches!(Shard::parse("k8s/2", env(&bad)), Err(ShardError::BadVariable { .. })));
-        assert!(matches!(Shard::parse("k8s/2", env(&[("JOB_COMPLETION_INDEX", "2")])), Err(ShardError::Range { .. })));
+        assert!(matches!(
+            Shard::parse("k8s/2", env(&bad)),
+            Err(ShardError::BadVariable { .. })
+        ));
+        assert!(matches!(
+            Shard::parse("k8s/2", env(&[("JOB_COMPLETION_INDEX", "2")])),
+            Err(ShardError::Range { .. })
+        ));
     }
 
     #[test]

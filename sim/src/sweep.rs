@@ -12,8 +12,8 @@ use serde::Serialize;
 use std::sync::atomic::AtomicBool;
 
 use crate::batch::{run_episodes, Cell};
-use crate::episode::RunOutcome;
 use crate::episode::EpisodeSettings;
+use crate::episode::RunOutcome;
 use crate::full_body::FullBodyPlant;
 use crate::plant::Plant;
 use crate::point_mass::{PointMassParams, PointMassPlant};
@@ -140,7 +140,9 @@ pub fn run_sweep(
     let cells = sweep_cells(worlds, &robot, spec)?;
     let makers: Vec<_> = cells.iter().map(|c| plant_maker(c.plant, robot.clone())).collect();
     let jobs = sweep_jobs(&cells, &makers, spec.seed);
-    let episodes: Vec<(usize, usize)> = (0..cells.len()).flat_map(|c| (0..spec.runs).map(move |r| (c, r))).collect();
+    let episodes: Vec<(usize, usize)> = (0..cells.len())
+        .flat_map(|c| (0..spec.runs).map(move |r| (c, r)))
+        .collect();
     let done = std::sync::Mutex::new(vec![Vec::new(); cells.len()]);
     let never = AtomicBool::new(false);
     run_episodes(&jobs, &episodes, settings, &never, progress, &|c, r, o| {

@@ -74,9 +74,10 @@ impl<'w> LegPlanner<'w> {
             let mut j = raw.len() - 1;
             loop {
                 let len = (raw[j] - raw[i]).norm();
-                let ok = self.obstacles.iter().all(|o| {
-                    segment_margin(o, raw[i], raw[j], sigma_at(dist), sigma_at(dist + len), kappa) >= buffer
-                });
+                let ok = self
+                    .obstacles
+                    .iter()
+                    .all(|o| segment_margin(o, raw[i], raw[j], sigma_at(dist), sigma_at(dist + len), kappa) >= buffer);
                 if ok || j == i + 1 {
                     break;
                 }
@@ -130,7 +131,13 @@ pub fn single_scan_plan(world: &World, belief: &Belief, step_length: f64, horizo
 /// The heuristic plan that scans at each of `scan_points` in turn (blind legs as in
 /// `single_scan_plan` between them), then at the goal if σ is above the goal bound there;
 /// verified, or `None`.
-pub fn plan_through(world: &World, belief: &Belief, step_length: f64, horizon: usize, scan_points: &[Vec2]) -> Option<Plan> {
+pub fn plan_through(
+    world: &World,
+    belief: &Belief,
+    step_length: f64,
+    horizon: usize,
+    scan_points: &[Vec2],
+) -> Option<Plan> {
     LegPlanner::new(world, step_length, horizon).plan_through(belief, scan_points, horizon)
 }
 
@@ -183,7 +190,11 @@ pub fn multi_scan_plan(world: &World, belief: &Belief, step_length: f64, horizon
         .map(|(fractions, lateral)| fractions.iter().map(|&f| along(f, lateral)).collect())
         .collect();
     if inner == 1 {
-        candidates.extend(detour_scan_points(&legs, belief.position, path.length()).into_iter().map(|p| vec![p]));
+        candidates.extend(
+            detour_scan_points(&legs, belief.position, path.length())
+                .into_iter()
+                .map(|p| vec![p]),
+        );
     }
     candidates
         .iter()
@@ -210,7 +221,11 @@ fn detour_scan_points(legs: &LegPlanner, start: Vec2, shortest: f64) -> Vec<Vec2
         .filter(|&(d, _)| d <= 1.15 * shortest + 1e-9)
         .collect();
     cells.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-    cells.into_iter().take(COUNT).map(|(_, c)| legs.grid.center(c)).collect()
+    cells
+        .into_iter()
+        .take(COUNT)
+        .map(|(_, c)| legs.grid.center(c))
+        .collect()
 }
 
 /// The point at arc length `s` along `path` and the unit tangent there.

@@ -84,9 +84,8 @@ impl LegPlanner<'_> {
         let goal_cell = self.grid.cell_of(goal);
         let start_cell = self.grid.cell_of(belief.position);
         let to_goal = |c: usize| (self.grid.center(c) - goal).norm() / speed;
-        let enterable = |c: usize, tau: f64| {
-            c == goal_cell || self.clearance[c] >= self.kappa * model.sigma(tau) + self.buffer
-        };
+        let enterable =
+            |c: usize, tau: f64| c == goal_cell || self.clearance[c] >= self.kappa * model.sigma(tau) + self.buffer;
 
         // As in `Grid::astar`, the walk starts with the way to the start cell's centre.
         let lead_in = (self.grid.center(start_cell) - belief.position).norm() / speed;
@@ -126,14 +125,29 @@ impl LegPlanner<'_> {
                 return None;
             }
             if here.cell == goal_cell {
-                let final_scan = if model.sigma(here.tau) > cfg.goal_sigma { cfg.scan_time } else { 0.0 };
+                let final_scan = if model.sigma(here.tau) > cfg.goal_sigma {
+                    cfg.scan_time
+                } else {
+                    0.0
+                };
                 let cost = here.cost + final_scan;
-                let label = Label { cost, parent: at, kind: Kind::Arrived, ..here };
+                let label = Label {
+                    cost,
+                    parent: at,
+                    kind: Kind::Arrived,
+                    ..here
+                };
                 push(&mut labels, &mut heap, label, cost);
                 continue;
             }
             if here.tau > 0.0 {
-                let label = Label { cost: here.cost + cfg.scan_time, tau: 0.0, parent: at, kind: Kind::Scan, ..here };
+                let label = Label {
+                    cost: here.cost + cfg.scan_time,
+                    tau: 0.0,
+                    parent: at,
+                    kind: Kind::Scan,
+                    ..here
+                };
                 push(&mut labels, &mut heap, label, label.cost + to_goal(here.cell));
             }
             for (next, length, sides) in self.grid.neighbours(here.cell) {
@@ -142,7 +156,13 @@ impl LegPlanner<'_> {
                 if !enterable(next, tau) || sides.is_some_and(|(a, b)| !(enterable(a, tau) && enterable(b, tau))) {
                     continue;
                 }
-                let label = Label { cost: here.cost + dt, tau, cell: next, parent: at, kind: Kind::Move };
+                let label = Label {
+                    cost: here.cost + dt,
+                    tau,
+                    cell: next,
+                    parent: at,
+                    kind: Kind::Move,
+                };
                 if tau < settled_tau[next] - tolerance {
                     push(&mut labels, &mut heap, label, label.cost + to_goal(next));
                 }
@@ -194,7 +214,12 @@ mod tests {
         assert!(verify_plan(&w, &plan).is_valid());
         assert_eq!(plan.scans(), 2);
         let family = super::super::multi_scan_plan(&w, &b, 0.49, 60, 2).unwrap();
-        assert!(plan.objective <= family.objective + 1e-9, "{} vs {}", plan.objective, family.objective);
+        assert!(
+            plan.objective <= family.objective + 1e-9,
+            "{} vs {}",
+            plan.objective,
+            family.objective
+        );
     }
 
     /// Open ground: no scan on the way, only the final one.

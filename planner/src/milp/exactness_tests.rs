@@ -57,7 +57,12 @@ fn plain_plan(world: &World, n: usize, risk_horizon: usize) -> Result<Option<Pla
     plain_plan_from(world, &Belief::scanned_at(world.start), n, risk_horizon)
 }
 
-pub(crate) fn plain_plan_from(world: &World, belief: &Belief, n: usize, risk_horizon: usize) -> Result<Option<Plan>, Unfinished> {
+pub(crate) fn plain_plan_from(
+    world: &World,
+    belief: &Belief,
+    n: usize,
+    risk_horizon: usize,
+) -> Result<Option<Plan>, Unfinished> {
     let belief = *belief;
     let f = build_stage(world, &belief, n, risk_horizon, ScanCount::AtLeast(0), None);
     if f.unreachable {
@@ -93,7 +98,10 @@ fn searched(world: &World, algorithm: MilpAlgorithm) -> Result<Option<f64>, Unfi
     let out = search(&w, &Belief::scanned_at(w.start)).unwrap();
     if let Some(p) = &out.plan {
         let check = crate::verify::verify_plan(&w, p);
-        assert!(check.is_valid(), "{algorithm} search returned a plan the verifier rejects: {check:?}");
+        assert!(
+            check.is_valid(),
+            "{algorithm} search returned a plan the verifier rejects: {check:?}"
+        );
     }
     match out.status {
         PlanStatus::Optimal => Ok(Some(out.plan.unwrap().objective)),

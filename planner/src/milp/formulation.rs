@@ -377,7 +377,10 @@ pub fn build_stage_among(
             let usable: Vec<bool> = poly
                 .edges()
                 .iter()
-                .map(|e| ends.iter().all(|&j| max_depth(-e.normal, -e.offset, j) >= kappa * sigma0))
+                .map(|e| {
+                    ends.iter()
+                        .all(|&j| max_depth(-e.normal, -e.offset, j) >= kappa * sigma0)
+                })
                 .collect();
             let mut zs = Vec::with_capacity(poly.edges().len());
             let mut choice = EdgeChoice {
@@ -458,11 +461,11 @@ impl Formulation {
             .filter(|&(o, poly)| {
                 !active[o]
                     && (0..n).any(|k| {
-                    let (a, b, ma, mb) = (at(k), at(k + 1), margin(k), margin(k + 1));
-                    !poly
-                        .edges()
-                        .iter()
-                        .any(|e| e.outside_distance(a) >= ma - TOL && e.outside_distance(b) >= mb - TOL)
+                        let (a, b, ma, mb) = (at(k), at(k + 1), margin(k), margin(k + 1));
+                        !poly
+                            .edges()
+                            .iter()
+                            .any(|e| e.outside_distance(a) >= ma - TOL && e.outside_distance(b) >= mb - TOL)
                     })
             })
             .map(|(o, _)| o)

@@ -42,7 +42,12 @@ impl CellGrid {
             return None;
         }
         let clamp = |v: f64, count: usize| (v.max(0.0) as usize).min(count - 1);
-        Some((clamp(fi0, self.nx), clamp(fj0, self.ny), clamp(fi1, self.nx), clamp(fj1, self.ny)))
+        Some((
+            clamp(fi0, self.nx),
+            clamp(fj0, self.ny),
+            clamp(fi1, self.nx),
+            clamp(fj1, self.ny),
+        ))
     }
 }
 
@@ -198,7 +203,11 @@ pub(super) fn follow_leg<'a>(
     let h2 = grid.h * grid.h;
     for k in 1..=max_steps {
         // Earlier steps to check against: the previous one, 2ⁱ back, and the leg's start.
-        let mut checks: Vec<usize> = (0..).map(|i| 1usize << i).take_while(|&b| b <= k).map(|b| k - b).collect();
+        let mut checks: Vec<usize> = (0..)
+            .map(|i| 1usize << i)
+            .take_while(|&b| b <= k)
+            .map(|b| k - b)
+            .collect();
         if !checks.contains(&0) {
             checks.push(0);
         }
@@ -213,7 +222,15 @@ pub(super) fn follow_leg<'a>(
                     })
             })
             .collect();
-        segment_rows(set, &fronts[k - 1], &distances[k - 1], &mut front, required(k - 1), need, step);
+        segment_rows(
+            set,
+            &fronts[k - 1],
+            &distances[k - 1],
+            &mut front,
+            required(k - 1),
+            need,
+            step,
+        );
         if !front.iter().any(|&b| b) {
             break;
         }
@@ -343,9 +360,15 @@ mod tests {
         sources[from] = true;
         let leg = follow_leg(&set, &sources, |_| need, step, 1, &|_| None);
         let dist = |c: usize| (set.grid.centre(c) - set.grid.centre(from)).norm();
-        assert!(dist(cut) < step && set.clearance[cut] >= need, "the cut move is short and clear");
+        assert!(
+            dist(cut) < step && set.clearance[cut] >= need,
+            "the cut move is short and clear"
+        );
         assert!(!leg.fronts[1][cut], "the move across the corner is kept");
-        assert!(dist(wedge) < step && leg.fronts[1][wedge], "the move into the wedge is dropped");
+        assert!(
+            dist(wedge) < step && leg.fronts[1][wedge],
+            "the move into the wedge is dropped"
+        );
     }
 
     #[test]

@@ -100,7 +100,10 @@ pub fn solve(
         m.set_option("log_to_console", true);
     }
     m.set_threads(NonZeroU32::new(settings.threads.max(1)).expect("threads >= 1"));
-    m.set_option("time_limit", options.time_limit.unwrap_or(settings.time_limit).max(1e-3));
+    m.set_option(
+        "time_limit",
+        options.time_limit.unwrap_or(settings.time_limit).max(1e-3),
+    );
     let nodes = options.node_limit.unwrap_or(settings.node_limit).max(1);
     m.set_option("mip_max_nodes", nodes.min(i32::MAX as u64) as i32);
     m.set_option("mip_rel_gap", settings.mip_gap);

@@ -83,8 +83,13 @@ impl Planner for MilpPlanner {
         if !cfg.solver.warm_start {
             return self.plan(world, belief);
         }
-        let starts =
-            crate::warm_start::continuations(world, belief, previous, seed::inscribed_step(cfg), planning_horizon(world, belief));
+        let starts = crate::warm_start::continuations(
+            world,
+            belief,
+            previous,
+            seed::inscribed_step(cfg),
+            planning_horizon(world, belief),
+        );
         self.plan_from(world, belief, &starts)
     }
 }
@@ -201,7 +206,11 @@ mod tests {
     #[test]
     fn rows_far_from_the_start_still_forbid_corner_cuts() {
         let tan = 4f64.to_radians().tan();
-        let spike = format!("[[obstacles]]\nvertices = [[0.0, 0.0], [-3.0, {:.6}], [-3.0, {:.6}]]\n", 3.0 * tan, -3.0 * tan);
+        let spike = format!(
+            "[[obstacles]]\nvertices = [[0.0, 0.0], [-3.0, {:.6}], [-3.0, {:.6}]]\n",
+            3.0 * tan,
+            -3.0 * tan
+        );
         let text = format!(
             "name = \"spike\"\nstart = [0.70, -0.76]\ngoal = [0.70, 1.94]\nbounds = {{ min = [-4.0, -2.0], max = [2.0, 3.0] }}\n\
              {spike}[planner]\n[planner.uncertainty]\nsigma_scan = 0.001\nsigma_rate = 0.0\n"
@@ -223,18 +232,27 @@ mod tests {
         // The first move's ends share the lower edge; the second's share no edge.
         let poly = &w.inflated_polygons()[0];
         let ends = [dash.waypoints()[1], dash.waypoints()[2]];
-        let shared = poly.edges().iter().any(|e| ends.iter().all(|&p| e.outside_distance(p) > 0.01));
+        let shared = poly
+            .edges()
+            .iter()
+            .any(|e| ends.iter().all(|&p| e.outside_distance(p) > 0.01));
         assert!(!shared, "the second move cuts the corner");
         let kappa = crate::risk::RiskAllocation::new(&w.planner, 1, 6).kappa;
         let grown = poly.offset(kappa * 0.001);
-        assert!(grown.distance_to_point(w.start) > 2.0 * w.planner.step_length(), "far enough for the old disc test");
+        assert!(
+            grown.distance_to_point(w.start) > 2.0 * w.planner.step_length(),
+            "far enough for the old disc test"
+        );
         let f = build_stage(&w, &b, 6, 6, ScanCount::Exactly(0), None);
         assert!(
             f.layout.edge_choices.iter().any(|c| c.step == 1 && c.obstacle == 0),
             "the second move has no edge rows"
         );
         let v = f.assignment(&w, &dash).expect("the dash fits the horizon");
-        assert!(f.model.max_violation(&v) > 0.05, "the MILP's rows accept the corner cut");
+        assert!(
+            f.model.max_violation(&v) > 0.05,
+            "the MILP's rows accept the corner cut"
+        );
     }
 
     #[test]
@@ -275,7 +293,12 @@ mod tests {
         assert_eq!(warm.status, PlanStatus::Optimal);
         assert_eq!(cold.status, PlanStatus::Optimal);
         let (wp, cp) = (warm.plan.unwrap(), cold.plan.unwrap());
-        assert!((wp.objective - cp.objective).abs() < 1e-9, "{} vs {}", wp.objective, cp.objective);
+        assert!(
+            (wp.objective - cp.objective).abs() < 1e-9,
+            "{} vs {}",
+            wp.objective,
+            cp.objective
+        );
         assert!(verify_plan(&w, &wp).is_valid());
         // The planner's re-plan reaches the same optimum.
         let r = MilpPlanner.replan(&w, &fix, &previous).unwrap();
@@ -351,12 +374,21 @@ mod tests {
         assert_eq!(l.status, PlanStatus::Optimal);
         assert_eq!(f.status, PlanStatus::Optimal);
         let (lp, fp) = (l.plan.unwrap(), f.plan.unwrap());
-        assert!((lp.objective - fp.objective).abs() < 1e-6, "{} vs {}", lp.objective, fp.objective);
+        assert!(
+            (lp.objective - fp.objective).abs() < 1e-6,
+            "{} vs {}",
+            lp.objective,
+            fp.objective
+        );
         assert!(verify_plan(&lazy, &lp).is_valid());
         assert!(f.stages.iter().all(|s| s.obstacles == 2), "{:?}", f.stages);
         let last = l.stages.last().expect("a MILP was solved");
         assert_eq!(last.obstacles, 1, "{:?}", l.stages);
-        assert_eq!(l.stages[0].obstacles, 0, "the first model has no obstacle: {:?}", l.stages);
+        assert_eq!(
+            l.stages[0].obstacles, 0,
+            "the first model has no obstacle: {:?}",
+            l.stages
+        );
     }
 }
 
@@ -432,6 +464,9 @@ mod determinism_tests {
         assert!(gap > 0.0 && gap <= 0.01, "{gap}");
         let (optimum, found) = (exact.plan.unwrap().objective, out.plan.unwrap().objective);
         assert!(found >= optimum - 1e-9);
-        assert!((found - optimum) / found <= gap + 1e-12, "true gap above the reported {gap}");
+        assert!(
+            (found - optimum) / found <= gap + 1e-12,
+            "true gap above the reported {gap}"
+        );
     }
 }

@@ -96,7 +96,11 @@ impl<'w> MoveBounds<'w> {
         if s == 0 {
             sources[set.grid.cell_of(self.belief.position)] = true;
         }
-        let mut arrivals = if full { vec![vec![false; cells]; cap + 1] } else { Vec::new() };
+        let mut arrivals = if full {
+            vec![vec![false; cells]; cap + 1]
+        } else {
+            Vec::new()
+        };
         let mut bound: Option<usize> = None;
         let mut changed = s == 0;
         for m in 0..=cap {
@@ -123,7 +127,11 @@ impl<'w> MoveBounds<'w> {
                 &sources,
                 |k| set.kappa * sigma(k) - set.rho,
                 cfg.step_length(),
-                if full { cap - m } else { (cap - m).min(arrival_window - 1) },
+                if full {
+                    cap - m
+                } else {
+                    (cap - m).min(arrival_window - 1)
+                },
                 &keep,
             );
             for (k, front) in leg.fronts.iter().enumerate() {
@@ -204,6 +212,9 @@ mod tests {
         let bound = bounds.moves(1, n, Some(&tube)).unwrap();
         let through_gap = tube.min_moves().unwrap();
         assert!(bound <= p.moves(), "bound {bound} above the optimum's {}", p.moves());
-        assert!(bound >= through_gap + 3, "bound {bound} does not see the detour (tube {through_gap})");
+        assert!(
+            bound >= through_gap + 3,
+            "bound {bound} does not see the detour (tube {through_gap})"
+        );
     }
 }

@@ -162,11 +162,7 @@ impl StepRegion {
     /// The largest value of a·p over the region (an upper bound: over the cells).
     pub fn max_along(&self, a: Vec2) -> f64 {
         let corner = self.half * (a.x.abs() + a.y.abs());
-        self.centres
-            .iter()
-            .map(|c| a.dot(*c))
-            .fold(f64::NEG_INFINITY, f64::max)
-            + corner
+        self.centres.iter().map(|c| a.dot(*c)).fold(f64::NEG_INFINITY, f64::max) + corner
     }
 }
 
@@ -201,7 +197,8 @@ pub fn scan_lower_bound(
             &|_| None,
         );
         let arrives = leg.fronts.iter().enumerate().any(|(k, front)| {
-            sigma(tau_start + k as f64 * cfg.step_time) <= cfg.goal_sigma + 1e-12 && goal_cells.iter().any(|&c| front[c])
+            sigma(tau_start + k as f64 * cfg.step_time) <= cfg.goal_sigma + 1e-12
+                && goal_cells.iter().any(|&c| front[c])
         });
         if arrives {
             return ScanBound::AtLeast(scans);
@@ -217,7 +214,6 @@ pub fn scan_lower_bound(
         scans += 1;
     }
 }
-
 
 #[cfg(test)]
 pub(super) mod tests {
@@ -235,7 +231,8 @@ pub(super) mod tests {
 
     /// A wall across the map with a 0.6 m gap at x = 6: blind all the way, σ at the gap is
     /// far too large; the optimum scans before the gap and at the goal.
-    pub(in crate::milp) const GAP: &str = "[[obstacles]]\nvertices = [[6.0, 0.3], [6.5, 0.3], [6.5, 3.0], [6.0, 3.0]]\n\
+    pub(in crate::milp) const GAP: &str =
+        "[[obstacles]]\nvertices = [[6.0, 0.3], [6.5, 0.3], [6.5, 3.0], [6.0, 3.0]]\n\
                        [[obstacles]]\nvertices = [[6.0, -3.0], [6.5, -3.0], [6.5, -0.3], [6.0, -0.3]]\n";
 
     fn bound(w: &World) -> ScanBound {
@@ -251,7 +248,11 @@ pub(super) mod tests {
         // The gap forces a second scan before it: bound 2, as the MILP's optimum.
         let w = world(GAP, "");
         assert_eq!(bound(&w), ScanBound::AtLeast(2));
-        let p = MilpPlanner.plan(&w, &Belief::scanned_at(w.start)).unwrap().plan.unwrap();
+        let p = MilpPlanner
+            .plan(&w, &Belief::scanned_at(w.start))
+            .unwrap()
+            .plan
+            .unwrap();
         assert_eq!(p.scans(), 2);
         // A short hop needs no scan at all.
         let hop = World::from_toml_str(
@@ -276,7 +277,10 @@ pub(super) mod tests {
         // the plan's length the tube is tight around the obstacle, and every waypoint must
         // still lie in its step's cells and box.
         let block = "[[obstacles]]\nvertices = [[3.5, -1.0], [4.5, -1.0], [4.5, 1.0], [3.5, 1.0]]\n";
-        let w = world(block, "goal_sigma = 0.5\n[planner.uncertainty]\nsigma_rate = 0.0\nsigma_scan = 0.1\n");
+        let w = world(
+            block,
+            "goal_sigma = 0.5\n[planner.uncertainty]\nsigma_rate = 0.0\nsigma_scan = 0.1\n",
+        );
         let b = Belief::scanned_at(w.start);
         let p = MilpPlanner.plan(&w, &b).unwrap().plan.unwrap();
         let n_full = planning_horizon(&w, &b);
@@ -324,9 +328,17 @@ mod region_tests {
             .iter()
             .map(|r| {
                 let h = 2.0 * r.half;
-                let (nx, ny) = (((r.hi.x - r.lo.x) / h).round() as usize, ((r.hi.y - r.lo.y) / h).round() as usize);
+                let (nx, ny) = (
+                    ((r.hi.x - r.lo.x) / h).round() as usize,
+                    ((r.hi.y - r.lo.y) / h).round() as usize,
+                );
                 let centres = (0..nx * ny)
-                    .map(|c| Vec2::new(r.lo.x + ((c % nx) as f64 + 0.5) * h, r.lo.y + ((c / nx) as f64 + 0.5) * h))
+                    .map(|c| {
+                        Vec2::new(
+                            r.lo.x + ((c % nx) as f64 + 0.5) * h,
+                            r.lo.y + ((c / nx) as f64 + 0.5) * h,
+                        )
+                    })
                     .collect();
                 StepRegion { centres, ..r.clone() }
             })
@@ -340,10 +352,18 @@ mod region_tests {
         let (with_boxes, best_boxes) = objective(&filled);
         let plain = {
             let f = build_stage(&w, &b, n, n_full, ScanCount::Exactly(0), None);
-            solve(&f.model, &w.planner.solver, SolveOptions::default()).unwrap().objective
+            solve(&f.model, &w.planner.solver, SolveOptions::default())
+                .unwrap()
+                .objective
         };
-        assert!(with_cells < with_boxes, "cells keep {with_cells} binaries, boxes {with_boxes}");
-        assert!((best - plain).abs() < 1e-6 && (best_boxes - plain).abs() < 1e-6, "{best} / {best_boxes} vs {plain}");
+        assert!(
+            with_cells < with_boxes,
+            "cells keep {with_cells} binaries, boxes {with_boxes}"
+        );
+        assert!(
+            (best - plain).abs() < 1e-6 && (best_boxes - plain).abs() < 1e-6,
+            "{best} / {best_boxes} vs {plain}"
+        );
     }
 
     #[test]
@@ -356,10 +376,15 @@ mod region_tests {
         };
         for a in [Vec2::new(1.0, 0.0), Vec2::new(-0.6, 0.8), Vec2::new(0.0, -1.0)] {
             let corners = r.centres.iter().flat_map(|c| {
-                [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)].map(|(sx, sy)| *c + Vec2::new(sx * r.half, sy * r.half))
+                [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)]
+                    .map(|(sx, sy)| *c + Vec2::new(sx * r.half, sy * r.half))
             });
             let exact = corners.map(|p| a.dot(p)).fold(f64::NEG_INFINITY, f64::max);
-            assert!((r.max_along(a) - exact).abs() < 1e-12, "{a:?}: {} vs {exact}", r.max_along(a));
+            assert!(
+                (r.max_along(a) - exact).abs() < 1e-12,
+                "{a:?}: {} vs {exact}",
+                r.max_along(a)
+            );
         }
     }
 }

@@ -25,10 +25,10 @@ use super::formulation::{build_stage_among, min_scans, Formulation, ScanCount};
 use super::highs_backend::{solve, SolveOptions};
 use super::move_bound::MoveBounds;
 use super::reach::{reach_search, ReachOutcome, ReachQuery, ReachStats};
-use crate::risk::RiskAllocation;
 use super::relaxation::{scan_lower_bound, ScanBound, Tube, COARSE_CELLS, FINE_CELLS};
 use super::seed::{certified_start, certify, heuristic_plans, inscribed_step};
 use crate::heuristic::multi_scan_plan;
+use crate::risk::RiskAllocation;
 
 /// What a search returns: the best plan, its status, and the work it took.
 #[derive(Debug, Clone)]
@@ -191,7 +191,15 @@ impl Search<'_> {
             },
             None => None,
         };
-        let f = build_stage_among(self.world, self.belief, n, self.risk_horizon, scans, tube.as_deref(), active);
+        let f = build_stage_among(
+            self.world,
+            self.belief,
+            n,
+            self.risk_horizon,
+            scans,
+            tube.as_deref(),
+            active,
+        );
         if f.unreachable {
             return Ok(None);
         }
@@ -210,7 +218,13 @@ impl Search<'_> {
         // whole number of steps; then a gap just under one step proves optimality.
         let lattice = self.objective_lattice();
         let remaining = self.deadline.saturating_duration_since(Instant::now()).as_secs_f64();
-        let nodes_left = self.world.planner.solver.node_limit.saturating_sub(self.out.nodes).max(1);
+        let nodes_left = self
+            .world
+            .planner
+            .solver
+            .node_limit
+            .saturating_sub(self.out.nodes)
+            .max(1);
         let options = SolveOptions {
             absolute_gap: lattice.map(|l| 0.999 * l),
             start,
@@ -256,7 +270,11 @@ impl Search<'_> {
             wall_time: r.wall_time,
             obstacles: active.map_or(self.world.obstacles.len(), |a| a.iter().filter(|&&x| x).count()),
         });
-        let status = if plan.is_none() && r.status.has_plan() { PlanStatus::NoSolution } else { r.status };
+        let status = if plan.is_none() && r.status.has_plan() {
+            PlanStatus::NoSolution
+        } else {
+            r.status
+        };
         Ok(Some((
             Stage {
                 status,
@@ -575,7 +593,11 @@ fn staged(mut s: Search, n_full: usize) -> Result<SearchOutcome, PlannerError> {
         // (random-05, point mass: 79.6 s at the cap against 18 s deepening). Deepen then.
         let bottom = (scans + moves_lo).min(n);
         let incumbent_here = s.best.as_ref().is_some_and(|p| p.scans() == scans);
-        let mut n_try = if incumbent_here && n - bottom <= CAP_SOLVE_STEPS { n } else { bottom };
+        let mut n_try = if incumbent_here && n - bottom <= CAP_SOLVE_STEPS {
+            n
+        } else {
+            bottom
+        };
         let mut grow = 1;
         loop {
             let outcome = s.solve(n_try, ScanCount::Exactly(scans))?;
@@ -596,7 +618,11 @@ fn staged(mut s: Search, n_full: usize) -> Result<SearchOutcome, PlannerError> {
             };
             s.time_limited |= stage.time_limited;
             // Plans longer than n_try have at least n_try + 1 − S moves.
-            let longer = if feasible_elsewhere { longer_floor } else { f64::INFINITY };
+            let longer = if feasible_elsewhere {
+                longer_floor
+            } else {
+                f64::INFINITY
+            };
             match stage.status {
                 PlanStatus::Infeasible if feasible_elsewhere && closes(longer_floor, target) => {
                     open_bound = open_bound.min(longer_floor);

@@ -81,7 +81,10 @@ impl TrackingController {
     /// √(`acceleration` / κ), and d metres before the end of the known path (the next
     /// scan, or the plan's end) at most √(2 · `acceleration` · d).
     pub fn with_grip(mut self, acceleration: f64, dt: f64) -> Self {
-        assert!(acceleration >= 0.0 && dt.is_finite() && dt >= 0.0, "grip {acceleration} m/s², dt {dt} s");
+        assert!(
+            acceleration >= 0.0 && dt.is_finite() && dt >= 0.0,
+            "grip {acceleration} m/s², dt {dt} s"
+        );
         self.grip_acceleration = acceleration;
         self.dt = dt;
         self
@@ -299,13 +302,18 @@ mod tests {
     fn speed_changes_no_faster_than_the_grip_allows() {
         let mut c = ctrl().with_grip(0.5, 0.1);
         c.set_target(Vec2::new(0.0, 0.0), Vec2::new(10.0, 0.0));
-        let speeds: Vec<f64> = (0..8).map(|_| c.command(Vec2::new(0.0, 0.0), 0.0, 2.0, 0.0).speed).collect();
+        let speeds: Vec<f64> = (0..8)
+            .map(|_| c.command(Vec2::new(0.0, 0.0), 0.0, 2.0, 0.0).speed)
+            .collect();
         for (k, v) in speeds.iter().enumerate() {
             let expected = (0.05 * (k + 1) as f64).min(0.3);
             assert!((v - expected).abs() < 1e-12, "command {k}: {v}, expected {expected}");
         }
         let stops: Vec<f64> = (0..3).map(|_| c.hold(0.0).speed).collect();
-        assert!((stops[0] - 0.25).abs() < 1e-12 && (stops[2] - 0.15).abs() < 1e-12, "{stops:?}");
+        assert!(
+            (stops[0] - 0.25).abs() < 1e-12 && (stops[2] - 0.15).abs() < 1e-12,
+            "{stops:?}"
+        );
         // A waypoint 45° to the left at 0.4 m: the pursuit arc has κ = 2 sin 45° / 0.4 m.
         // (A = 0.1 m/s² and a 10 s command period, so that only the turn binds.)
         let mut c = ctrl().with_grip(0.1, 10.0);

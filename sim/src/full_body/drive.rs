@@ -162,11 +162,27 @@ mod tests {
         let v = Vector::new((p.efficiency * u) as f32, 0.0, 0.0);
         assert!(screw_force(&p, 1.0, u, axis, v, GroundContact::flat(1e6), Screw::NONE).length() < 1e-5);
         // Sliding sideways: pushed back.
-        let f = screw_force(&p, 1.0, 0.0, axis, Vector::new(0.0, 0.2, 0.0), GroundContact::flat(1e6), Screw::NONE);
+        let f = screw_force(
+            &p,
+            1.0,
+            0.0,
+            axis,
+            Vector::new(0.0, 0.2, 0.0),
+            GroundContact::flat(1e6),
+            Screw::NONE,
+        );
         assert!(f.y < 0.0 && (f.y + p.lateral_gain as f32 * 0.2).abs() < 1e-4);
         // Vertical axis: no drive.
         assert_eq!(
-            screw_force(&p, 1.0, u, Vector::Z, Vector::ZERO, GroundContact::flat(1e6), Screw::NONE),
+            screw_force(
+                &p,
+                1.0,
+                u,
+                Vector::Z,
+                Vector::ZERO,
+                GroundContact::flat(1e6),
+                Screw::NONE
+            ),
             Vector::ZERO
         );
     }
@@ -186,7 +202,15 @@ mod tests {
         for dt in [0.02f32, 0.01, 0.005] {
             let mut v = 0.0f32;
             for _ in 0..(2.0 / dt).round() as usize {
-                let f = screw_force(&p, 1.0, u, Vector::X, Vector::new(v, 0.0, 0.0), GroundContact::flat(1e9), Screw::NONE);
+                let f = screw_force(
+                    &p,
+                    1.0,
+                    u,
+                    Vector::X,
+                    Vector::new(v, 0.0, 0.0),
+                    GroundContact::flat(1e9),
+                    Screw::NONE,
+                );
                 v += (f.x - load) / mass * dt;
             }
             assert!((v - settled).abs() < 1e-4, "dt {dt}: {v} m/s, settles at {settled}");
@@ -196,18 +220,56 @@ mod tests {
     #[test]
     fn the_force_is_capped_by_traction_times_the_normal_force() {
         let p = DriveParams::default();
-        let unloaded = screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, GroundContact::flat(1e6), Screw::NONE);
+        let unloaded = screw_force(
+            &p,
+            1.0,
+            0.4,
+            Vector::X,
+            Vector::ZERO,
+            GroundContact::flat(1e6),
+            Screw::NONE,
+        );
         // A light load: the pull is cut to traction · N, in the same direction.
         let n = 2.0;
-        let light = screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, GroundContact::flat(n), Screw::NONE);
+        let light = screw_force(
+            &p,
+            1.0,
+            0.4,
+            Vector::X,
+            Vector::ZERO,
+            GroundContact::flat(n),
+            Screw::NONE,
+        );
         let grip = p.traction as f32 * n;
         assert!(unloaded.length() > grip, "the test needs a pull above the grip");
         assert!((light.length() - grip).abs() < 1e-5, "{light:?}");
         assert!((light.normalize() - unloaded.normalize()).length() < 1e-6);
         // Lifted off the ground: nothing.
-        assert_eq!(screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, GroundContact::flat(0.0), Screw::NONE), Vector::ZERO);
+        assert_eq!(
+            screw_force(
+                &p,
+                1.0,
+                0.4,
+                Vector::X,
+                Vector::ZERO,
+                GroundContact::flat(0.0),
+                Screw::NONE
+            ),
+            Vector::ZERO
+        );
         // Below the grip the slip law is unchanged.
-        assert_eq!(screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, GroundContact::flat(1e3), Screw::NONE), unloaded);
+        assert_eq!(
+            screw_force(
+                &p,
+                1.0,
+                0.4,
+                Vector::X,
+                Vector::ZERO,
+                GroundContact::flat(1e3),
+                Screw::NONE
+            ),
+            unloaded
+        );
     }
 
     /// On ground tilted about y (normal leaning towards −x), a level axis is lifted into
@@ -221,8 +283,19 @@ mod tests {
         let contact = GroundContact { normal_force: 1e6, up };
         let f = screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, contact, Screw::NONE);
         assert!(f.dot(up).abs() < 1e-4, "in the tangent plane: {f:?}");
-        assert!((f.z / f.x - theta.tan()).abs() < 1e-5, "uphill along the surface: {f:?}");
-        let flat = screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, GroundContact::flat(1e6), Screw::NONE);
+        assert!(
+            (f.z / f.x - theta.tan()).abs() < 1e-5,
+            "uphill along the surface: {f:?}"
+        );
+        let flat = screw_force(
+            &p,
+            1.0,
+            0.4,
+            Vector::X,
+            Vector::ZERO,
+            GroundContact::flat(1e6),
+            Screw::NONE,
+        );
         assert!((f.length() - flat.length()).abs() < 1e-3);
     }
 
@@ -234,15 +307,25 @@ mod tests {
         let p = DriveParams::default();
         let r = 0.055;
         assert_eq!(Screw::of(&p, 0, r).hand, 1.0);
-        assert_eq!(Screw::of(&p, 1, r).hand, -1.0, "alternating: the second screw is left-handed");
-        let same = DriveParams { handedness: Handedness::Right, ..p.clone() };
+        assert_eq!(
+            Screw::of(&p, 1, r).hand,
+            -1.0,
+            "alternating: the second screw is left-handed"
+        );
+        let same = DriveParams {
+            handedness: Handedness::Right,
+            ..p.clone()
+        };
         assert_eq!(Screw::of(&same, 1, r).hand, 1.0);
         let push = |screw: Screw| screw_force(&p, 1.0, 0.4, Vector::X, Vector::ZERO, GroundContact::flat(1e6), screw);
         let plain = push(Screw::NONE);
         let right = push(Screw::of(&p, 0, r));
         let tan_helix = (0.06 / (std::f64::consts::TAU * 0.055)) as f32;
         assert!((right.x - plain.x).abs() < 1e-5);
-        assert!(right.y < 0.0 && (right.y + tan_helix * plain.x).abs() < 1e-3, "pushed right: {right:?}");
+        assert!(
+            right.y < 0.0 && (right.y + tan_helix * plain.x).abs() < 1e-3,
+            "pushed right: {right:?}"
+        );
         let left = push(Screw::of(&p, 1, r));
         assert!((left.y + right.y).abs() < 1e-5);
     }

@@ -148,7 +148,10 @@ pub fn check_sane(scene: &Scene, time: f64, sink_limit: f32) -> Result<(), Plant
                 what: format!("body {i} moves at {:.1} m/s", v.length()),
             });
         }
-        let ground = scene.hooks.terrain.height_at(bliss_planner::Vec2::new(p.x as f64, p.y as f64)) as f32;
+        let ground = scene
+            .hooks
+            .terrain
+            .height_at(bliss_planner::Vec2::new(p.x as f64, p.y as f64)) as f32;
         if p.z < ground - sink_limit {
             return Err(PlantError::Unstable {
                 time,

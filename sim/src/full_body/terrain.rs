@@ -24,7 +24,9 @@ impl TerrainHooks {
 
     /// The screw traction factor at a point of the ground plane (1 outside every patch).
     pub fn traction_at(&self, p: Vector) -> f64 {
-        self.terrain.ground_at(Vec2::new(p.x as f64, p.y as f64), self.ground_friction).1
+        self.terrain
+            .ground_at(Vec2::new(p.x as f64, p.y as f64), self.ground_friction)
+            .1
     }
 }
 
@@ -42,7 +44,9 @@ impl PhysicsHooks for TerrainHooks {
         };
         // World-space points inside the hook.
         let p = if on_ground { first.anchor1 } else { first.anchor2 };
-        let (friction, _) = self.terrain.ground_at(Vec2::new(p.x as f64, p.y as f64), self.ground_friction);
+        let (friction, _) = self
+            .terrain
+            .ground_at(Vec2::new(p.x as f64, p.y as f64), self.ground_friction);
         *manifold.friction = friction as f32;
     }
 }

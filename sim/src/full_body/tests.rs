@@ -43,7 +43,11 @@ fn drives_straight_at_the_cruise_speed_in_the_estimate_and_close_to_it_in_truth(
     assert!((true_speed / v - 1.0).abs() < 0.2, "true speed {true_speed}");
     let s = plant.physics_stats().unwrap();
     let dt = plant.robot().params.physics.dt;
-    assert_eq!(s.steps, (20.5 / dt).round() as u64, "0.5 s settling + 20 s of driving at dt = {dt} s");
+    assert_eq!(
+        s.steps,
+        (20.5 / dt).round() as u64,
+        "0.5 s settling + 20 s of driving at dt = {dt} s"
+    );
 }
 
 #[test]
@@ -199,7 +203,10 @@ fn a_one_centimetre_pass_is_a_near_miss_and_a_touch_is_a_collision() {
         (ep.pending.len(), ep.monitor.take_clearance())
     };
     let (hits, clearance) = settle(0.01, 0.0);
-    assert!((clearance - 0.01).abs() < 0.004, "the body lies {clearance} m from the wall");
+    assert!(
+        (clearance - 0.01).abs() < 0.004,
+        "the body lies {clearance} m from the wall"
+    );
     assert_eq!(hits, 0, "a 1 cm gap counted as a collision");
     assert!(settle(0.01, 0.02).0 > 0, "a 2 cm rule misses a body 1 cm away");
     // Driving along the wall while pressed into it: contact, whatever the rule.
@@ -208,7 +215,10 @@ fn a_one_centimetre_pass_is_a_near_miss_and_a_touch_is_a_collision() {
     plant.set_collision_distance(0.0);
     plant.reset(&world, 1).unwrap();
     let results = drive_straight(&mut plant, 3, 2.0);
-    assert!(results.iter().any(|m| !m.collisions.is_empty()), "touching the wall is no collision");
+    assert!(
+        results.iter().any(|m| !m.collisions.is_empty()),
+        "touching the wall is no collision"
+    );
 }
 
 /// rapier rolls a body with a non-finite state back, zeroes and disables it: the episode
@@ -235,22 +245,35 @@ fn a_urdf_with_mirrored_joint_axes_drives_the_same() {
     std::fs::create_dir_all(&dir).unwrap();
     let robots = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../robots"));
     let urdf = std::fs::read_to_string(robots.join("eels.urdf")).unwrap();
-    let mirrored = urdf.replace(r#"<axis xyz="0 0 1"/>"#, r#"<axis xyz="0 0 -1"/>"#).replace(r#"<axis xyz="0 1 0"/>"#, r#"<axis xyz="0 -1 0"/>"#);
+    let mirrored = urdf
+        .replace(r#"<axis xyz="0 0 1"/>"#, r#"<axis xyz="0 0 -1"/>"#)
+        .replace(r#"<axis xyz="0 1 0"/>"#, r#"<axis xyz="0 -1 0"/>"#);
     assert_ne!(mirrored, urdf);
     std::fs::write(dir.join("eels.urdf"), mirrored).unwrap();
     std::fs::copy(robots.join("eels.toml"), dir.join("eels.toml")).unwrap();
     let flipped = Arc::new(Robot::load(dir.join("eels.toml")).unwrap());
-    assert!(flipped.model.junctions.iter().all(|j| j.yaw.unwrap().sign < 0.0 && j.pitch.unwrap().sign < 0.0));
+    assert!(flipped
+        .model
+        .junctions
+        .iter()
+        .all(|j| j.yaw.unwrap().sign < 0.0 && j.pitch.unwrap().sign < 0.0));
     let run = |robot: Arc<Robot>| {
         let mut plant = FullBodyPlant::new(robot);
         plant.reset(&open_world(), 5).unwrap();
         // A turn (yaw servos) and a scan (pitch servos).
         let v = plant.robot().params.controller.cruise_speed;
         for k in 1..=4 {
-            plant.execute_move(Vec2::new(v * 2.0 * k as f64, 0.1 * (k * k) as f64), 2.0).unwrap();
+            plant
+                .execute_move(Vec2::new(v * 2.0 * k as f64, 0.1 * (k * k) as f64), 2.0)
+                .unwrap();
         }
         plant.execute_scan(6.0).unwrap();
-        plant.snapshot().poses.iter().map(|p| (p.translation.x, p.translation.y, p.translation.z)).collect::<Vec<_>>()
+        plant
+            .snapshot()
+            .poses
+            .iter()
+            .map(|p| (p.translation.x, p.translation.y, p.translation.z))
+            .collect::<Vec<_>>()
     };
     assert_eq!(run(eels()), run(flipped));
 }
@@ -264,7 +287,13 @@ fn screws_push_only_through_contacts_within_the_tolerance() {
     plant.reset(&open_world(), 1).unwrap();
     let tolerance = plant.robot().params.drive.contact_tolerance;
     let ep = plant.episode.as_mut().unwrap();
-    assert!(ep.scene.bodies.iter().all(|b| ground_contact(&ep.scene, b, tolerance).is_some()), "resting segments drive");
+    assert!(
+        ep.scene
+            .bodies
+            .iter()
+            .all(|b| ground_contact(&ep.scene, b, tolerance).is_some()),
+        "resting segments drive"
+    );
     for b in &ep.scene.bodies {
         let rb = &mut ep.scene.physics.bodies[b.body];
         let mut p = *rb.position();
@@ -275,10 +304,20 @@ fn screws_push_only_through_contacts_within_the_tolerance() {
     ep.scene.physics.step_with_events(&ep.scene.hooks, &());
     let b = &ep.scene.bodies[2];
     let speculative = b.colliders.iter().any(|&c| {
-        ep.scene.physics.narrow_phase.contact_pair(ep.scene.ground, c).is_some_and(|p| p.has_any_active_contact())
+        ep.scene
+            .physics
+            .narrow_phase
+            .contact_pair(ep.scene.ground, c)
+            .is_some_and(|p| p.has_any_active_contact())
     });
-    assert!(speculative, "rapier keeps a contact for a body 1.5 cm up (the test's premise)");
-    assert!(ground_contact(&ep.scene, b, tolerance).is_none(), "a hovering segment drives");
+    assert!(
+        speculative,
+        "rapier keeps a contact for a body 1.5 cm up (the test's premise)"
+    );
+    assert!(
+        ground_contact(&ep.scene, b, tolerance).is_none(),
+        "a hovering segment drives"
+    );
 }
 
 /// The URDF's joint velocity limit (1 rad/s on the shipped snake) bounds how fast a servo
@@ -306,7 +345,10 @@ fn servos_follow_a_bend_step_no_faster_than_the_velocity_limit() {
         }
     }
     let free = bend_after(Arc::new(fast));
-    assert!(free > limited + 0.05, "a 100 rad/s limit turned {free} rad, 1 rad/s {limited} rad");
+    assert!(
+        free > limited + 0.05,
+        "a 100 rad/s limit turned {free} rad, 1 rad/s {limited} rad"
+    );
 }
 
 fn world_with_gravity(gravity: f64) -> World {
@@ -328,7 +370,12 @@ fn resting_segments_carry_the_weight() {
         }
         let tolerance = plant.robot().params.drive.contact_tolerance;
         let ep = plant.episode.as_ref().unwrap();
-        let mass: f32 = ep.scene.bodies.iter().map(|b| ep.scene.physics.bodies[b.body].mass()).sum();
+        let mass: f32 = ep
+            .scene
+            .bodies
+            .iter()
+            .map(|b| ep.scene.physics.bodies[b.body].mass())
+            .sum();
         let normal: f32 = ep
             .scene
             .bodies
@@ -336,7 +383,10 @@ fn resting_segments_carry_the_weight() {
             .map(|b| ground_contact(&ep.scene, b, tolerance).map_or(0.0, |c| c.normal_force))
             .sum();
         let weight = mass * gravity as f32;
-        assert!((normal - weight).abs() < 0.1 * weight, "g {gravity}: normal force {normal} N, weight {weight} N");
+        assert!(
+            (normal - weight).abs() < 0.1 * weight,
+            "g {gravity}: normal force {normal} N, weight {weight} N"
+        );
     }
 }
 
@@ -359,7 +409,10 @@ fn low_gravity_slips_the_screws() {
     let mut grippy = (*eels()).clone();
     grippy.params.drive.traction = 1e6;
     let unlimited = travelled(Arc::new(grippy), 0.113);
-    assert!(unlimited > 0.9 * earth, "an unlimited grip at low gravity: {unlimited} m vs Earth {earth} m");
+    assert!(
+        unlimited > 0.9 * earth,
+        "an unlimited grip at low gravity: {unlimited} m vs Earth {earth} m"
+    );
 }
 
 /// A world whose ground is one patch around the start (the snake lies on it), `patch` the
@@ -392,9 +445,15 @@ fn ground_contacts_take_the_friction_of_their_patch() {
             .collect::<Vec<f32>>()
     };
     let on_patch = frictions(&world_on_patch("friction = 0.7"));
-    assert!(!on_patch.is_empty() && on_patch.iter().all(|&f| (f - 0.7).abs() < 1e-6), "{on_patch:?}");
+    assert!(
+        !on_patch.is_empty() && on_patch.iter().all(|&f| (f - 0.7).abs() < 1e-6),
+        "{on_patch:?}"
+    );
     let ice = frictions(&open_world());
-    assert!(!ice.is_empty() && ice.iter().all(|&f| (f - 0.1).abs() < 1e-6), "{ice:?}");
+    assert!(
+        !ice.is_empty() && ice.iter().all(|&f| (f - 0.1).abs() < 1e-6),
+        "{ice:?}"
+    );
 }
 
 /// On a patch where the threads bite at 0.3 of ice (soft snow) the screws carry less of
@@ -413,7 +472,10 @@ fn a_low_traction_patch_slows_the_snake_and_its_odometry_does_not_know() {
     let (snow, snow_estimate) = drive(&world_on_patch("traction = 0.3"));
     assert!(ice > 0.6, "on ice the snake drives: {ice} m");
     assert!(snow < 0.6 * ice, "snow {snow} m vs ice {ice} m");
-    assert!((snow_estimate - ice_estimate).abs() < 0.2 * ice_estimate, "the odometry sees {snow_estimate} vs {ice_estimate} m");
+    assert!(
+        (snow_estimate - ice_estimate).abs() < 0.2 * ice_estimate,
+        "the odometry sees {snow_estimate} vs {ice_estimate} m"
+    );
 }
 
 /// Uphill (the ground rising 0.15 m per metre along the way, 8.5°) the screws fight the
@@ -435,9 +497,11 @@ fn a_slope_slows_the_snake_and_its_drift_grows() {
     let (flat, flat_error) = run(0.0);
     let (uphill, uphill_error) = run(0.15);
     assert!(uphill < 0.9 * flat, "uphill {uphill} m vs flat {flat} m");
-    assert!(uphill_error > flat_error + 0.5 * (flat - uphill), "odometry error {uphill_error} m uphill vs {flat_error} m flat");
+    assert!(
+        uphill_error > flat_error + 0.5 * (flat - uphill),
+        "odometry error {uphill_error} m uphill vs {flat_error} m flat"
+    );
 }
-
 
 fn world_on_ground(terrain: &str) -> World {
     let text = format!(
@@ -457,19 +521,45 @@ fn the_physics_ground_has_the_heights_of_the_world_file() {
     );
     let scene = build_scene(&world, &eels(), Pose::IDENTITY);
     let ground = &scene.physics.colliders[scene.ground];
-    for (x, y) in [(-3.99, 3.99), (15.99, -3.99), (0.01, 0.01), (6.01, 3.01), (-3.0, -3.51), (19.5, 0.01), (-7.9, -7.9)] {
+    for (x, y) in [
+        (-3.99, 3.99),
+        (15.99, -3.99),
+        (0.01, 0.01),
+        (6.01, 3.01),
+        (-3.0, -3.51),
+        (19.5, 0.01),
+        (-7.9, -7.9),
+    ] {
         let want = world.terrain.height_at(Vec2::new(x, y));
         let ray = Ray::new(Vector::new(x as f32, y as f32, 5.0), -Vector::Z);
-        let toi = ground.shape().cast_ray(ground.position(), &ray, 10.0, true).unwrap_or_else(|| panic!("the ray at ({x}, {y}) misses the ground"));
+        let toi = ground
+            .shape()
+            .cast_ray(ground.position(), &ray, 10.0, true)
+            .unwrap_or_else(|| panic!("the ray at ({x}, {y}) misses the ground"));
         let got = 5.0 - toi as f64;
-        assert!((got - want).abs() < 2e-3, "at ({x}, {y}): ground at {got} m, world file says {want} m");
+        assert!(
+            (got - want).abs() < 2e-3,
+            "at ({x}, {y}): ground at {got} m, world file says {want} m"
+        );
     }
     let north_east = world.terrain.height_at(Vec2::new(16.0, 4.0));
     assert!((north_east - 0.5).abs() < 1e-12);
     let block = &scene.physics.colliders[scene.obstacles[0]];
     let aabb = block.compute_aabb();
-    assert!(aabb.mins.z < world.terrain.height_at(Vec2::new(6.0, 1.0)) as f32 - 0.1, "{aabb:?}");
-    assert!((aabb.maxs.z - (world.terrain.height_range_under(world.obstacles[0].polygon.vertices()).1 + 0.5) as f32).abs() < 1e-4);
+    assert!(
+        aabb.mins.z < world.terrain.height_at(Vec2::new(6.0, 1.0)) as f32 - 0.1,
+        "{aabb:?}"
+    );
+    assert!(
+        (aabb.maxs.z
+            - (world
+                .terrain
+                .height_range_under(world.obstacles[0].polygon.vertices())
+                .1
+                + 0.5) as f32)
+            .abs()
+            < 1e-4
+    );
 }
 
 /// Over seeded bumps (±8 cm, 1.5 m wavelength) the snake starts resting on the ground,
@@ -486,10 +576,14 @@ fn bumpy_ground_slows_the_snake_and_grows_its_drift() {
         (plant.truth().x - x0, (plant.estimate() - plant.truth()).norm())
     };
     let (flat, flat_error) = run("");
-    let (bumpy, bumpy_error) = run("[terrain.heightfield]\namplitude = 0.08\nwavelength = 1.5\nresolution = 0.05\nseed = 2\n");
+    let (bumpy, bumpy_error) =
+        run("[terrain.heightfield]\namplitude = 0.08\nwavelength = 1.5\nresolution = 0.05\nseed = 2\n");
     assert!(flat > 1.5, "on the flat the snake drives: {flat} m");
     assert!(bumpy < 0.97 * flat, "bumps {bumpy} m vs flat {flat} m");
-    assert!(bumpy_error > flat_error + 0.02, "odometry error {bumpy_error} m on bumps vs {flat_error} m flat");
+    assert!(
+        bumpy_error > flat_error + 0.02,
+        "odometry error {bumpy_error} m on bumps vs {flat_error} m flat"
+    );
 }
 
 /// Handedness: with every screw right-handed the snake is pushed to its right and crabs
@@ -511,11 +605,20 @@ fn same_handed_screws_crab_sideways_and_alternating_ones_do_not() {
     let (alternating, alternating_error) = sideways(Handedness::Alternating);
     let (right, right_error) = sideways(Handedness::Right);
     let (left, _) = sideways(Handedness::Left);
-    assert!(right < alternating - 0.02, "right-handed: {right} m sideways vs alternating {alternating} m");
-    assert!(left > alternating + 0.02, "left-handed: {left} m sideways vs alternating {alternating} m");
+    assert!(
+        right < alternating - 0.02,
+        "right-handed: {right} m sideways vs alternating {alternating} m"
+    );
+    assert!(
+        left > alternating + 0.02,
+        "left-handed: {left} m sideways vs alternating {alternating} m"
+    );
     assert!(alternating.abs() < 0.01, "alternating hands cancel: {alternating} m");
     // Same seed, same gyro: the cross-track estimate error grows by the crab.
-    assert!(right_error > alternating_error + 0.02, "cross-track error {right_error} vs {alternating_error} m");
+    assert!(
+        right_error > alternating_error + 0.02,
+        "cross-track error {right_error} vs {alternating_error} m"
+    );
 }
 
 /// The wall's push on the body, N: the normal impulses of the last step over every body
@@ -564,19 +667,39 @@ fn pushing_a_wall_is_capped_by_the_grip_and_the_odometry_over_reads() {
         }
         let seconds = steps as f64 * plant.robot().params.physics.dt;
         let ep = plant.episode.as_ref().unwrap();
-        let mass: f32 = ep.scene.bodies.iter().map(|b| ep.scene.physics.bodies[b.body].mass()).sum();
+        let mass: f32 = ep
+            .scene
+            .bodies
+            .iter()
+            .map(|b| ep.scene.physics.bodies[b.body].mass())
+            .sum();
         let grip = plant.robot().params.drive.traction as f32 * mass * 0.113;
-        (force, grip, plant.truth().x - x0, plant.estimate().x - e0, speed * seconds)
+        (
+            force,
+            grip,
+            plant.truth().x - x0,
+            plant.estimate().x - e0,
+            speed * seconds,
+        )
     };
     let robot = eels();
     let (force, grip, moved, believed, commanded) = push(robot.clone());
     assert!(moved.abs() < 0.01, "stalled at the wall: moved {moved} m");
-    assert!(force > 0.7 * grip && force < 1.3 * grip, "wall force {force} N, grip {grip} N");
-    assert!((believed - commanded).abs() < 0.1 * commanded, "over-read {believed} m, thread speed × time {commanded} m");
+    assert!(
+        force > 0.7 * grip && force < 1.3 * grip,
+        "wall force {force} N, grip {grip} N"
+    );
+    assert!(
+        (believed - commanded).abs() < 0.1 * commanded,
+        "over-read {believed} m, thread speed × time {commanded} m"
+    );
     let mut grippy = (*robot).clone();
     grippy.params.drive.traction = 1e6;
     let (unlimited, ..) = push(Arc::new(grippy));
-    assert!(unlimited > 4.0 * grip, "an unlimited grip pushes with {unlimited} N (grip {grip} N)");
+    assert!(
+        unlimited > 4.0 * grip,
+        "an unlimited grip pushes with {unlimited} N (grip {grip} N)"
+    );
 }
 
 /// Driving straight with the steering held at zero for 30 s, the body stays upright: the

@@ -95,7 +95,9 @@ const GROUND_MESH_SIDE: usize = 120;
 /// low, light high), tinted by the patch under each vertex.
 fn ground_mesh(world: &World, field: &bliss_planner::heightfield::Heightfield) -> Value {
     let (lo, hi) = (world.bounds.lo(), world.bounds.hi());
-    let spacing = field.resolution.max((hi.x - lo.x).max(hi.y - lo.y) / (GROUND_MESH_SIDE - 1) as f64);
+    let spacing = field
+        .resolution
+        .max((hi.x - lo.x).max(hi.y - lo.y) / (GROUND_MESH_SIDE - 1) as f64);
     let columns = (((hi.x - lo.x) / spacing).ceil() as usize).max(1) + 1;
     let rows = (((hi.y - lo.y) / spacing).ceil() as usize).max(1) + 1;
     let (dx, dy) = ((hi.x - lo.x) / (columns - 1) as f64, (hi.y - lo.y) / (rows - 1) as f64);

@@ -78,10 +78,18 @@ fn a_line_cut_short_is_left_out_and_overwritten_on_resume() {
     let f = ResultsFile::read(&p).unwrap();
     assert_eq!(f.finished().keys().copied().collect::<Vec<_>>(), vec![(0, 0)]);
     let mut w = ResultsWriter::append(&f).unwrap();
-    w.write(&Record { cell: 1, run: 0, outcome: outcome(10) }).unwrap();
+    w.write(&Record {
+        cell: 1,
+        run: 0,
+        outcome: outcome(10),
+    })
+    .unwrap();
     drop(w);
     let again = ResultsFile::read(&p).unwrap();
-    assert_eq!(again.finished().keys().copied().collect::<Vec<_>>(), vec![(0, 0), (1, 0)]);
+    assert_eq!(
+        again.finished().keys().copied().collect::<Vec<_>>(),
+        vec![(0, 0), (1, 0)]
+    );
     // A broken line in the middle is an error, with its line number.
     let mut broken = std::fs::read_to_string(&p).unwrap();
     broken.insert_str(broken.find('\n').unwrap() + 1, "{\"cell\": 0}\n");
@@ -118,11 +126,17 @@ fn shards_merge_into_the_whole_batch_in_run_order() {
     }
     // One shard alone: refused, then allowed.
     let e = merge(&shards[..1], false).unwrap_err();
-    assert!(e.to_string().contains("3 of 6 episodes are missing") && e.to_string().contains("1/2"), "{e}");
+    assert!(
+        e.to_string().contains("3 of 6 episodes are missing") && e.to_string().contains("1/2"),
+        "{e}"
+    );
     assert!(e.to_string().contains("unfinished episodes: 0"), "{e}");
     assert_eq!(merge(&shards[..1], true).unwrap().missing, 3);
     // The same shard twice.
-    assert!(matches!(merge(&[shards[0].clone(), shards[0].clone()], false), Err(ResultsError::SameShard(..))));
+    assert!(matches!(
+        merge(&[shards[0].clone(), shards[0].clone()], false),
+        Err(ResultsError::SameShard(..))
+    ));
 }
 
 #[test]

@@ -75,7 +75,10 @@ impl Robot {
             .map(|b| b.mass.mass() as f64)
             .fold(f64::INFINITY, f64::min);
         let dt = params.physics.dt;
-        for (field, gain) in [("drive.axial_gain", params.drive.axial_gain), ("drive.lateral_gain", params.drive.lateral_gain)] {
+        for (field, gain) in [
+            ("drive.axial_gain", params.drive.axial_gain),
+            ("drive.lateral_gain", params.drive.lateral_gain),
+        ] {
             let stiffness = gain * dt / lightest;
             if stiffness >= 1.0 {
                 return Err(RobotErrorKind::Param {

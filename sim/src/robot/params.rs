@@ -326,7 +326,12 @@ impl RobotParams {
             d.contact_tolerance >= 0.0,
             nonneg,
         )?;
-        check("drive.traction", d.traction, d.traction > 0.0 && d.traction <= 100.0, "must be in (0, 100]")?;
+        check(
+            "drive.traction",
+            d.traction,
+            d.traction > 0.0 && d.traction <= 100.0,
+            "must be in (0, 100]",
+        )?;
         let m = &self.motors;
         check(
             "motors.saturation_angle",

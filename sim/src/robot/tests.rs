@@ -45,7 +45,10 @@ fn a_drive_gain_too_stiff_for_the_time_step_is_refused() {
     assert!(with(robot.params.drive.lateral_gain, 0.02).is_ok());
     let err = with(200.0, 0.01).unwrap_err();
     let text = err.to_string();
-    assert!(text.contains("drive.lateral_gain") && text.contains("too stiff"), "{text}");
+    assert!(
+        text.contains("drive.lateral_gain") && text.contains("too stiff"),
+        "{text}"
+    );
     assert!(with(200.0, 0.005).is_ok(), "a smaller dt takes the stiffer gain");
 }
 
@@ -144,9 +147,13 @@ fn malformed_xml_and_missing_file() {
 fn other_structural_errors() {
     let e = load(&GOOD.replace(r#"<axis xyz="0 1 0"/>"#, r#"<axis xyz="1 0 0"/>"#)).unwrap_err();
     assert!(matches!(e, RobotErrorKind::BadJoint { .. }), "{e}");
-    let e = load(&GOOD.replace(r#"effort="10" velocity="1"/></joint>
-  <joint name="p""#, r#"effort="10" velocity="0"/></joint>
-  <joint name="p""#)).unwrap_err();
+    let e = load(&GOOD.replace(
+        r#"effort="10" velocity="1"/></joint>
+  <joint name="p""#,
+        r#"effort="10" velocity="0"/></joint>
+  <joint name="p""#,
+    ))
+    .unwrap_err();
     assert!(e.to_string().contains("velocity 0 must be > 0 rad/s"), "{e}");
     let e = load(&GOOD.replace(
         r#"lower="-0.5" upper="0.5" effort="10" velocity="1"/></joint>

@@ -45,9 +45,8 @@ impl Region {
 
     /// The axis-aligned box `lo..hi`, or `None` when it is empty.
     pub fn aabb(lo: Vec2, hi: Vec2) -> Option<Region> {
-        (lo.x <= hi.x && lo.y <= hi.y).then(|| {
-            Region::hull(&[lo, Vec2::new(hi.x, lo.y), hi, Vec2::new(lo.x, hi.y)]).expect("four points")
-        })
+        (lo.x <= hi.x && lo.y <= hi.y)
+            .then(|| Region::hull(&[lo, Vec2::new(hi.x, lo.y), hi, Vec2::new(lo.x, hi.y)]).expect("four points"))
     }
 
     pub fn vertices(&self) -> &[Vec2] {
@@ -56,12 +55,18 @@ impl Region {
 
     /// Smallest value of `normal·p` over the region.
     pub fn min_along(&self, normal: Vec2) -> f64 {
-        self.vertices.iter().map(|v| normal.dot(*v)).fold(f64::INFINITY, f64::min)
+        self.vertices
+            .iter()
+            .map(|v| normal.dot(*v))
+            .fold(f64::INFINITY, f64::min)
     }
 
     /// Largest value of `normal·p` over the region.
     pub fn max_along(&self, normal: Vec2) -> f64 {
-        self.vertices.iter().map(|v| normal.dot(*v)).fold(f64::NEG_INFINITY, f64::max)
+        self.vertices
+            .iter()
+            .map(|v| normal.dot(*v))
+            .fold(f64::NEG_INFINITY, f64::max)
     }
 
     /// The part with `normal·p ≥ offset` (up to `REGION_TOL`), or `None` when it is empty.
@@ -204,7 +209,10 @@ impl Region {
     pub fn contains(&self, other: &Region) -> bool {
         let n = self.vertices.len();
         match n {
-            1 => other.vertices.iter().all(|v| (*v - self.vertices[0]).norm() <= REGION_TOL),
+            1 => other
+                .vertices
+                .iter()
+                .all(|v| (*v - self.vertices[0]).norm() <= REGION_TOL),
             2 => {
                 let (a, b) = (self.vertices[0], self.vertices[1]);
                 other
@@ -316,7 +324,11 @@ fn convex_hull(points: &[Vec2]) -> Vec<Vec2> {
     let mut hull: Vec<Vec2> = Vec::with_capacity(2 * p.len());
     for pass in 0..2 {
         let start = hull.len();
-        let iter: Box<dyn Iterator<Item = &Vec2>> = if pass == 0 { Box::new(p.iter()) } else { Box::new(p.iter().rev()) };
+        let iter: Box<dyn Iterator<Item = &Vec2>> = if pass == 0 {
+            Box::new(p.iter())
+        } else {
+            Box::new(p.iter().rev())
+        };
         for &q in iter {
             // Exact test: a tolerance here drops real corners when the first point sits a
             // rounding error off a side (a point 2e-16 left of x = −1 made (−1, −1) vanish).
@@ -367,14 +379,29 @@ mod tests {
         let shapes = [
             square(0.0, 1.0),
             Region::hull(&[Vec2::new(0.0, 0.0), Vec2::new(3.0, 0.2), Vec2::new(1.0, 2.0)]).unwrap(),
-            Region::hull(&[Vec2::new(-1.0, 0.0), Vec2::new(0.0, -1.0), Vec2::new(1.0, 0.0), Vec2::new(0.0, 1.0)]).unwrap(),
+            Region::hull(&[
+                Vec2::new(-1.0, 0.0),
+                Vec2::new(0.0, -1.0),
+                Vec2::new(1.0, 0.0),
+                Vec2::new(0.0, 1.0),
+            ])
+            .unwrap(),
             d.translated(Vec2::new(5.0, -2.0)),
         ];
         for shape in &shapes {
             let merged = shape.minkowski(&d);
-            let sums: Vec<Vec2> = shape.vertices().iter().flat_map(|a| d.vertices().iter().map(move |b| *a + *b)).collect();
+            let sums: Vec<Vec2> = shape
+                .vertices()
+                .iter()
+                .flat_map(|a| d.vertices().iter().map(move |b| *a + *b))
+                .collect();
             let hull = Region::hull(&sums).unwrap();
-            assert!((merged.area() - hull.area()).abs() < 1e-12, "{} vs {}", merged.area(), hull.area());
+            assert!(
+                (merged.area() - hull.area()).abs() < 1e-12,
+                "{} vs {}",
+                merged.area(),
+                hull.area()
+            );
             assert!(merged.contains(&hull) && hull.contains(&merged));
         }
     }
@@ -393,7 +420,13 @@ mod tests {
             Vec2::new(5.88, 1.17),
         ];
         let hull = Region::hull(&points).unwrap();
-        assert!(hull.vertices().iter().any(|v| (*v - Vec2::new(-1.0, -1.0)).norm() < 1e-12), "{:?}", hull.vertices());
+        assert!(
+            hull.vertices()
+                .iter()
+                .any(|v| (*v - Vec2::new(-1.0, -1.0)).norm() < 1e-12),
+            "{:?}",
+            hull.vertices()
+        );
         assert!(hull.depth(Vec2::new(-0.9, -0.9)) > 0.0);
     }
 
@@ -420,8 +453,15 @@ mod tests {
         };
         assert!(sliver.is_flat());
         let sum = sliver.minkowski(&d);
-        let swept = Region::hull(&[Vec2::new(1.0, 0.3), Vec2::new(-1.0, 0.3)]).unwrap().minkowski(&d);
-        assert!((sum.area() - swept.area()).abs() < 1e-9, "{} vs {}", sum.area(), swept.area());
+        let swept = Region::hull(&[Vec2::new(1.0, 0.3), Vec2::new(-1.0, 0.3)])
+            .unwrap()
+            .minkowski(&d);
+        assert!(
+            (sum.area() - swept.area()).abs() < 1e-9,
+            "{} vs {}",
+            sum.area(),
+            swept.area()
+        );
         assert!(sum.area() > 2.7);
     }
 

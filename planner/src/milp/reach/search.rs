@@ -19,9 +19,15 @@ enum Origin {
     Start,
     /// One move from piece `parent` of set (scans, since − 1) of the previous layer, every
     /// obstacle it had to decide kept clear by the edge given, (obstacle, edge).
-    Move { parent: usize, edges: Vec<(usize, usize)> },
+    Move {
+        parent: usize,
+        edges: Vec<(usize, usize)>,
+    },
     /// A scan at the points of piece `parent` of set (scans − 1, `since`) of this layer.
-    Scan { since: usize, parent: usize },
+    Scan {
+        since: usize,
+        parent: usize,
+    },
 }
 
 #[derive(Debug, Clone)]
@@ -198,7 +204,10 @@ impl Problem<'_> {
     /// The pieces one move from `piece` (of set `key`) reaches, each within `allowed` moves
     /// of the goal set, with the edge chosen for every obstacle that had to be decided.
     fn successors(&self, piece: &Region, key: SetKey, allowed: usize) -> Vec<(Region, Vec<(usize, usize)>)> {
-        let (ma, mb) = (self.margin(self.tau(key)), self.margin(self.tau(key) + self.world.planner.step_time));
+        let (ma, mb) = (
+            self.margin(self.tau(key)),
+            self.margin(self.tau(key) + self.world.planner.step_time),
+        );
         let mut frame: Vec<(Vec2, f64)> = self.bounds.clone();
         frame.extend_from_slice(&self.within[allowed]);
         let Some(reach) = piece.minkowski(&self.moves).clip_all(&frame) else {
@@ -216,7 +225,9 @@ impl Problem<'_> {
             let usable: Vec<usize> = edges
                 .iter()
                 .enumerate()
-                .filter(|&(_, &(n, b))| piece.max_along(n) - b >= ma - REGION_TOL && reach.max_along(n) - b >= mb - REGION_TOL)
+                .filter(|&(_, &(n, b))| {
+                    piece.max_along(n) - b >= ma - REGION_TOL && reach.max_along(n) - b >= mb - REGION_TOL
+                })
                 .map(|(i, _)| i)
                 .collect();
             if usable.is_empty() {
@@ -284,7 +295,9 @@ fn prune_within(set: &mut [Piece]) {
         let merge = kept.iter().find_map(|&k| {
             let (a, b) = (&set[k], &set[i]);
             let overlap = a.lo.x <= b.hi.x && b.lo.x <= a.hi.x && a.lo.y <= b.hi.y && b.lo.y <= a.hi.y;
-            overlap.then(|| a.region.union_if_convex(&b.region).map(|u| (k, u))).flatten()
+            overlap
+                .then(|| a.region.union_if_convex(&b.region).map(|u| (k, u)))
+                .flatten()
         });
         match merge {
             Some((k, union)) => {
@@ -313,7 +326,10 @@ fn prune_across(layer: &mut Layer, problem: &Problem) {
         .iter()
         .flat_map(|(&k, set)| {
             let tau = problem.tau(k);
-            set.iter().enumerate().filter(|(_, p)| p.alive).map(move |(i, p)| (k, tau, i, p))
+            set.iter()
+                .enumerate()
+                .filter(|(_, p)| p.alive)
+                .map(move |(i, p)| (k, tau, i, p))
         })
         .collect();
     all.sort_by(|a, b| b.3.area.total_cmp(&a.3.area).then((a.0, a.2).cmp(&(b.0, b.2))));

@@ -68,10 +68,21 @@ vertices = [[3.0, 0.25], [3.4, 0.25], [3.4, 3.0], [3.0, 3.0]]
     let p = reached(&w, 1_000_000).unwrap().expect("a plan");
     let b = Belief::scanned_at(w.start);
     let n = planning_horizon(&w, &b);
-    let plain = plain_plan_from(&w, &b, n, n).ok().flatten().expect("the MILP has a plan");
-    assert!((p.objective - plain.objective).abs() < 1e-9, "reach {} vs MILP {}", p.objective, plain.objective);
+    let plain = plain_plan_from(&w, &b, n, n)
+        .ok()
+        .flatten()
+        .expect("the MILP has a plan");
+    assert!(
+        (p.objective - plain.objective).abs() < 1e-9,
+        "reach {} vs MILP {}",
+        p.objective,
+        plain.objective
+    );
     assert_eq!(p.scans(), 2, "one scan before the gap and the final one");
-    assert!(certify(&w, &b, &p, n).unwrap().is_some(), "the plan meets the MILP's rows");
+    assert!(
+        certify(&w, &b, &p, n).unwrap().is_some(),
+        "the plan meets the MILP's rows"
+    );
 }
 
 /// With an odd number of speed-polygon sides D ≠ −D: a move west along a vertex covers
@@ -89,12 +100,24 @@ fn an_odd_speed_polygon_is_searched_in_the_direction_of_the_moves() {
         time_since_scan: 2.0,
     };
     let n = planning_horizon(&w, &b);
-    let plain = plain_plan_from(&w, &b, n, n).ok().flatten().expect("the MILP has a plan");
+    let plain = plain_plan_from(&w, &b, n, n)
+        .ok()
+        .flatten()
+        .expect("the MILP has a plan");
     let out = search(&w, &b).unwrap();
     assert_eq!(out.status, PlanStatus::Optimal);
     let found = out.plan.unwrap();
-    assert!((found.objective - plain.objective).abs() < 1e-9, "reach {} vs MILP {}", found.objective, plain.objective);
-    assert!((plain.objective - 104.0).abs() < 1e-9, "8 moves west and a scan: {}", plain.objective);
+    assert!(
+        (found.objective - plain.objective).abs() < 1e-9,
+        "reach {} vs MILP {}",
+        found.objective,
+        plain.objective
+    );
+    assert!(
+        (plain.objective - 104.0).abs() < 1e-9,
+        "8 moves west and a scan: {}",
+        plain.objective
+    );
     assert_eq!(out.solves, 0, "reach itself, no MILP fallback");
 }
 
@@ -102,7 +125,11 @@ fn an_odd_speed_polygon_is_searched_in_the_direction_of_the_moves() {
 /// to the scan-staged search with the same optimum.
 #[test]
 fn out_of_pieces_it_falls_back_to_the_staged_search() {
-    let w = world([4.0, 0.0], "[[obstacles]]\nname = \"box\"\nvertices = [[1.5, -0.5], [2.5, -0.5], [2.5, 0.5], [1.5, 0.5]]\n", "");
+    let w = world(
+        [4.0, 0.0],
+        "[[obstacles]]\nname = \"box\"\nvertices = [[1.5, -0.5], [2.5, -0.5], [2.5, 0.5], [1.5, 0.5]]\n",
+        "",
+    );
     assert!(reached(&w, 3).is_none(), "three pieces are not enough");
     let mut cfg = w.planner.clone();
     cfg.solver.algorithm = MilpAlgorithm::Reach;
@@ -122,7 +149,10 @@ fn out_of_pieces_it_falls_back_to_the_staged_search() {
 /// 24 cases by default (CI); `BLISS_REACH_CASES=200` for a longer run.
 fn config() -> ProptestConfig {
     ProptestConfig {
-        cases: std::env::var("BLISS_REACH_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(24),
+        cases: std::env::var("BLISS_REACH_CASES")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(24),
         failure_persistence: None,
         rng_seed: RngSeed::Fixed(0x5ea_c4ed),
         ..ProptestConfig::default()

@@ -496,13 +496,21 @@ pub struct BudgetArgs {
     /// planner's model) or per-plan (every plan gets the whole Δc again, as in the paper).
     #[arg(long, value_enum, default_value_t = RiskBudget::Carried)]
     pub risk_budget: RiskBudget,
+    /// Under episode semantics, planner calls of the risk search after the uniform split:
+    /// each plan is re-planned with the uniform split of a larger Δc (a bisection) and the
+    /// fastest plan whose own total risk (union bound over its steps and obstacles) is
+    /// still within its budget is kept. 0 plans with the uniform split Δc / (obstacles ×
+    /// horizon) only.
+    #[arg(long, default_value_t = bliss_planner::RiskSearch::default().steps)]
+    pub risk_search_steps: usize,
 }
 
 impl BudgetArgs {
-    /// The default episode settings with this budget.
+    /// The default episode settings with this budget and search.
     pub fn settings(&self) -> bliss_sim::EpisodeSettings {
         bliss_sim::EpisodeSettings {
             risk_budget: self.risk_budget,
+            risk_search_steps: self.risk_search_steps,
             ..Default::default()
         }
     }

@@ -59,7 +59,11 @@ pub fn drive(
                 );
             }
             if file.header.shard != shard {
-                bail!("{} is shard {}, this command runs shard {shard}", path.display(), file.header.shard);
+                bail!(
+                    "{} is shard {}, this command runs shard {shard}",
+                    path.display(),
+                    file.header.shard
+                );
             }
             let done: BTreeMap<(usize, usize), RunOutcome> =
                 file.finished().into_iter().map(|(k, o)| (k, o.clone())).collect();
@@ -71,7 +75,12 @@ pub fn drive(
     let mine = header.episodes_of(shard);
     let todo: Vec<(usize, usize)> = mine.iter().copied().filter(|k| !finished.contains_key(k)).collect();
     if batch.resume.is_some() {
-        eprintln!("resuming: {} of {} episodes finished, {} to run", finished.len(), mine.len(), todo.len());
+        eprintln!(
+            "resuming: {} of {} episodes finished, {} to run",
+            finished.len(),
+            mine.len(),
+            todo.len()
+        );
     }
     // The CSV starts with the episodes already finished, so it never holds less than the
     // results file.
@@ -80,7 +89,12 @@ pub fn drive(
             let mut f = CsvStream::create(p)?;
             for (&(c, _), o) in &finished {
                 let info = &header.cells[c];
-                f.write(&runs_csv(&info.world, &info.planner, &info.plant, std::slice::from_ref(o)))?;
+                f.write(&runs_csv(
+                    &info.world,
+                    &info.planner,
+                    &info.plant,
+                    std::slice::from_ref(o),
+                ))?;
             }
             Some(f)
         }
@@ -102,10 +116,21 @@ pub fn drive(
         let info = &header.cells[c];
         let mut written = Ok(());
         if let Some(w) = stream {
-            written = w.write(&Record { cell: c, run: r, outcome: o.clone() }).map_err(anyhow::Error::from);
+            written = w
+                .write(&Record {
+                    cell: c,
+                    run: r,
+                    outcome: o.clone(),
+                })
+                .map_err(anyhow::Error::from);
         }
         if let (Ok(()), Some(f)) = (&written, csv) {
-            written = f.write(&runs_csv(&info.world, &info.planner, &info.plant, std::slice::from_ref(&o)));
+            written = f.write(&runs_csv(
+                &info.world,
+                &info.planner,
+                &info.plant,
+                std::slice::from_ref(&o),
+            ));
         }
         if let Err(e) = written {
             // Nothing more could be kept: stop the batch.
@@ -139,7 +164,11 @@ pub fn drive(
 }
 
 /// The error an interrupted batch ends with (exit status 130): what finished, how to go on.
-pub fn interrupted_error(header: &Header, finished: &BTreeMap<(usize, usize), RunOutcome>, batch: &BatchArgs) -> anyhow::Error {
+pub fn interrupted_error(
+    header: &Header,
+    finished: &BTreeMap<(usize, usize), RunOutcome>,
+    batch: &BatchArgs,
+) -> anyhow::Error {
     let mine = header.episodes_of(header.shard);
     let done = mine.iter().filter(|k| finished.contains_key(k)).count();
     let how = match batch.resume.as_ref().or(batch.stream.as_ref()) {
@@ -174,4 +203,3 @@ impl CsvStream {
         Ok(())
     }
 }
-

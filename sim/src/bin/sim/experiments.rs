@@ -4,14 +4,14 @@ use std::path::Path;
 use std::sync::Arc;
 
 use anyhow::{bail, Context, Result};
+use bliss_planner::MilpPlanner;
 use bliss_planner::World;
 use bliss_sim::batch::progress_bar;
 use bliss_sim::calibrate::{calibration_table, run_calibration, write_planner_model, CalibrationSpec};
 use bliss_sim::plots::sweep_plots;
 use bliss_sim::report::{eval_table, summaries_csv};
-use bliss_sim::robot::Robot;
-use bliss_planner::MilpPlanner;
 use bliss_sim::results::{CellInfo, Header, FORMAT};
+use bliss_sim::robot::Robot;
 use bliss_sim::shard::Shard;
 use bliss_sim::sweep::{plant_maker, sweep_cells, sweep_jobs, sweep_summaries, SweepPlant, SweepSpec};
 use bliss_sim::tune::{episodes_needed, sorted_candidates, tune_cell, tune_risk, tune_with, TuneResult, TuneSpec};
@@ -118,19 +118,31 @@ pub fn sweep_command(a: SweepArgs) -> Result<()> {
     };
     // Each finished cell, also when stderr is not a terminal (long unattended sweeps).
     let counts = std::sync::Mutex::new(vec![0usize; cells.len()]);
-    let per_cell = header.cells.iter().enumerate().map(|(c, _)| {
-        header.episodes_of(header.shard).iter().filter(|(k, _)| *k == c).count()
-    }).collect::<Vec<_>>();
+    let per_cell = header
+        .cells
+        .iter()
+        .enumerate()
+        .map(|(c, _)| header.episodes_of(header.shard).iter().filter(|(k, _)| *k == c).count())
+        .collect::<Vec<_>>();
     let driven = drive(&header, &jobs, &a.batch, None, &settings, false, &|c, _| {
         let mut n = counts.lock().expect("no panics while counting");
         n[c] += 1;
         if n[c] == per_cell[c] {
             let info = &header.cells[c];
-            eprintln!("cell done: {} {} {} Δc {}", info.world, info.plant, info.config.risk_semantics, info.config.risk);
+            eprintln!(
+                "cell done: {} {} {} Δc {}",
+                info.world, info.plant, info.config.risk_semantics, info.config.risk
+            );
         }
     })?;
     let runs: Vec<Vec<RunOutcome>> = (0..cells.len())
-        .map(|c| driven.finished.range((c, 0)..(c + 1, 0)).map(|(_, o)| o.clone()).collect())
+        .map(|c| {
+            driven
+                .finished
+                .range((c, 0)..(c + 1, 0))
+                .map(|(_, o)| o.clone())
+                .collect()
+        })
         .collect();
     let rows = sweep_summaries(&cells, &runs);
     print!("{}", eval_table(&rows));
@@ -138,7 +150,11 @@ pub fn sweep_command(a: SweepArgs) -> Result<()> {
         println!(
             "shard {}: results in {}; `sim merge` of all shards writes the sweep's table, CSV, JSON and plots",
             header.shard,
-            a.batch.stream.as_ref().or(a.batch.resume.as_ref()).map_or(String::new(), |p| p.display().to_string())
+            a.batch
+                .stream
+                .as_ref()
+                .or(a.batch.resume.as_ref())
+                .map_or(String::new(), |p| p.display().to_string())
         );
     } else {
         write_sweep_outputs(&rows, &a.out)?;
@@ -153,7 +169,9 @@ pub fn sweep_command(a: SweepArgs) -> Result<()> {
 pub fn robot_digest(robot: &Robot) -> serde_json::Value {
     let digest = format!("{:?}", robot.model)
         .bytes()
-        .fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3));
+        .fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+            (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
+        });
     serde_json::json!({"name": robot.name, "params": format!("{:?}", robot.params), "model": format!("{digest:016x}")})
 }
 
@@ -206,7 +224,10 @@ pub fn calibrate_command(a: CalibrateArgs) -> Result<()> {
         spec.turn_sigma,
         spec.gravity,
         spec.ground_friction,
-        world.as_ref().map_or(String::new(), |w| format!(", on the ground of '{}' from its start (obstacles removed)", w.name))
+        world.as_ref().map_or(String::new(), |w| format!(
+            ", on the ground of '{}' from its start (obstacles removed)",
+            w.name
+        ))
     );
     let c = run_calibration(robot.clone(), &spec)?;
     print!("{}", calibration_table(&c));
@@ -219,8 +240,15 @@ pub fn calibrate_command(a: CalibrateArgs) -> Result<()> {
             .with_context(|| format!("cannot write {}", p.display()))?;
     }
     if a.ablation {
-        let times: Vec<f64> = if spec.leg_time > 30.0 { vec![30.0, spec.leg_time] } else { vec![spec.leg_time] };
-        eprintln!("drift ablation: {} more calibration runs", bliss_sim::drift_sources::DriftSource::ALL.len() + 2);
+        let times: Vec<f64> = if spec.leg_time > 30.0 {
+            vec![30.0, spec.leg_time]
+        } else {
+            vec![spec.leg_time]
+        };
+        eprintln!(
+            "drift ablation: {} more calibration runs",
+            bliss_sim::drift_sources::DriftSource::ALL.len() + 2
+        );
         let rows = bliss_sim::drift_sources::drift_ablation(&robot, &spec, &times)?;
         print!("{}", bliss_sim::drift_sources::ablation_table(&rows, &times));
     }
@@ -239,7 +267,10 @@ pub fn calibrate_command(a: CalibrateArgs) -> Result<()> {
             && a.ground_friction == bliss_planner::world::DEFAULT_GROUND_FRICTION;
         let note = match &world {
             Some(w) => format!("calibrated on the ground of world '{}'", w.name),
-            None => format!("calibrated at g = {} m/s², ground friction {}", a.gravity, a.ground_friction),
+            None => format!(
+                "calibrated at g = {} m/s², ground friction {}",
+                a.gravity, a.ground_friction
+            ),
         };
         // σ just after a scan is at least the scan's own noise (a fit through 0 would give
         // a robot file the validation refuses).
@@ -252,7 +283,12 @@ pub fn calibrate_command(a: CalibrateArgs) -> Result<()> {
         if sigma_scan > fit_scan {
             println!("σ_scan raised to the scan's position noise, {sigma_scan} m");
         }
-        write_planner_model(Path::new(&a.robot), sigma_scan, fit_rate, (!on_earth_ice).then_some(note.as_str()))?;
+        write_planner_model(
+            Path::new(&a.robot),
+            sigma_scan,
+            fit_rate,
+            (!on_earth_ice).then_some(note.as_str()),
+        )?;
         println!("wrote the {which} into [planner] of {}", a.robot.display());
     }
     Ok(())
@@ -352,11 +388,21 @@ fn tune_grid(a: &TuneArgs, worlds: &[World], robot: Arc<Robot>, spec: &TuneSpec)
             "shard {}: {} episodes in {}; `sim merge` of all shards gives the tune result",
             header.shard,
             driven.finished.len(),
-            a.batch.stream.as_ref().or(a.batch.resume.as_ref()).map_or(String::new(), |p| p.display().to_string())
+            a.batch
+                .stream
+                .as_ref()
+                .or(a.batch.resume.as_ref())
+                .map_or(String::new(), |p| p.display().to_string())
         );
     } else if !driven.interrupted {
         let runs: Vec<Vec<RunOutcome>> = (0..cells.len())
-            .map(|c| driven.finished.range((c, 0)..(c + 1, 0)).map(|(_, o)| o.clone()).collect())
+            .map(|c| {
+                driven
+                    .finished
+                    .range((c, 0)..(c + 1, 0))
+                    .map(|(_, o)| o.clone())
+                    .collect()
+            })
             .collect();
         print_tune(&tune_from_grid(&header, &runs)?, a.json.as_deref())?;
     }
@@ -385,7 +431,13 @@ pub fn tune_from_grid(header: &Header, runs: &[Vec<RunOutcome>]) -> Result<Vec<T
                     .position(|c| c.world == w && c.config.risk == risk)
                     .with_context(|| format!("no cell for {w} at Δc {risk}"))?;
                 let info = &header.cells[c];
-                Ok::<_, anyhow::Error>(bliss_sim::Summary::new(&info.world, &info.planner, &info.plant, &info.config, &runs[c]))
+                Ok::<_, anyhow::Error>(bliss_sim::Summary::new(
+                    &info.world,
+                    &info.planner,
+                    &info.plant,
+                    &info.config,
+                    &runs[c],
+                ))
             })
         })
         .collect()
@@ -418,7 +470,10 @@ pub fn print_tune(results: &[TuneResult], json: Option<&Path>) -> Result<()> {
                 "=> use Δc = {c} on {} (largest candidate that meets the target)",
                 r.world
             ),
-            None => println!("=> no candidate meets the target on {} with {} runs", r.world, spec.runs),
+            None => println!(
+                "=> no candidate meets the target on {} with {} runs",
+                r.world, spec.runs
+            ),
         }
     }
     if let Some(p) = json {

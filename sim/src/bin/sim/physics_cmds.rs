@@ -58,7 +58,12 @@ pub fn convergence_command(a: ConvergenceArgs) -> Result<()> {
     let bar = progress_bar((spec.dts.len() * spec.iterations.len()) as u64, "settings");
     let rows = run_convergence(&robot, &spec, |r| {
         bar.inc(1);
-        bar.suspend(|| eprintln!("  dt {} s, {} iterations: σ_rate {:.5} m/s", r.dt, r.iterations, r.sigma_rate));
+        bar.suspend(|| {
+            eprintln!(
+                "  dt {} s, {} iterations: σ_rate {:.5} m/s",
+                r.dt, r.iterations, r.sigma_rate
+            )
+        });
     })?;
     bar.finish_and_clear();
     println!(
@@ -66,11 +71,16 @@ pub fn convergence_command(a: ConvergenceArgs) -> Result<()> {
         a.legs,
         a.leg_time,
         a.seed,
-        a.world.as_ref().map_or(String::new(), |w| format!(", {} episodes on {}", a.episodes, w.display()))
+        a.world.as_ref().map_or(String::new(), |w| format!(
+            ", {} episodes on {}",
+            a.episodes,
+            w.display()
+        ))
     );
     print!("{}", convergence_table(&rows));
     if let Some(p) = &a.json {
-        std::fs::write(p, serde_json::to_string_pretty(&rows)?).with_context(|| format!("cannot write {}", p.display()))?;
+        std::fs::write(p, serde_json::to_string_pretty(&rows)?)
+            .with_context(|| format!("cannot write {}", p.display()))?;
     }
     Ok(())
 }

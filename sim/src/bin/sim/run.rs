@@ -1,9 +1,9 @@
 //! Episodes and batches: `sim WORLD…` (one episode or the Table II columns) and `sim eval`
 //! (collision rates with intervals, throughput, and the CI gate).
 
+use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::Path;
-use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -11,12 +11,12 @@ use anyhow::{bail, Context, Result};
 use bliss_planner::{Belief, MilpPlanner, World};
 use bliss_sim::recording::McapLog;
 use bliss_sim::report::{clearance_histogram, eval_table, runs_csv, summaries_csv, table, RUNS_CSV_HEADER};
+use bliss_sim::results::{CellInfo, Header, ResultsFile, FORMAT};
 use bliss_sim::robot::Robot;
 use bliss_sim::stats::Proportion;
-use bliss_sim::results::{CellInfo, Header, ResultsFile, FORMAT};
 use bliss_sim::{
-    run_episode_until, run_seed, Cell, EpisodeEnd, EpisodeSettings, FullBodyPlant, Plant,
-    PointMassParams, PointMassPlant, RunOutcome, Summary,
+    run_episode_until, run_seed, Cell, EpisodeEnd, EpisodeSettings, FullBodyPlant, Plant, PointMassParams,
+    PointMassPlant, RunOutcome, Summary,
 };
 
 use crate::args::{GateArgs, MergeArgs, PlantKind, RunArgs};
@@ -92,12 +92,22 @@ pub fn merge_command(m: MergeArgs) -> Result<()> {
         return crate::experiments::print_tune(&results, m.json.as_deref());
     }
     if !matches!(h.command.as_str(), "eval" | "sweep") {
-        bail!("{}: results of `sim {}`, which `sim merge` does not know", m.files[0].display(), h.command);
+        bail!(
+            "{}: results of `sim {}`, which `sim merge` does not know",
+            m.files[0].display(),
+            h.command
+        );
     }
     let mut summaries = Vec::new();
     let mut all_runs: Vec<(String, String, Vec<RunOutcome>)> = Vec::new();
     for (info, runs) in h.cells.iter().zip(merged.runs) {
-        summaries.push(Summary::new(&info.world, &info.planner, &info.plant, &info.config, &runs));
+        summaries.push(Summary::new(
+            &info.world,
+            &info.planner,
+            &info.plant,
+            &info.config,
+            &runs,
+        ));
         all_runs.push((info.world.clone(), info.planner.clone(), runs));
     }
     print!("{}", eval_table(&summaries));
@@ -107,7 +117,11 @@ pub fn merge_command(m: MergeArgs) -> Result<()> {
         "{episodes} episodes from {} files ({} shards){}",
         files.len(),
         files[0].header.shard.count,
-        if merged.missing > 0 { format!(", {} missing", merged.missing) } else { String::new() }
+        if merged.missing > 0 {
+            format!(", {} missing", merged.missing)
+        } else {
+            String::new()
+        }
     );
     write_files(m.csv.as_deref(), m.json.as_deref(), &summaries, &all_runs)?;
     if h.command == "sweep" {
@@ -163,7 +177,10 @@ pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
         check_gate_args(g)?;
     }
     if !(a.collision_distance.is_finite() && a.collision_distance >= 0.0) {
-        bail!("--collision-distance must be a finite number >= 0 m, got {}", a.collision_distance);
+        bail!(
+            "--collision-distance must be a finite number >= 0 m, got {}",
+            a.collision_distance
+        );
     }
     let settings = EpisodeSettings {
         collision_distance: a.collision_distance,
@@ -284,7 +301,14 @@ pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
         Some(seed) => {
             let mut finished = BTreeMap::new();
             for (c, cell) in cells.iter().enumerate() {
-                let mut o = run_episode_until(cell.world, cell.planner, make_plant().as_mut(), seed, &settings, &crate::STOP);
+                let mut o = run_episode_until(
+                    cell.world,
+                    cell.planner,
+                    make_plant().as_mut(),
+                    seed,
+                    &settings,
+                    &crate::STOP,
+                );
                 if a.batch.no_timing {
                     o.strip_timing();
                 }
@@ -295,7 +319,15 @@ pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
             (finished, crate::STOP.load(std::sync::atomic::Ordering::Relaxed))
         }
         None => {
-            let d = drive(&header, &cells, &a.batch, a.csv.as_deref(), &settings, a.quiet || single, &|_, _| {})?;
+            let d = drive(
+                &header,
+                &cells,
+                &a.batch,
+                a.csv.as_deref(),
+                &settings,
+                a.quiet || single,
+                &|_, _| {},
+            )?;
             (d.finished, d.interrupted)
         }
     };
@@ -307,7 +339,13 @@ pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
         for r in runs.iter().filter(|r| !r.success) {
             eprintln!("{label}: run seed {} ended {:?}", r.seed, r.end);
         }
-        summaries.push(Summary::new(&info.world, &info.planner, &info.plant, &info.config, &runs));
+        summaries.push(Summary::new(
+            &info.world,
+            &info.planner,
+            &info.plant,
+            &info.config,
+            &runs,
+        ));
         all_runs.push((info.world.clone(), info.planner.clone(), runs));
     }
     let wall = started.elapsed().as_secs_f64();
@@ -417,12 +455,7 @@ fn write_reports(a: &RunArgs, summaries: &[Summary], all_runs: &Batches) -> Resu
 }
 
 /// The per-run CSV and the JSON of summaries and runs (runs in run order per cell).
-fn write_files(
-    csv: Option<&Path>,
-    json: Option<&Path>,
-    summaries: &[Summary],
-    all_runs: &Batches,
-) -> Result<()> {
+fn write_files(csv: Option<&Path>, json: Option<&Path>, summaries: &[Summary], all_runs: &Batches) -> Result<()> {
     if let Some(path) = csv {
         let mut text = String::from(RUNS_CSV_HEADER);
         // Each batch's plant is its summary's (a sweep mixes plants).

@@ -1,6 +1,7 @@
 //! The SLURM path for real: a one-node SLURM on this machine (scripts/slurm/local-cluster.sh,
-//! which installs slurm-wlm and munge if missing), a 2-task job array of `sim eval` and its
-//! merge step (scripts/slurm/submit.sh), compared with the single-machine run byte for byte.
+//! which installs slurm-wlm and munge if missing), 2-task job arrays of `sim eval` and of
+//! `sim sweep` and their merge steps (scripts/slurm/submit.sh), compared with the
+//! single-machine runs byte for byte.
 //!
 //! Needs root (the daemons run as root, apt-get may run): ignored by default, run by CI
 //! (`.ci/run`) with `cargo test --release --test slurm -- --ignored`.
@@ -38,6 +39,44 @@ impl Cluster {
     }
 }
 
+impl Cluster {
+    /// Submits `args` with scripts/slurm/submit.sh and waits until the queue is empty;
+    /// returns what submit.sh said and the jobs' logs in `out`.
+    fn run(&self, args: &[&str]) -> (String, String) {
+        let submitted = self
+            .command(root().join("scripts/slurm/submit.sh"))
+            .args(args)
+            .env("BLISS_SIM", sim_binary())
+            .output()
+            .expect("run submit.sh");
+        let said = String::from_utf8_lossy(&submitted.stdout).to_string();
+        assert!(
+            submitted.status.success(),
+            "{said}{}",
+            String::from_utf8_lossy(&submitted.stderr)
+        );
+        let t0 = Instant::now();
+        loop {
+            let q = self.command("squeue").args(["-h", "-o", "%i %T"]).output().unwrap();
+            let queue = String::from_utf8_lossy(&q.stdout).to_string();
+            if q.status.success() && queue.trim().is_empty() {
+                break;
+            }
+            assert!(t0.elapsed() < Duration::from_secs(300), "jobs still queued: {queue}");
+            std::thread::sleep(Duration::from_millis(500));
+        }
+        let out = Path::new(args[1]);
+        let logs = std::fs::read_dir(out)
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_name().to_string_lossy().starts_with("slurm-"))
+            .map(|e| std::fs::read_to_string(e.path()).unwrap_or_default())
+            .collect::<Vec<_>>()
+            .join("\n");
+        (said, logs)
+    }
+}
+
 impl Drop for Cluster {
     fn drop(&mut self) {
         let _ = Command::new(root().join("scripts/slurm/local-cluster.sh"))
@@ -65,39 +104,10 @@ fn a_job_array_of_shards_merges_into_the_single_machine_result() {
         "21",
         "--no-timing",
     ];
-    let submitted = cluster
-        .command(root().join("scripts/slurm/submit.sh"))
-        .arg("2")
-        .arg(&out)
-        .args(batch)
-        .env("BLISS_SIM", sim_binary())
-        .output()
-        .expect("run submit.sh");
-    let said = String::from_utf8_lossy(&submitted.stdout).to_string();
-    assert!(
-        submitted.status.success(),
-        "{said}{}",
-        String::from_utf8_lossy(&submitted.stderr)
-    );
-    assert!(said.contains("(2 shards)"), "{said}");
-    // Wait for both jobs to leave the queue.
-    let t0 = Instant::now();
-    loop {
-        let q = cluster.command("squeue").args(["-h", "-o", "%i %T"]).output().unwrap();
-        let queue = String::from_utf8_lossy(&q.stdout).to_string();
-        if q.status.success() && queue.trim().is_empty() {
-            break;
-        }
-        assert!(t0.elapsed() < Duration::from_secs(300), "jobs still queued: {queue}");
-        std::thread::sleep(Duration::from_millis(500));
-    }
-    let logs = std::fs::read_dir(&out)
-        .unwrap()
-        .filter_map(|e| e.ok())
-        .filter(|e| e.file_name().to_string_lossy().starts_with("slurm-"))
-        .map(|e| std::fs::read_to_string(e.path()).unwrap_or_default())
-        .collect::<Vec<_>>()
-        .join("\n");
+    let mut submit = vec!["2", out.to_str().unwrap()];
+    submit.extend(batch);
+    let (said, logs) = cluster.run(&submit);
+    assert!(said.contains("(2 shards of sim eval)"), "{said}");
     for k in 0..2 {
         assert!(
             out.join(format!("shard-{k}-of-2.jsonl")).exists(),

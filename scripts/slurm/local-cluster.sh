@@ -10,10 +10,13 @@
 #
 # After `start`, `eval "$(scripts/slurm/local-cluster.sh env DIR)"` makes sbatch, squeue and
 # sacct talk to this cluster. Runs as root (SlurmUser=root), as CI does.
+# BLISS_SLURM_PORT (default 16817) is slurmctld's port and the next one slurmd's, so two
+# such clusters can run side by side.
 set -euo pipefail
 
 cmd=${1:-}
 dir=${2:-}
+port=${BLISS_SLURM_PORT:-16817}
 
 install() {
   if command -v slurmctld >/dev/null && command -v slurmd >/dev/null && command -v munged >/dev/null \
@@ -61,8 +64,8 @@ start() {
   cat >"$dir/slurm.conf" <<CONF
 ClusterName=bliss-local
 SlurmctldHost=$host(127.0.0.1)
-SlurmctldPort=16817
-SlurmdPort=16818
+SlurmctldPort=$port
+SlurmdPort=$((port + 1))
 SlurmUser=root
 AuthType=auth/munge
 AuthInfo=socket=$dir/munge/munge.socket

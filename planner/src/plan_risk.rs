@@ -19,7 +19,7 @@ use statrs::distribution::{ContinuousCDF, Normal};
 
 use crate::geometry::{ConvexPolygon, Vec2};
 use crate::plan::{Plan, Step};
-use crate::verify::VERIFY_TOL;
+use crate::verify::{envelope_candidates, VERIFY_TOL};
 use crate::world::World;
 
 /// The risk of one plan under the planner's model.
@@ -58,18 +58,11 @@ pub fn segment_kappa(poly: &ConvexPolygon, a: Vec2, b: Vec2, sigma_a: f64, sigma
             f64::NEG_INFINITY
         }
     };
-    let mut kappa = ratio(0.0).min(ratio(1.0));
-    for (i, &(ci, di)) in lines.iter().enumerate() {
-        for &(cj, dj) in &lines[i + 1..] {
-            if (di - dj).abs() > 1e-15 {
-                let lambda = (cj - ci) / (di - dj);
-                if lambda > 0.0 && lambda < 1.0 {
-                    kappa = kappa.min(ratio(lambda));
-                }
-            }
-        }
-    }
-    kappa
+    envelope_candidates(&lines)
+        .into_iter()
+        .map(ratio)
+        .reduce(f64::min)
+        .expect("the ends are candidates")
 }
 
 /// Φ(−κ): the risk a chance constraint with safety factor κ leaves.

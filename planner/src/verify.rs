@@ -127,6 +127,25 @@ impl Verification {
     }
 }
 
+/// The step fractions λ where the upper envelope of the lines c + d·λ can have its minimum
+/// over [0, 1]: the ends and the crossings of two lines inside. A term common to every
+/// line (such as −κσ(λ)) moves no crossing, and dividing every line by the same positive
+/// σ(λ) keeps the envelope's pieces and their crossings.
+pub(crate) fn envelope_candidates(lines: &[(f64, f64)]) -> Vec<f64> {
+    let mut candidates = vec![0.0, 1.0];
+    for (i, &(ci, di)) in lines.iter().enumerate() {
+        for &(cj, dj) in &lines[i + 1..] {
+            if (di - dj).abs() > 1e-15 {
+                let lambda = (cj - ci) / (di - dj);
+                if lambda > 0.0 && lambda < 1.0 {
+                    candidates.push(lambda);
+                }
+            }
+        }
+    }
+    candidates
+}
+
 /// Minimum over the segment of the best edge's margin nᵢ·μ − bᵢ − κσ, m.
 /// `a`, `b`: segment ends; `sigma_a`, `sigma_b`: σ at the ends (linear in between).
 pub fn segment_margin(poly: &ConvexPolygon, a: Vec2, b: Vec2, sigma_a: f64, sigma_b: f64, kappa: f64) -> f64 {
@@ -146,18 +165,11 @@ pub fn segment_margin(poly: &ConvexPolygon, a: Vec2, b: Vec2, sigma_a: f64, sigm
             .map(|(c, d)| c + d * lambda)
             .fold(f64::NEG_INFINITY, f64::max)
     };
-    let mut best = upper(0.0).min(upper(1.0));
-    for (i, &(ci, di)) in lines.iter().enumerate() {
-        for &(cj, dj) in &lines[i + 1..] {
-            if (di - dj).abs() > 1e-15 {
-                let lambda = (cj - ci) / (di - dj);
-                if lambda > 0.0 && lambda < 1.0 {
-                    best = best.min(upper(lambda));
-                }
-            }
-        }
-    }
-    best
+    envelope_candidates(&lines)
+        .into_iter()
+        .map(upper)
+        .reduce(f64::min)
+        .expect("the ends are candidates")
 }
 
 /// Verifies `plan` against `world` (its obstacles, inflation, bounds, speed, goal set and

@@ -168,3 +168,17 @@ fn shipped_worlds_all_load() {
         .range(dunes.bounds.lo(), dunes.bounds.hi());
     assert!((high.max(-low) - 0.06).abs() < 1e-9, "{low} .. {high}");
 }
+
+/// `robots/eels-snowfield.toml` is `robots/eels.toml` with another drift model: every
+/// other parameter is the same, and its σ grows faster (snow slips more than ice).
+#[test]
+fn the_snowfield_robot_differs_from_the_shipped_one_only_in_its_drift_model() {
+    use bliss_sim::robot::Robot;
+    let ice = Robot::load(common::root().join("robots/eels.toml")).unwrap();
+    let snow = Robot::load(common::root().join("robots/eels-snowfield.toml")).unwrap();
+    let (a, mut b) = (ice.params.clone(), snow.params.clone());
+    assert!(b.planner.sigma_rate > 2.0 * a.planner.sigma_rate, "{:?} vs {:?}", b.planner, a.planner);
+    b.planner = a.planner.clone();
+    b.name = a.name.clone();
+    assert_eq!(a, b, "eels-snowfield.toml must differ from eels.toml only in [planner] and name");
+}

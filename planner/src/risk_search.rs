@@ -95,9 +95,14 @@ impl RiskSearch {
                 WorldErrorKind::Config(c) => PlannerError::Config(c),
                 other => unreachable!("only Δc changed: {other}"),
             })?;
-            let r = call(&w)?;
-            wall += r.stats.wall_time;
             best.calls += 1;
+            // A call that fails (the solver rejecting a model) only loses this candidate:
+            // the uniform plan, or a better one already found, still stands.
+            let Ok(r) = call(&w) else {
+                hi = mid;
+                continue;
+            };
+            wall += r.stats.wall_time;
             let certified = r.status.has_plan() && r.plan.as_ref().is_some_and(|p| verify_plan(world, p).is_valid());
             if certified {
                 lo = mid;

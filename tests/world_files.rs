@@ -177,8 +177,16 @@ fn the_snowfield_robot_differs_from_the_shipped_one_only_in_its_drift_model() {
     let ice = Robot::load(common::root().join("robots/eels.toml")).unwrap();
     let snow = Robot::load(common::root().join("robots/eels-snowfield.toml")).unwrap();
     let (a, mut b) = (ice.params.clone(), snow.params.clone());
-    assert!(b.planner.sigma_rate > 2.0 * a.planner.sigma_rate, "{:?} vs {:?}", b.planner, a.planner);
+    assert!(
+        b.planner.sigma_rate > 2.0 * a.planner.sigma_rate,
+        "{:?} vs {:?}",
+        b.planner,
+        a.planner
+    );
     b.planner = a.planner.clone();
     b.name = a.name.clone();
-    assert_eq!(a, b, "eels-snowfield.toml must differ from eels.toml only in [planner] and name");
+    assert_eq!(
+        a, b,
+        "eels-snowfield.toml must differ from eels.toml only in [planner] and name"
+    );
 }

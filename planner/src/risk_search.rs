@@ -3,14 +3,15 @@
 //! Under `episode` semantics a planner splits Δc uniformly, δ = Δc / (obstacles × horizon),
 //! so every step keeps κσ from every obstacle. A plan's true risk (`plan_risk`: the union
 //! bound over its steps and obstacles) is usually far below Δc, because most steps are far
-//! from most obstacles. The search re-plans with the uniform split of a larger tolerance
-//! s·Δc and keeps the fastest plan whose true risk is still at most Δc: the risk the far
-//! steps do not use goes to the tight ones. It is a one-parameter form of iterative risk
-//! allocation (Ono & Williams, 2008): a bisection on log s over [1, obstacles × horizon]
-//! (the top is δ = Δc itself), a fixed number of calls (no clock), and every accepted plan
-//! passes the verifier's episode rule, so the guarantee is the uniform split's. The uniform
-//! plan itself (s = 1) is always a candidate, and a faster plan replaces it only when its
-//! execution time is lower.
+//! from most obstacles. The search re-plans with every (step, obstacle) pair at a larger
+//! δ = s × the uniform one (a per-step call with tolerance obstacles × δ) and keeps the
+//! fastest plan whose true risk is still at most Δc: the risk the far steps do not use goes
+//! to the tight ones. It is a one-parameter form of iterative risk allocation (Ono &
+//! Williams, 2008): a bisection on log s from the uniform split up to δ = Δc (one pair may
+//! take it all; per-step tolerance below 0.9), a fixed number of calls (no clock), and
+//! every accepted plan passes the verifier's episode rule, so the guarantee is the uniform
+//! split's. The uniform plan itself (s = 1) is always a candidate, and a faster plan
+//! replaces it only when its execution time is lower.
 
 use crate::config::RiskSemantics;
 use crate::error::{PlannerError, WorldErrorKind};
@@ -45,7 +46,8 @@ pub struct SearchedPlan {
     pub report: PlanReport,
     /// Planning calls made (1 without a search).
     pub calls: usize,
-    /// s of the chosen plan: it was planned with the uniform split of s·Δc (1: uniform).
+    /// s of the chosen plan: it was planned with every pair at s × the uniform split's δ
+    /// (1: the uniform split).
     pub scale: f64,
 }
 
@@ -76,7 +78,11 @@ impl RiskSearch {
         if self.steps == 0 || cfg.risk_semantics != RiskSemantics::Episode || obstacles == 0 || at_goal {
             return Ok(best);
         }
-        let top = ((obstacles * planning_horizon(world, belief).max(1)) as f64).min(MAX_SEARCH_RISK / cfg.risk);
+        // δ per (step, obstacle) pair: from the uniform split up to Δc itself (one pair may
+        // take the whole budget), with the per-step tolerance obstacles × δ below 1.
+        let pairs = obstacles as f64;
+        let uniform_delta = cfg.risk / (pairs * planning_horizon(world, belief).max(1) as f64);
+        let top = cfg.risk.min(MAX_SEARCH_RISK / pairs) / uniform_delta;
         if top <= 1.0 {
             return Ok(best);
         }
@@ -91,10 +97,13 @@ impl RiskSearch {
         for _ in 0..self.steps {
             let mid = 0.5 * (lo + hi);
             let scale = mid.exp();
-            let w = world.with_risk(cfg.risk * scale).map_err(|e| match e.kind {
-                WorldErrorKind::Config(c) => PlannerError::Config(c),
-                other => unreachable!("only Δc changed: {other}"),
-            })?;
+            // Per-step semantics with tolerance obstacles × δ: every pair at δ = s × uniform.
+            let w = world
+                .with_risk_semantics(pairs * uniform_delta * scale, RiskSemantics::PerStep)
+                .map_err(|e| match e.kind {
+                    WorldErrorKind::Config(c) => PlannerError::Config(c),
+                    other => unreachable!("only Δc changed: {other}"),
+                })?;
             best.calls += 1;
             // A call that fails (the solver rejecting a model) only loses this candidate:
             // the uniform plan, or a better one already found, still stands.

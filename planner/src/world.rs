@@ -8,7 +8,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::PlannerConfig;
+use crate::config::{PlannerConfig, RiskSemantics};
 use crate::error::{WorldError, WorldErrorKind};
 use crate::geometry::{ConvexPolygon, Vec2};
 use crate::terrain::{Terrain, TerrainSpec};
@@ -257,6 +257,14 @@ impl World {
         let mut w = self.clone();
         w.spec.planner.risk = risk;
         w.planner = planner;
+        Ok(w)
+    }
+
+    /// The same world with Δc `risk` under `semantics` (range checked as `with_risk`).
+    pub fn with_risk_semantics(&self, risk: f64, semantics: RiskSemantics) -> Result<World, WorldError> {
+        let mut w = self.with_risk(risk)?;
+        w.spec.planner.risk_semantics = semantics;
+        w.planner.risk_semantics = semantics;
         Ok(w)
     }
 

@@ -20,12 +20,14 @@ use std::sync::{Arc, Mutex, OnceLock};
 
 use bliss_planner::{Belief, Plan, PlanReport, PlanStatus, Planner, PlannerError, World};
 
-/// (Δc, belief): within one cell the world differs between calls only in Δc (an
-/// episode's carried risk budget, `RiskBudget::Carried`).
-type Key = (u64, u64, u64, u64);
+/// (Δc, risk semantics, belief): within one cell the world differs between calls only in
+/// Δc (an episode's carried risk budget, `RiskBudget::Carried`) and, for the calls of the
+/// risk search, in its semantics.
+type Key = (u64, bool, u64, u64, u64);
 fn key(world: &World, belief: &Belief) -> Key {
     (
         world.planner.risk.to_bits(),
+        world.planner.risk_semantics == bliss_planner::RiskSemantics::Episode,
         belief.position.x.to_bits(),
         belief.position.y.to_bits(),
         belief.time_since_scan.to_bits(),
@@ -183,6 +185,27 @@ mod tests {
         let other = cache.plan(&w, &Belief::scanned_at(Vec2::new(0.5, 0.0))).unwrap();
         assert_eq!(other.stats.horizon, 5);
         assert_eq!(inner.calls.load(Ordering::SeqCst), 2);
+    }
+
+    /// The risk search asks the same belief under per-step semantics with a Δc that an
+    /// episode call may also have: they are different calls.
+    #[test]
+    fn the_same_risk_under_other_semantics_is_another_call() {
+        let inner = Counting::new(true, PlanStatus::Feasible);
+        let cache = PlanCache::new(&inner);
+        let w = world();
+        let start = Belief::scanned_at(Vec2::new(0.0, 0.0));
+        cache.plan(&w, &start).unwrap();
+        let other = if w.planner.risk_semantics == bliss_planner::RiskSemantics::Episode {
+            bliss_planner::RiskSemantics::PerStep
+        } else {
+            bliss_planner::RiskSemantics::Episode
+        };
+        let w2 = w.with_risk_semantics(w.planner.risk, other).unwrap();
+        cache.plan(&w2, &start).unwrap();
+        assert_eq!(inner.calls.load(Ordering::SeqCst), 2);
+        cache.plan(&w2, &start).unwrap();
+        assert_eq!((inner.calls.load(Ordering::SeqCst), cache.hits()), (2, 1));
     }
 
     #[test]

@@ -21,6 +21,7 @@ pub mod plan_risk;
 pub mod planner;
 pub mod pomdp;
 pub mod recovery;
+pub mod refine;
 pub mod risk;
 pub mod risk_search;
 pub mod serde_float;

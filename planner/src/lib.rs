@@ -10,6 +10,8 @@
 
 pub mod config;
 pub mod error;
+#[cfg(test)]
+mod fixtures;
 pub mod generator;
 pub mod geometry;
 pub mod grid_path;

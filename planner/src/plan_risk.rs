@@ -112,18 +112,9 @@ pub fn plan_risk(world: &World, plan: &Plan) -> PlanRisk {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::fixtures::unit_square;
     use crate::plan::Belief;
     use crate::verify::segment_margin;
-
-    fn unit_square() -> ConvexPolygon {
-        ConvexPolygon::new(&[
-            Vec2::new(0.0, 0.0),
-            Vec2::new(1.0, 0.0),
-            Vec2::new(1.0, 1.0),
-            Vec2::new(0.0, 1.0),
-        ])
-        .unwrap()
-    }
 
     #[test]
     fn kappa_of_a_point_beside_an_edge_is_distance_over_sigma() {

@@ -271,20 +271,12 @@ pub fn refine(world: &World, plan: &Plan, kappa: f64, turning_radius: Option<f64
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::fixtures::block_world;
     use crate::milp::MilpPlanner;
     use crate::plan::Belief;
     use crate::planner::Planner;
     use crate::risk::RiskAllocation;
     use crate::verify::verify_plan;
-
-    fn block_world() -> World {
-        World::from_toml_str(
-            "name='t'\nstart=[0.0,0.0]\ngoal=[10.0,10.0]\nbounds={min=[-1.0,-1.0],max=[11.0,11.0]}\n\
-             [[obstacles]]\nname='block'\nvertices=[[3.5,3.5],[6.5,3.5],[6.5,6.5],[3.5,6.5]]\n",
-            "t",
-        )
-        .unwrap()
-    }
 
     fn milp_plan(w: &World) -> (Plan, f64) {
         let plan = MilpPlanner.plan(w, &Belief::scanned_at(w.start)).unwrap().plan.unwrap();

@@ -255,16 +255,7 @@ pub fn verify_plan(world: &World, plan: &Plan) -> Verification {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn unit_square() -> ConvexPolygon {
-        ConvexPolygon::new(&[
-            Vec2::new(0.0, 0.0),
-            Vec2::new(1.0, 0.0),
-            Vec2::new(1.0, 1.0),
-            Vec2::new(0.0, 1.0),
-        ])
-        .unwrap()
-    }
+    use crate::fixtures::unit_square;
 
     #[test]
     fn margin_of_a_segment_past_a_corner() {
@@ -299,16 +290,8 @@ mod tests {
 #[cfg(test)]
 mod plan_tests {
     use super::*;
+    use crate::fixtures::block_world;
     use crate::plan::Belief;
-
-    fn block_world() -> World {
-        World::from_toml_str(
-            "name='t'\nstart=[0.0,0.0]\ngoal=[10.0,10.0]\nbounds={min=[-1.0,-1.0],max=[11.0,11.0]}\n\
-             [[obstacles]]\nname='block'\nvertices=[[3.5,3.5],[6.5,3.5],[6.5,6.5],[3.5,6.5]]\n",
-            "t",
-        )
-        .unwrap()
-    }
 
     fn straight_plan(w: &World, n: usize) -> Plan {
         let model = w.planner.uncertainty;

@@ -90,13 +90,13 @@ pub struct SweepArgs {
     /// Re-draw the table and plots of a saved sweep (its sweep.json) instead of running one.
     #[arg(long)]
     pub from_json: Option<PathBuf>,
-    /// Δc values.
+    /// Δc values, comma-separated (e.g. 0.01,0.05,0.1).
     #[arg(long, value_delimiter = ',', default_values_t = bliss_sim::sweep::DEFAULT_RISKS)]
     pub risks: Vec<f64>,
-    /// Plants, side by side (both plan with the robot's settings).
+    /// Plants, side by side, comma-separated (both plan with the robot's settings).
     #[arg(long, value_enum, value_delimiter = ',', default_values_t = [PlantKind::PointMass, PlantKind::FullBody])]
     pub plants: Vec<PlantKind>,
-    /// Risk semantics (per-step, episode).
+    /// Risk semantics, comma-separated (per-step,episode).
     #[arg(long, value_delimiter = ',', value_parser = parse_semantics, default_value = "per-step,episode")]
     pub semantics: Vec<RiskSemantics>,
     /// Episodes per cell.
@@ -189,7 +189,7 @@ pub struct TuneArgs {
     /// Episodes per evaluated Δc.
     #[arg(long, default_value_t = 40)]
     pub runs: usize,
-    /// Candidate Δc values.
+    /// Candidate Δc values, comma-separated.
     #[arg(long, value_delimiter = ',', default_values_t = bliss_sim::tune::DEFAULT_CANDIDATES)]
     pub candidates: Vec<f64>,
     /// Risk semantics of the tuned Δc.
@@ -239,10 +239,10 @@ pub struct ConvergenceArgs {
     /// Robot parameter file.
     #[arg(long, default_value = "robots/eels.toml")]
     pub robot: PathBuf,
-    /// Physics time steps to compare, s.
+    /// Physics time steps to compare, s, comma-separated.
     #[arg(long, value_delimiter = ',', default_values_t = [0.02, 0.01, 0.005])]
     pub dts: Vec<f64>,
-    /// Solver iterations per step to compare.
+    /// Solver iterations per step to compare, comma-separated.
     #[arg(long, value_delimiter = ',', default_values_t = [2, 4, 8])]
     pub iterations: Vec<usize>,
     /// Blind legs on open ground per setting (the same seeds at every setting).

@@ -23,7 +23,7 @@ use crate::verify::{envelope_candidates, VERIFY_TOL};
 use crate::world::World;
 
 /// The risk of one plan under the planner's model.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct PlanRisk {
     /// Risk of each step (summed over obstacles), in plan order; 0 for a Scan.
     pub per_step: Vec<f64>,

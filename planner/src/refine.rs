@@ -137,10 +137,10 @@ pub fn refine(world: &World, plan: &Plan, kappa: f64, turning_radius: Option<f64
         b: Vec::new(),
         cones: Vec::new(),
     };
-    // Linear rows first (one nonnegative cone), then the second-order cones.
-    let linear_start = rows.b.len();
-    // Chance constraints: a·p − κσ − t ≥ 0  ⇔  −a·p + t + s = −b − κσ... written as
-    // s = b' − A x ≥ 0 with A = [−n; +1 for t], b' = −offset − κσ + n·(fixed part).
+    // Clarabel's rows are s = b − A x with s in a cone: the linear rows first (one
+    // nonnegative cone), then the second-order cones.
+    // Chance constraints: s = n·p − offset − κσ − t ≥ 0, i.e. A = (−n for p, +1 for t) and
+    // b = n·(a fixed p) − offset − κσ.
     for &(from, to, sa, sb) in &moves {
         let (pa, pb) = (originals[from], originals[to]);
         for poly in &polygons {
@@ -183,8 +183,7 @@ pub fn refine(world: &World, plan: &Plan, kappa: f64, turning_radius: Option<f64
     rows.row(&[(slack, 1.0)], MAX_SLACK);
     // t ≥ 0: every chance constraint met (else the choices admit no trackable plan).
     rows.row(&[(slack, -1.0)], 0.0);
-    let linear = rows.b.len() - linear_start;
-    rows.cones.push(NonnegativeConeT(linear));
+    rows.cones.push(NonnegativeConeT(rows.b.len()));
     // A 3-row cone (r; d) with r ≥ ‖d‖, d = Σ cᵢ pᵢ (points with coefficients).
     let cone = |rows: &mut Rows, radius: f64, combo: &[(Point, f64)]| {
         rows.row(&[], radius);

@@ -14,13 +14,14 @@
 //! replaces it only when its execution time is lower.
 
 use crate::config::RiskSemantics;
-use crate::error::{PlannerError, WorldErrorKind};
+use crate::error::PlannerError;
 use crate::plan::{Belief, Plan, PlanReport};
 use crate::planner::{planning_horizon, Planner};
 use crate::verify::verify_plan;
 use crate::world::World;
 
-/// The largest tolerance a search call may get (Δc itself must stay below 1).
+/// The largest per-step tolerance (obstacles × δ) a search call may get (a Δc must stay
+/// below 1).
 const MAX_SEARCH_RISK: f64 = 0.9;
 
 /// Settings of the episode risk search.
@@ -31,9 +32,10 @@ pub struct RiskSearch {
 }
 
 impl Default for RiskSearch {
-    /// 3 calls after the uniform one: s to within a factor top^(1/8), top = min(obstacles
-    /// × horizon, 0.9 / Δc). On the shipped maps 2, 3 and 5 calls gave the same execution
-    /// times (scans decide them), 5 at 1.5× the planning time of 3.
+    /// 3 calls after the uniform one: s to within a factor top^(1/8), top = min(obstacles ×
+    /// horizon, 0.9 × horizon / Δc). On the paper maps (point mass, Δc 0.05) 3 and 4 calls
+    /// gave the same execution times (scans decide them), 4 at about 1.25× the planning
+    /// time of 3.
     fn default() -> Self {
         Self { steps: 3 }
     }
@@ -97,17 +99,16 @@ impl RiskSearch {
         for _ in 0..self.steps {
             let mid = 0.5 * (lo + hi);
             let scale = mid.exp();
-            // Per-step semantics with tolerance obstacles × δ: every pair at δ = s × uniform.
-            let w = world
-                .with_risk_semantics(pairs * uniform_delta * scale, RiskSemantics::PerStep)
-                .map_err(|e| match e.kind {
-                    WorldErrorKind::Config(c) => PlannerError::Config(c),
-                    other => unreachable!("only Δc changed: {other}"),
-                })?;
             best.calls += 1;
-            // A call that fails (the solver rejecting a model) only loses this candidate:
-            // the uniform plan, or a better one already found, still stands.
-            let Ok(r) = call(&w) else {
+            // Per-step semantics with tolerance obstacles × δ: every pair at δ = s × uniform
+            // (below MAX_SEARCH_RISK, so the world is valid). A call that fails (the solver
+            // rejecting a model) only loses this candidate: the uniform plan, or a better
+            // one already found, still stands.
+            let r = world
+                .with_risk_semantics(pairs * uniform_delta * scale, RiskSemantics::PerStep)
+                .ok()
+                .and_then(|w| call(&w).ok());
+            let Some(r) = r else {
                 hi = mid;
                 continue;
             };

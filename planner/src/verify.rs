@@ -17,7 +17,7 @@ use serde::Serialize;
 use crate::config::RiskSemantics;
 use crate::geometry::{ConvexPolygon, Vec2};
 use crate::plan::{Plan, Step};
-use crate::plan_risk::plan_risk;
+use crate::plan_risk::{plan_risk, PlanRisk};
 use crate::risk::RiskAllocation;
 use crate::world::World;
 
@@ -117,8 +117,8 @@ pub struct Verification {
     pub min_margin: f64,
     /// The uniform κ = Φ⁻¹(1 − δ) of the world's Δc over the plan's obstacles and horizon.
     pub kappa: f64,
-    /// The plan's total risk under the planner's model (`plan_risk`).
-    pub risk: f64,
+    /// The plan's risk under the planner's model, step by step (`plan_risk`).
+    pub risk: PlanRisk,
 }
 
 impl Verification {
@@ -235,9 +235,12 @@ pub fn verify_plan(world: &World, plan: &Plan) -> Verification {
             }
         }
     }
-    let risk = plan_risk(world, plan).total;
-    if cfg.risk_semantics == RiskSemantics::Episode && risk > cfg.risk * (1.0 + 1e-12) {
-        violations.push(Violation::EpisodeRisk { risk, budget: cfg.risk });
+    let risk = plan_risk(world, plan);
+    if cfg.risk_semantics == RiskSemantics::Episode && risk.total > cfg.risk * (1.0 + 1e-12) {
+        violations.push(Violation::EpisodeRisk {
+            risk: risk.total,
+            budget: cfg.risk,
+        });
     }
     let l1_distance = (p - world.goal).l1();
     let sigma = model.sigma(t);

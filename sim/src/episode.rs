@@ -245,7 +245,8 @@ pub struct PlanLogEntry {
     /// Planner calls of the risk search behind this plan (1: no search).
     #[serde(default = "one")]
     pub search_calls: usize,
-    /// The plan was planned with the uniform split of this multiple of Δc (1: uniform).
+    /// The plan was planned with every (step, obstacle) pair at this multiple of the uniform
+    /// split's δ (1: the uniform split).
     #[serde(with = "serde_float", default = "one_f64")]
     pub risk_scale: f64,
 }
@@ -449,7 +450,8 @@ pub fn run_episode_until(
             break;
         }
         plant.observe_plan(&plan, world);
-        let step_risks = plan_risk(world, &plan).per_step;
+        // What each step spends: its risk under the plan's model, as verified.
+        let step_risks = check.risk.per_step;
         let mut t_blind = belief.time_since_scan;
         for (step, &step_risk) in plan.steps.iter().zip(&step_risks) {
             if stopped() {

@@ -497,10 +497,10 @@ pub struct BudgetArgs {
     #[arg(long, value_enum, default_value_t = RiskBudget::Carried)]
     pub risk_budget: RiskBudget,
     /// Under episode semantics, planner calls of the risk search after the uniform split:
-    /// each plan is re-planned with the uniform split of a larger Δc (a bisection) and the
-    /// fastest plan whose own total risk (union bound over its steps and obstacles) is
-    /// still within its budget is kept. 0 plans with the uniform split Δc / (obstacles ×
-    /// horizon) only.
+    /// each plan is re-planned with every (step, obstacle) pair at a larger risk δ (a
+    /// bisection) and the fastest plan whose own total risk (union bound over its steps
+    /// and obstacles) is still within its budget is kept. 0 plans with the uniform split
+    /// δ = Δc / (obstacles × horizon) only.
     #[arg(long, default_value_t = bliss_planner::RiskSearch::default().steps)]
     pub risk_search_steps: usize,
 }

@@ -36,6 +36,16 @@ pub struct Driven {
     pub interrupted: bool,
 }
 
+impl Driven {
+    /// The finished episodes of cell `cell`, in run order.
+    pub fn cell_runs(&self, cell: usize) -> Vec<RunOutcome> {
+        self.finished
+            .range((cell, 0)..(cell + 1, 0))
+            .map(|(_, o)| o.clone())
+            .collect()
+    }
+}
+
 /// Runs the episodes of `header.shard` that are not finished yet. `on_finished` sees every
 /// new episode as it finishes (from a worker thread).
 pub fn drive(

@@ -135,15 +135,7 @@ pub fn sweep_command(a: SweepArgs) -> Result<()> {
             );
         }
     })?;
-    let runs: Vec<Vec<RunOutcome>> = (0..cells.len())
-        .map(|c| {
-            driven
-                .finished
-                .range((c, 0)..(c + 1, 0))
-                .map(|(_, o)| o.clone())
-                .collect()
-        })
-        .collect();
+    let runs: Vec<Vec<RunOutcome>> = (0..cells.len()).map(|c| driven.cell_runs(c)).collect();
     let rows = sweep_summaries(&cells, &runs);
     print!("{}", eval_table(&rows));
     if header.shard != Shard::WHOLE {
@@ -395,15 +387,7 @@ fn tune_grid(a: &TuneArgs, worlds: &[World], robot: Arc<Robot>, spec: &TuneSpec)
                 .map_or(String::new(), |p| p.display().to_string())
         );
     } else if !driven.interrupted {
-        let runs: Vec<Vec<RunOutcome>> = (0..cells.len())
-            .map(|c| {
-                driven
-                    .finished
-                    .range((c, 0)..(c + 1, 0))
-                    .map(|(_, o)| o.clone())
-                    .collect()
-            })
-            .collect();
+        let runs: Vec<Vec<RunOutcome>> = (0..cells.len()).map(|c| driven.cell_runs(c)).collect();
         print_tune(&tune_from_grid(&header, &runs)?, a.json.as_deref())?;
     }
     if driven.interrupted {

@@ -41,6 +41,7 @@ pub use plan::{Belief, Plan, PlanReport, PlanStatus, SolveStats, Step};
 pub use plan_risk::{plan_risk, PlanRisk};
 pub use planner::{planning_horizon, Planner};
 pub use pomdp::PomdpPlanner;
+pub use refine::{refine_plan, RefineSettings, RefineStatus, Refinement};
 pub use risk_search::{RiskSearch, SearchedPlan};
 pub use two_stage::TwoStagePlanner;
 pub use verify::{verify_plan, Verification, Violation};

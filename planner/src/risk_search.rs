@@ -17,6 +17,7 @@ use crate::config::RiskSemantics;
 use crate::error::PlannerError;
 use crate::plan::{Belief, Plan, PlanReport};
 use crate::planner::{planning_horizon, Planner};
+use crate::risk::RiskAllocation;
 use crate::verify::verify_plan;
 use crate::world::World;
 
@@ -51,6 +52,17 @@ pub struct SearchedPlan {
     /// s of the chosen plan: it was planned with every pair at s × the uniform split's δ
     /// (1: the uniform split).
     pub scale: f64,
+    /// κ of the chosen call's chance constraints (what the plan keeps from every edge it
+    /// keeps clear of, in σ): that call's world's, over the plan's horizon (NaN without a
+    /// plan).
+    pub kappa: f64,
+}
+
+/// κ of the chance constraints `world` holds `report`'s plan to (NaN without a plan).
+fn kappa_of(world: &World, report: &PlanReport) -> f64 {
+    report.plan.as_ref().map_or(f64::NAN, |p| {
+        RiskAllocation::new(&world.planner, world.inflated_polygons().len(), p.horizon).kappa
+    })
 }
 
 impl RiskSearch {
@@ -73,6 +85,7 @@ impl RiskSearch {
         let obstacles = world.obstacles.len();
         let at_goal = uniform.plan.as_ref().is_some_and(|p| p.steps.is_empty());
         let mut best = SearchedPlan {
+            kappa: kappa_of(world, &uniform),
             report: uniform,
             calls: 1,
             scale: 1.0,
@@ -107,8 +120,8 @@ impl RiskSearch {
             let r = world
                 .with_risk_semantics(pairs * uniform_delta * scale, RiskSemantics::PerStep)
                 .ok()
-                .and_then(|w| call(&w).ok());
-            let Some(r) = r else {
+                .and_then(|w| call(&w).ok().map(|r| (kappa_of(&w, &r), r)));
+            let Some((kappa, r)) = r else {
                 hi = mid;
                 continue;
             };
@@ -119,6 +132,7 @@ impl RiskSearch {
                 if time_of(&r) < time_of(&best.report) - 1e-9 {
                     best.report = r;
                     best.scale = scale;
+                    best.kappa = kappa;
                 }
             } else {
                 hi = mid;
@@ -177,6 +191,18 @@ mod tests {
             "risk: uniform {ru}, searched {rs}"
         );
         assert!(verify_plan(&w, &s).is_valid());
+        // κ is the chosen call's: the searched plan keeps it, and it is below the uniform's,
+        // which the searched plan does not keep.
+        use crate::refine::smallest_margin;
+        assert!(
+            searched.kappa < uniform.kappa,
+            "{} vs {}",
+            searched.kappa,
+            uniform.kappa
+        );
+        assert!(smallest_margin(&w, &s, searched.kappa) >= -1e-6);
+        assert!(smallest_margin(&w, &s, uniform.kappa) < 0.0);
+        assert!(smallest_margin(&w, &u, uniform.kappa) >= -1e-6);
         // The uniform split would have rejected it: some step takes more than
         // δ = Δc / (obstacles × horizon), which per-step semantics checks with Δc / horizon.
         let mut uniform_rule = w.clone();

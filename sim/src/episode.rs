@@ -3,8 +3,8 @@
 
 use bliss_planner::recovery::recovery_plan;
 use bliss_planner::{
-    plan_risk, verify_plan, Belief, Plan, PlanReport, PlanStatus, Planner, RiskSearch, RiskSemantics, SolveStats, Step,
-    Vec2, World,
+    plan_risk, verify_plan, Belief, Plan, PlanReport, PlanStatus, Planner, RefineSettings, RiskSearch, RiskSemantics,
+    SolveStats, Step, Vec2, World,
 };
 use std::borrow::Cow;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 use bliss_planner::serde_float;
 
 use crate::plant::{Collision, PhysicsStats, Plant, PlantError};
+use crate::refinement::{refine_for, settings_for, RefineLog, RefineMode};
 
 /// Episode limits.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -39,6 +40,21 @@ pub struct EpisodeSettings {
     /// instead of splitting it evenly. 0: the uniform split only. Default 3.
     #[serde(default = "default_risk_search_steps")]
     pub risk_search_steps: usize,
+    /// Refine every plan before it is sent (`bliss_planner::refine_plan`: exact speed,
+    /// the plant's turning radius, the most clearance). Default auto: on for the full body,
+    /// off for the point mass.
+    #[serde(default)]
+    pub refine: RefineMode,
+    /// The refinement's turning radius, m, instead of the plant's. Default None.
+    #[serde(default)]
+    pub turning_radius: Option<f64>,
+    /// Moves the refinement may add to a plan to round a corner. Default 4.
+    #[serde(default = "default_max_added_moves")]
+    pub max_added_moves: usize,
+}
+
+fn default_max_added_moves() -> usize {
+    RefineSettings::default().max_added_moves
 }
 
 fn default_risk_search_steps() -> usize {
@@ -97,6 +113,9 @@ impl Default for EpisodeSettings {
             collision_distance: 0.0,
             risk_budget: RiskBudget::Carried,
             risk_search_steps: default_risk_search_steps(),
+            refine: RefineMode::Auto,
+            turning_radius: None,
+            max_added_moves: default_max_added_moves(),
         }
     }
 }
@@ -193,6 +212,11 @@ pub struct RunOutcome {
     /// moves, m (∞ without obstacles).
     #[serde(with = "serde_float")]
     pub min_clearance: f64,
+    /// Largest distance between the estimate and the planned path over the executed
+    /// moves (the tracking controller's cross-track error), m: 0 for the point mass; NaN
+    /// in records older than it.
+    #[serde(with = "serde_float", default = "not_recorded")]
+    pub max_tracking_error: f64,
     /// The union bound on the episode's collision probability under the planner's model:
     /// the sum over the executed planned steps of their risk under their plan's model
     /// (`bliss_planner::plan_risk`; recovery moves are not charged). Under `episode`
@@ -249,6 +273,10 @@ pub struct PlanLogEntry {
     /// split's δ (1: the uniform split).
     #[serde(with = "serde_float", default = "one_f64")]
     pub risk_scale: f64,
+    /// What the refinement did to the plan (None: not refined). The entry's moves, scans,
+    /// objective and risk are those of the plan sent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub refine: Option<RefineLog>,
 }
 
 fn one() -> usize {
@@ -272,6 +300,7 @@ impl PlanLogEntry {
             risk: report.plan.as_ref().map_or(f64::NAN, |p| plan_risk(world, p).total),
             search_calls: calls,
             risk_scale: scale,
+            refine: None,
         }
     }
 }
@@ -317,6 +346,7 @@ pub fn run_episode_until(
         final_goal_error: f64::NAN,
         min_plan_margin: f64::INFINITY,
         min_clearance: f64::INFINITY,
+        max_tracking_error: 0.0,
         risk_spent: 0.0,
         physics: None,
         plan_log: Vec::new(),
@@ -326,6 +356,12 @@ pub fn run_episode_until(
         out.end = plant_failed(e);
         return out;
     }
+    let refine = settings_for(
+        settings.refine,
+        settings.turning_radius,
+        settings.max_added_moves,
+        plant,
+    );
     let mut belief = Belief::scanned_at(plant.estimate());
     let mut time = 0.0;
     let record = |out: &mut RunOutcome, plant: &dyn Plant, time: f64, sigma: f64, scan: bool| {
@@ -370,7 +406,8 @@ pub fn run_episode_until(
                 break;
             }
         };
-        let (mut report, search_calls, risk_scale) = (searched.report, searched.calls, searched.scale);
+        let (mut report, search_calls, risk_scale, kappa) =
+            (searched.report, searched.calls, searched.scale, searched.kappa);
         // A call answered from a batch's plan cache took its original wall time for the
         // robot: CT counts that, not the copy's (zero for a call computed here).
         out.compute_time += (report.stats.wall_time - t0.elapsed().as_secs_f64()).max(0.0);
@@ -395,8 +432,19 @@ pub fn run_episode_until(
                 report.plan = Some(p);
             }
         }
-        out.plan_log
-            .push(PlanLogEntry::of(&report, world, search_calls, risk_scale));
+        // The planner's plan, refined for the body (a recovery move is not).
+        let mut refined = None;
+        if let (Some(r), Some(plan)) = (&refine, report.plan.as_mut().filter(|_| report.status.has_plan())) {
+            if report.status != PlanStatus::Recovery && plan.moves() > 0 {
+                let (sent, log) = refine_for(world, plan, kappa, plant, r);
+                *plan = sent;
+                refined = Some(log);
+            }
+        }
+        out.plan_log.push(PlanLogEntry {
+            refine: refined,
+            ..PlanLogEntry::of(&report, world, search_calls, risk_scale)
+        });
         if report.status == PlanStatus::Recovery {
             let Some(Step::Move { to, .. }) = report.plan.as_ref().map(|p| p.steps[0]) else {
                 unreachable!("a recovery plan is one move");
@@ -413,6 +461,7 @@ pub fn run_episode_until(
             time += cfg.step_time;
             out.moves += 1;
             out.execution_time += cfg.step_time;
+            out.max_tracking_error = out.max_tracking_error.max(r.tracking_error);
             belief = Belief {
                 position: to,
                 time_since_scan: belief.time_since_scan + cfg.step_time,
@@ -471,6 +520,7 @@ pub fn run_episode_until(
                     t_blind += cfg.step_time;
                     out.risk_spent += step_risk;
                     out.moves += 1;
+                    out.max_tracking_error = out.max_tracking_error.max(r.tracking_error);
                     out.execution_time += cfg.step_time;
                     record(&mut out, plant, time, cfg.uncertainty.sigma(t_blind), false);
                     if take_contacts(&mut out, r.collisions, r.min_clearance, settings) {
@@ -515,7 +565,7 @@ pub fn run_episode_until(
 mod tests {
     use super::*;
     use crate::plant::{Collision, MoveResult, ScanResult};
-    use bliss_planner::{Plan, PlanReport, PlannerError};
+    use bliss_planner::{Plan, PlanReport, PlannerError, RefineStatus};
 
     /// Goes straight to the goal set, scans there (the final scan), then is done.
     struct FinalScan;
@@ -875,5 +925,102 @@ mod tests {
         assert!(!r.success && r.min_clearance == 0.0);
         let stop = run_episode(&w, &FinalScan, &mut plant, 1, &EpisodeSettings::default());
         assert_eq!(stop.end, EpisodeEnd::Collided);
+    }
+
+    /// Moves exactly as told like [`Exact`], with a body that turns no tighter than
+    /// `radius` and lies along `heading` at the start; records where it was sent.
+    struct Bendy {
+        at: Vec2,
+        radius: f64,
+        heading: f64,
+        sent: Vec<Vec2>,
+    }
+
+    impl Plant for Bendy {
+        fn name(&self) -> &'static str {
+            "bendy"
+        }
+        fn reset(&mut self, world: &World, _seed: u64) -> Result<(), PlantError> {
+            self.at = world.start;
+            self.sent.clear();
+            Ok(())
+        }
+        fn set_collision_distance(&mut self, _distance: f64) {}
+        fn execute_move(&mut self, to: Vec2, _duration: f64) -> Result<MoveResult, PlantError> {
+            self.at = to;
+            self.sent.push(to);
+            Ok(MoveResult::default())
+        }
+        fn execute_scan(&mut self, _duration: f64) -> Result<ScanResult, PlantError> {
+            Ok(ScanResult {
+                measured: self.at,
+                collisions: Vec::new(),
+                min_clearance: f64::INFINITY,
+            })
+        }
+        fn estimate(&self) -> Vec2 {
+            self.at
+        }
+        fn truth(&self) -> Vec2 {
+            self.at
+        }
+        fn heading(&self) -> Option<f64> {
+            Some(self.heading)
+        }
+        fn turning_radius(&self) -> Option<f64> {
+            Some(self.radius)
+        }
+    }
+
+    #[test]
+    fn plans_are_refined_to_the_turning_radius_of_a_plant_that_has_one() {
+        let w = World::from_toml_str(
+            "name='t'\nstart=[0.0,0.0]\ngoal=[10.0,10.0]\nbounds={min=[-1.0,-1.0],max=[11.0,11.0]}\n\
+             [[obstacles]]\nname='block'\nvertices=[[3.5,3.5],[6.5,3.5],[6.5,6.5],[3.5,6.5]]\n",
+            "t",
+        )
+        .unwrap();
+        let step = w.planner.step_length();
+        let (radius, heading) = (1.2 * step, -2.0);
+        let mut bendy = Bendy {
+            at: Vec2::ZERO,
+            radius,
+            heading,
+            sent: Vec::new(),
+        };
+        let milp = bliss_planner::MilpPlanner;
+        let refined = run_episode(&w, &milp, &mut bendy, 1, &EpisodeSettings::default());
+        assert_eq!(refined.end, EpisodeEnd::Reached, "{refined:?}");
+        let log = refined.plan_log[0].refine.as_ref().expect("the first plan was refined");
+        assert_eq!((log.status, log.turning_radius), (RefineStatus::Refined, Some(radius)));
+        assert!(log.added_moves > 0, "turning round from the heading takes extra moves");
+        // What the body was sent bends within the limit, from its heading on.
+        let mut path = vec![w.start - Vec2::new(heading.cos(), heading.sin()) * step, w.start];
+        path.extend(bendy.sent.iter().copied());
+        path.dedup();
+        let limit = step * step / radius;
+        let bend = path
+            .windows(3)
+            .map(|p| (p[2] - p[1] * 2.0 + p[0]).norm())
+            .fold(0.0, f64::max);
+        assert!(bend <= limit * (1.0 + 1e-6), "a bend of {bend} m against {limit} m");
+        let sent_refined = bendy.sent.clone();
+        // Off, or a plant without a turning radius under auto: the planner's plans as they are.
+        let off = EpisodeSettings {
+            refine: RefineMode::Off,
+            ..Default::default()
+        };
+        let planned = run_episode(&w, &milp, &mut bendy, 1, &off);
+        assert!(planned.plan_log.iter().all(|e| e.refine.is_none()));
+        assert_ne!(bendy.sent, sent_refined);
+        let mut exact = Exact(Vec2::ZERO);
+        let point = run_episode(&w, &milp, &mut exact, 1, &EpisodeSettings::default());
+        assert!(point.plan_log.iter().all(|e| e.refine.is_none()));
+        assert_eq!(point.execution_time, planned.execution_time);
+        assert_eq!(
+            refined.execution_time,
+            planned.execution_time + log.added_moves as f64 * w.planner.step_time,
+            "only the added moves cost time"
+        );
     }
 }

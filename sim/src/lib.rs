@@ -17,6 +17,7 @@ pub mod plant;
 pub mod plots;
 pub mod point_mass;
 pub mod recording;
+pub mod refinement;
 pub mod report;
 pub mod results;
 pub mod robot;
@@ -31,4 +32,5 @@ pub use episode::{run_episode, run_episode_until, EpisodeEnd, EpisodeSettings, R
 pub use full_body::FullBodyPlant;
 pub use plant::{Collision, MoveResult, PhysicsStats, Plant, PlantError, ScanResult};
 pub use point_mass::{PointMassError, PointMassParams, PointMassPlant};
+pub use refinement::{RefineLog, RefineMode};
 pub use summary::{MeanSd, Summary};

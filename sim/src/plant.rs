@@ -25,6 +25,10 @@ pub struct MoveResult {
     /// Smallest distance between the robot's body and any obstacle during the move, m
     /// (∞ without obstacles; ≤ 0 in contact).
     pub min_clearance: f64,
+    /// Largest distance between the estimated position and the planned path during the
+    /// move (the controller's cross-track error, estimated frame), m; 0 for a plant that
+    /// moves the estimate along the plan exactly.
+    pub tracking_error: f64,
 }
 
 impl Default for MoveResult {
@@ -32,6 +36,7 @@ impl Default for MoveResult {
         Self {
             collisions: Vec::new(),
             min_clearance: f64::INFINITY,
+            tracking_error: 0.0,
         }
     }
 }
@@ -103,6 +108,16 @@ pub trait Plant {
     fn estimate(&self) -> Vec2;
     /// Current true position.
     fn truth(&self) -> Vec2;
+    /// The estimated heading, rad from +x (None for a plant without one, such as a point).
+    /// A refined plan's first step turns from it.
+    fn heading(&self) -> Option<f64> {
+        None
+    }
+    /// The smallest turning radius the robot's body can follow, m (None: any path, as a
+    /// point's). Plans are refined to it by default.
+    fn turning_radius(&self) -> Option<f64> {
+        None
+    }
     /// Physics speed so far this episode (None for plants without physics).
     fn physics_stats(&self) -> Option<PhysicsStats> {
         None

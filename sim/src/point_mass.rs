@@ -175,9 +175,11 @@ impl Plant for PointMassPlant {
             })
             .collect();
         let min_clearance = distances.into_iter().fold(f64::INFINITY, f64::min);
+        // The estimate moves along the plan exactly: no tracking error.
         Ok(MoveResult {
             collisions,
             min_clearance,
+            ..Default::default()
         })
     }
 

@@ -52,7 +52,7 @@ pub fn eval_table(rows: &[Summary]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<12} {:<10} {:<10} {:<8} {:>5} {:>4} {:>20} {:>6} {:>4} {:>18} {:>16} {:>12} {:>12} {:>4}",
+        "{:<12} {:<10} {:<10} {:<8} {:>5} {:>4} {:>20} {:>6} {:>4} {:>18} {:>16} {:>12} {:>12} {:>4} {:>6} {:>12} {:>12} {:>5}",
         "world",
         "planner",
         "plant",
@@ -66,12 +66,16 @@ pub fn eval_table(rows: &[Summary]) -> String {
         "CT [s]",
         "scans",
         "drift [m]",
-        "rec"
+        "rec",
+        "refine",
+        "clear [m]",
+        "track [m]",
+        "untrk"
     );
     for r in rows {
         let _ = writeln!(
             s,
-            "{:<12} {:<10} {:<10} {:<8} {:>5} {:>4} {:>20} {:>6.1} {:>4} {:>18.2} {:>16.3} {:>12.2} {:>12.2} {:>4}",
+            "{:<12} {:<10} {:<10} {:<8} {:>5} {:>4} {:>20} {:>6.1} {:>4} {:>18.2} {:>16.3} {:>12.2} {:>12.2} {:>4} {:>6} {:>12.3} {:>12.3} {:>5}",
             r.world,
             r.planner,
             r.plant,
@@ -85,7 +89,11 @@ pub fn eval_table(rows: &[Summary]) -> String {
             r.compute_time,
             r.scans,
             r.max_drift,
-            r.recovered_runs
+            r.recovered_runs,
+            r.refine,
+            r.min_clearance,
+            r.tracking_error,
+            r.untrackable_plans
         );
     }
     s
@@ -94,12 +102,12 @@ pub fn eval_table(rows: &[Summary]) -> String {
 /// CSV of the summaries (one line per row, a header first).
 pub fn summaries_csv(rows: &[Summary]) -> String {
     let mut s = String::from(
-        "world,planner,plant,risk_semantics,risk,runs,success_rate,collided_runs,collision_rate,collision_lo95,collision_hi95,failed_runs,et_mean,et_sd,ct_mean,ct_sd,scans_mean,drift_mean,recovered_runs\n",
+        "world,planner,plant,risk_semantics,risk,runs,success_rate,collided_runs,collision_rate,collision_lo95,collision_hi95,failed_runs,et_mean,et_sd,ct_mean,ct_sd,scans_mean,drift_mean,recovered_runs,refine,clearance_mean,clearance_sd,tracking_error_mean,tracking_error_sd,untrackable_plans\n",
     );
     for r in rows {
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.world,
             r.planner,
             r.plant,
@@ -118,7 +126,13 @@ pub fn summaries_csv(rows: &[Summary]) -> String {
             r.compute_time.sd,
             r.scans.mean,
             r.max_drift.mean,
-            r.recovered_runs
+            r.recovered_runs,
+            r.refine,
+            r.min_clearance.mean,
+            r.min_clearance.sd,
+            r.tracking_error.mean,
+            r.tracking_error.sd,
+            r.untrackable_plans
         );
     }
     s
@@ -134,7 +148,7 @@ pub fn runs_csv(world: &str, planner: &str, plant: &str, runs: &[RunOutcome]) ->
             .unwrap_or_default();
         let _ = writeln!(
             s,
-            "{world},{planner},{plant},{},{end},{},{},{},{},{},{},{},{},{}",
+            "{world},{planner},{plant},{},{end},{},{},{},{},{},{},{},{},{},{},{}",
             r.seed,
             r.success,
             r.collisions.len(),
@@ -144,7 +158,9 @@ pub fn runs_csv(world: &str, planner: &str, plant: &str, runs: &[RunOutcome]) ->
             r.plans,
             r.max_drift,
             r.final_goal_error,
-            r.recoveries
+            r.recoveries,
+            r.min_clearance,
+            r.max_tracking_error
         );
     }
     s
@@ -152,7 +168,7 @@ pub fn runs_csv(world: &str, planner: &str, plant: &str, runs: &[RunOutcome]) ->
 
 /// Header of [`runs_csv`].
 pub const RUNS_CSV_HEADER: &str =
-    "world,planner,plant,seed,end,success,collisions,execution_time,compute_time,scans,plans,max_drift,final_goal_error,recoveries\n";
+    "world,planner,plant,seed,end,success,collisions,execution_time,compute_time,scans,plans,max_drift,final_goal_error,recoveries,min_clearance,max_tracking_error\n";
 
 /// Upper edges of the clearance bins of [`clearance_histogram`], m (the last bin is open).
 pub const CLEARANCE_BINS: [f64; 5] = [0.0, 0.01, 0.02, 0.05, 0.1];

@@ -1,6 +1,6 @@
 //! Statistics over a batch: the paper's Table II columns (SR, ET, CT) and more.
 
-use bliss_planner::PlannerConfig;
+use bliss_planner::{PlannerConfig, RefineStatus};
 use serde::{Deserialize, Serialize};
 
 use crate::episode::{EpisodeEnd, RunOutcome};
@@ -34,6 +34,13 @@ impl MeanSd {
             0.0
         };
         Self { mean, sd, n }
+    }
+}
+
+impl Default for MeanSd {
+    /// No values.
+    fn default() -> Self {
+        Self::of([])
     }
 }
 
@@ -80,6 +87,20 @@ pub struct Summary {
     /// Runs that needed at least one recovery move (no plan met Δc from a belief).
     #[serde(default)]
     pub recovered_runs: usize,
+    /// Smallest true robot–obstacle distance per run (all runs that measured one), m.
+    #[serde(default)]
+    pub min_clearance: MeanSd,
+    /// Largest tracking error (estimate to planned path) per run (all runs that measured
+    /// one), m.
+    #[serde(default)]
+    pub tracking_error: MeanSd,
+    /// Whether plans were refined before they were sent (`on`: some plan log says so).
+    #[serde(default)]
+    pub refine: String,
+    /// Plans sent as the planner made them because no refinement within the turning limit
+    /// was found (over all runs).
+    #[serde(default)]
+    pub untrackable_plans: usize,
 }
 
 impl Summary {
@@ -91,6 +112,7 @@ impl Summary {
             .filter(|r| !matches!(r.end, EpisodeEnd::Reached | EpisodeEnd::Collided))
             .count();
         let collided = runs.iter().filter(|r| !r.collisions.is_empty()).count();
+        let refinements = || runs.iter().flat_map(|r| &r.plan_log).filter_map(|e| e.refine.as_ref());
         // Runs that say something about collisions: ran to an end, or collided on the way.
         let judged = runs
             .iter()
@@ -116,6 +138,10 @@ impl Summary {
             scans: MeanSd::of(ok.iter().map(|r| r.scans as f64)),
             max_drift: MeanSd::of(runs.iter().filter(|r| r.max_drift.is_finite()).map(|r| r.max_drift)),
             recovered_runs: runs.iter().filter(|r| r.recoveries > 0).count(),
+            min_clearance: MeanSd::of(runs.iter().map(|r| r.min_clearance).filter(|c| c.is_finite())),
+            tracking_error: MeanSd::of(runs.iter().map(|r| r.max_tracking_error).filter(|e| e.is_finite())),
+            refine: if refinements().next().is_some() { "on" } else { "off" }.into(),
+            untrackable_plans: refinements().filter(|r| r.status == RefineStatus::Untrackable).count(),
         }
     }
 }

@@ -79,8 +79,11 @@ pub struct Refinement {
     pub status: RefineStatus,
     /// Smallest chance-constraint margin nᵢ·p − bᵢ − κσ of the input plan, m.
     pub margin_before: f64,
-    /// The same of the plan sent, m.
+    /// The same of the plan sent, m. The first Move's margin includes the start, which
+    /// the refinement cannot move: `slack` is the margin over the points it can.
     pub margin_after: f64,
+    /// The SOCP's t: the smallest margin over every Move's end (NaN when not refined), m.
+    pub slack: f64,
     /// Moves added to round corners.
     pub added_moves: usize,
     /// SOCP solves made.
@@ -176,13 +179,20 @@ fn with_ends(world: &World, plan: &Plan, steps: &[Step], ends: &[Vec2]) -> Vec<S
 
 /// Refines `plan` in `world` at safety factor `kappa` (the plan's own), for a robot whose
 /// heading at the plan's start is `heading` (rad from +x; None: unknown or free).
-pub fn refine_plan(world: &World, plan: &Plan, kappa: f64, heading: Option<f64>, settings: &RefineSettings) -> Refinement {
+pub fn refine_plan(
+    world: &World,
+    plan: &Plan,
+    kappa: f64,
+    heading: Option<f64>,
+    settings: &RefineSettings,
+) -> Refinement {
     let margin_before = smallest_margin(world, plan, kappa);
     let kept = |status, solves, added_moves, detail| Refinement {
         plan: plan.clone(),
         status,
         margin_before,
         margin_after: margin_before,
+        slack: f64::NAN,
         added_moves,
         solves,
         detail,
@@ -200,7 +210,7 @@ pub fn refine_plan(world: &World, plan: &Plan, kappa: f64, heading: Option<f64>,
             heading: heading.filter(|_| settings.turning_radius.is_some()),
         };
         match socp::solve(&problem) {
-            Solved::Path { ends, .. } => {
+            Solved::Path { ends, slack } => {
                 let refined = Plan {
                     start: plan.start,
                     steps: with_ends(world, plan, &steps, &ends),
@@ -209,7 +219,12 @@ pub fn refine_plan(world: &World, plan: &Plan, kappa: f64, heading: Option<f64>,
                 };
                 let check = verify_plan(world, &refined);
                 if !check.is_valid() {
-                    let why = check.violations.iter().map(|v| v.to_string()).collect::<Vec<_>>().join("; ");
+                    let why = check
+                        .violations
+                        .iter()
+                        .map(|v| v.to_string())
+                        .collect::<Vec<_>>()
+                        .join("; ");
                     return kept(RefineStatus::Rejected, solves, 0, Some(why));
                 }
                 return Refinement {
@@ -217,6 +232,7 @@ pub fn refine_plan(world: &World, plan: &Plan, kappa: f64, heading: Option<f64>,
                     plan: refined,
                     status: RefineStatus::Refined,
                     margin_before,
+                    slack,
                     added_moves: added,
                     solves,
                     detail: None,

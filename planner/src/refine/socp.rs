@@ -7,7 +7,8 @@
 //! - **chance constraints** nₑ·p − bₑ ≥ κσ + t at both ends of every Move, for its kept
 //!   edge e of every obstacle (the edge that clears the input segment best), with the
 //!   plan's κ and the σ of its schedule (which the scans fix). Both ends on one edge, with
-//!   σ linear in between, keep the whole segment κσ clear (no corner cutting);
+//!   σ linear in between, keep the whole segment κσ clear (no corner cutting). The start
+//!   is fixed, so its rows are left out (the input plan meets them);
 //! - **turning** ‖pⱼ₊₁ − 2pⱼ + pⱼ₋₁‖ ≤ L²/R_min over consecutive path points (the start,
 //!   the point one step behind it along the robot's heading when that is known, and every
 //!   Move's end; scans in between included: the body cannot turn on the spot). For
@@ -172,7 +173,12 @@ pub fn solve(problem: &Problem) -> Solved {
                 .iter()
                 .max_by(|e, f| clears(e).total_cmp(&clears(f)))
                 .expect("polygons have edges");
+            // The start is fixed: its row is a constant that no choice of the ends changes,
+            // and it would cap t.
             for (point, sigma) in [(points[from], sa), (points[to], sb)] {
+                if matches!(point, Point::Fixed(_)) {
+                    continue;
+                }
                 let (terms, constant) = point.dot(edge.normal);
                 let mut a: Vec<(usize, f64)> = terms.iter().map(|&(c, v)| (c, -v)).collect();
                 a.push((slack, 1.0));

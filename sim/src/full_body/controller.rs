@@ -53,6 +53,18 @@ pub struct TrackingController {
     beyond_target: f64,
 }
 
+/// Distance from `p` to the segment `a`–`b`, m.
+fn distance_to_segment(p: Vec2, a: Vec2, b: Vec2) -> f64 {
+    let ab = b - a;
+    let len2 = ab.dot(ab);
+    let t = if len2 > 1e-18 {
+        ((p - a).dot(ab) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p - (a + ab * t)).norm()
+}
+
 fn wrap(a: f64) -> f64 {
     let t = std::f64::consts::TAU;
     (a + std::f64::consts::PI).rem_euclid(t) - std::f64::consts::PI
@@ -139,6 +151,20 @@ impl TrackingController {
             return None;
         }
         self.path.get(self.target).copied()
+    }
+
+    /// Distance from `p` to the known path near the current waypoint (the legs into the
+    /// previous waypoint, into the current one and out of it), m: the cross-track error.
+    /// 0 without a waypoint.
+    pub fn cross_track(&self, p: Vec2) -> f64 {
+        if self.target == 0 || self.target >= self.path.len() {
+            return 0.0;
+        }
+        let first = self.target.saturating_sub(2).max(1);
+        let last = (self.target + 1).min(self.path.len() - 1);
+        (first..=last)
+            .map(|i| distance_to_segment(p, self.path[i - 1], self.path[i]))
+            .fold(f64::INFINITY, f64::min)
     }
 
     /// The carrot: `lookahead` along the path from the projection of `p` on the current leg.
@@ -371,5 +397,28 @@ mod tests {
         assert!(carrot.y > 0.0 && (carrot.x - 1.0).abs() < 1e-9, "{carrot:?}");
         c.set_target(pts[1], pts[2]);
         assert_eq!(c.target, 2);
+    }
+
+    #[test]
+    fn cross_track_error_is_the_distance_to_the_legs_around_the_waypoint() {
+        let mut c = ctrl();
+        assert_eq!(c.cross_track(Vec2::new(5.0, 5.0)), 0.0, "no path, no error");
+        let pts = vec![
+            Vec2::new(0.0, 0.0),
+            Vec2::new(1.0, 0.0),
+            Vec2::new(1.0, 1.0),
+            Vec2::new(5.0, 1.0),
+        ];
+        c.set_path(pts.clone());
+        c.set_target(pts[0], pts[1]);
+        assert!((c.cross_track(Vec2::new(0.5, 0.1)) - 0.1).abs() < 1e-12);
+        // Cutting the corner: nearer the next leg than the current one.
+        assert!((c.cross_track(Vec2::new(0.95, 0.3)) - 0.05).abs() < 1e-12);
+        // Beyond the start of the path, the distance to its first point.
+        assert!((c.cross_track(Vec2::new(-0.3, -0.4)) - 0.5).abs() < 1e-12);
+        // The legs far ahead do not count.
+        assert!(c.cross_track(Vec2::new(4.0, 1.0)) > 2.9);
+        c.set_target(pts[2], pts[3]);
+        assert!(c.cross_track(Vec2::new(4.0, 1.0)) < 1e-12);
     }
 }

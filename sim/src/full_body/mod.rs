@@ -137,6 +137,19 @@ fn yaw_of(rot: Rotation) -> f64 {
     (x.y as f64).atan2(x.x as f64)
 }
 
+/// The smallest turning radius of `robot` with junctions `spacing` apart, m (None
+/// without a junction that can yaw).
+pub fn turning_radius(robot: &Robot, spacing: f64) -> Option<f64> {
+    robot
+        .model
+        .junctions
+        .iter()
+        .filter_map(|j| j.yaw.map(|a| a.limits[0].abs().min(a.limits[1].abs()) as f64))
+        .filter(|&limit| limit > 0.0)
+        .reduce(f64::min)
+        .map(|limit| spacing / limit)
+}
+
 impl FullBodyPlant {
     pub fn new(robot: Arc<Robot>) -> Self {
         let link_names = robot.model.bodies.iter().map(|b| b.name.clone()).collect();
@@ -513,18 +526,22 @@ impl Plant for FullBodyPlant {
             ep.controller.set_target(from, to);
         }
         let mut collisions = std::mem::take(&mut self.episode.as_mut().unwrap().pending);
+        let mut tracking_error = 0.0f64;
         for k in 0..n {
             let ep = self.episode.as_mut().unwrap();
             let time_left = (n - k) as f64 * dt;
             let (p, h, d) = (ep.odometry.position, ep.odometry.heading, ep.odometry.distance);
             ep.command = ep.controller.command(p, h, time_left, d);
             collisions.extend(self.step()?);
+            let ep = self.episode.as_mut().unwrap();
+            tracking_error = tracking_error.max(ep.controller.cross_track(ep.odometry.position));
         }
         let ep = self.episode.as_mut().unwrap();
         ep.monitor.measure_clearance(&ep.scene);
         Ok(MoveResult {
             collisions,
             min_clearance: ep.monitor.take_clearance(),
+            tracking_error,
         })
     }
 
@@ -575,6 +592,17 @@ impl Plant for FullBodyPlant {
 
     fn estimate(&self) -> Vec2 {
         self.ep().odometry.position
+    }
+
+    fn heading(&self) -> Option<f64> {
+        self.episode.as_ref().map(|ep| ep.odometry.heading)
+    }
+
+    /// The controller bends the head junction by curvature × junction spacing, within the
+    /// yaw limit, and the body follows: the tightest curve is spacing / the smallest yaw
+    /// limit of the junctions that can yaw.
+    fn turning_radius(&self) -> Option<f64> {
+        turning_radius(&self.robot, self.spacing)
     }
 
     fn truth(&self) -> Vec2 {

@@ -10,6 +10,14 @@ pub(crate) fn eels() -> Arc<Robot> {
     Arc::new(Robot::load(p).unwrap())
 }
 
+#[test]
+fn the_turning_radius_is_the_junction_spacing_over_the_yaw_limit() {
+    // eels.urdf: junctions 0.44 m apart at full scale (0.22 m at half), yaw within ±0.6 rad.
+    let plant = FullBodyPlant::new(eels());
+    let r = plant.turning_radius().expect("the snake's junctions yaw");
+    assert!((r - 0.22 / 0.6).abs() < 1e-6, "{r}");
+}
+
 fn world_with(start: [f64; 2], goal: [f64; 2], obstacles: &str) -> World {
     let text = format!(
         "name = \"test\"\nstart = {start:?}\ngoal = {goal:?}\nbounds = {{ min = [-20.0, -20.0], max = [20.0, 20.0] }}\n{obstacles}"

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use bliss_planner::{MilpAlgorithm, RiskSemantics};
-use bliss_sim::{PointMassError, RiskBudget};
+use bliss_sim::{PointMassError, RefineMode, RiskBudget};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 #[derive(Debug, Parser)]
@@ -83,7 +83,7 @@ pub struct GateArgs {
 #[derive(Debug, Args)]
 pub struct SweepArgs {
     #[command(flatten)]
-    pub budget: BudgetArgs,
+    pub episode: EpisodeArgs,
     /// World files.
     #[arg(value_name = "WORLD", required_unless_present = "from_json")]
     pub worlds: Vec<PathBuf>,
@@ -176,7 +176,7 @@ pub struct CalibrateArgs {
 #[derive(Debug, Args)]
 pub struct TuneArgs {
     #[command(flatten)]
-    pub budget: BudgetArgs,
+    pub episode: EpisodeArgs,
     /// World files (tuned one by one).
     #[arg(value_name = "WORLD", required = true)]
     pub worlds: Vec<PathBuf>,
@@ -431,7 +431,7 @@ pub struct RunArgs {
     #[arg(long, value_parser = parse_semantics)]
     pub risk_semantics: Option<RiskSemantics>,
     #[command(flatten)]
-    pub budget: BudgetArgs,
+    pub episode: EpisodeArgs,
     /// MILP horizon N in steps (default: automatic from the shortest path).
     #[arg(long)]
     pub horizon: Option<usize>,
@@ -488,9 +488,10 @@ pub struct RunArgs {
     pub batch: BatchArgs,
 }
 
-/// How an episode shares Δc between its plans (`sim`, `eval`, `sweep`, `tune`).
+/// How an episode plans (`sim`, `eval`, `sweep`, `tune`): how it shares Δc between its
+/// plans, and how each plan is refined before it is sent.
 #[derive(Debug, Clone, Args)]
-pub struct BudgetArgs {
+pub struct EpisodeArgs {
     /// Under episode semantics, what each re-plan may spend: carried (what the executed
     /// steps of the earlier plans left of Δc, so Δc bounds the whole episode under the
     /// planner's model) or per-plan (every plan gets the whole Δc again, as in the paper).
@@ -503,16 +504,43 @@ pub struct BudgetArgs {
     /// δ = Δc / (obstacles × horizon) only.
     #[arg(long, default_value_t = bliss_planner::RiskSearch::default().steps)]
     pub risk_search_steps: usize,
+    /// Refine every plan on Clarabel before it is sent: the same scans and obstacle edges,
+    /// exact speed, a path within the robot's turning radius (the first step turning from
+    /// its heading), the most clearance. auto: on for the full body, off for the point
+    /// mass; on; off (the planner's plans as they are).
+    #[arg(long, value_enum, default_value_t = RefineMode::Auto)]
+    pub refine: RefineMode,
+    /// The refinement's turning radius, m (default: the plant's; the full body's is its
+    /// junction spacing over its smallest yaw limit, the point mass has none).
+    #[arg(long, value_parser = parse_positive_metres)]
+    pub turning_radius: Option<f64>,
+    /// Moves the refinement may add to a plan to round a corner tighter than the turning
+    /// radius (one step time each); a plan that needs more is sent as planned and counted
+    /// as untrackable.
+    #[arg(long, default_value_t = bliss_planner::RefineSettings::default().max_added_moves)]
+    pub max_added_moves: usize,
 }
 
-impl BudgetArgs {
-    /// The default episode settings with this budget and search.
+impl EpisodeArgs {
+    /// The default episode settings with this budget, search and refinement.
     pub fn settings(&self) -> bliss_sim::EpisodeSettings {
         bliss_sim::EpisodeSettings {
             risk_budget: self.risk_budget,
             risk_search_steps: self.risk_search_steps,
+            refine: self.refine,
+            turning_radius: self.turning_radius,
+            max_added_moves: self.max_added_moves,
             ..Default::default()
         }
+    }
+}
+
+/// A length in metres, finite and > 0.
+fn parse_positive_metres(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        Ok(v) => Err(format!("must be a finite length > 0 m, got {v}")),
+        Err(e) => Err(format!("not a number: {e}")),
     }
 }
 

@@ -89,7 +89,7 @@ pub fn sweep_command(a: SweepArgs) -> Result<()> {
     let cells = sweep_cells(&worlds, &robot, &spec)?;
     let makers: Vec<_> = cells.iter().map(|c| plant_maker(c.plant, robot.clone())).collect();
     let jobs = sweep_jobs(&cells, &makers, spec.seed);
-    let settings = a.budget.settings();
+    let settings = a.episode.settings();
     let header = Header {
         format: FORMAT.to_string(),
         command: "sweep".to_string(),
@@ -323,7 +323,7 @@ pub fn tune_command(a: TuneArgs) -> Result<()> {
     for w in &worlds {
         let bar = progress_bar(0, &format!("tune {}", w.name));
         bar.set_length((spec.runs * (spec.candidates.len() as f64).log2().ceil() as usize + spec.runs) as u64);
-        let r = tune_risk(w, robot.clone(), &spec, &a.budget.settings(), Some(&bar))?;
+        let r = tune_risk(w, robot.clone(), &spec, &a.episode.settings(), Some(&bar))?;
         bar.finish_and_clear();
         results.push(r);
     }
@@ -350,7 +350,7 @@ fn tune_grid(a: &TuneArgs, worlds: &[World], robot: Arc<Robot>, spec: &TuneSpec)
             seed: spec.seed,
         })
         .collect();
-    let settings = a.budget.settings();
+    let settings = a.episode.settings();
     let header = Header {
         format: FORMAT.to_string(),
         command: "tune".to_string(),

@@ -184,7 +184,7 @@ pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
     }
     let settings = EpisodeSettings {
         collision_distance: a.collision_distance,
-        ..a.budget.settings()
+        ..a.episode.settings()
     };
     let started = Instant::now();
     let params = PointMassParams {
@@ -511,6 +511,24 @@ fn print_episode(world: &World, r: &RunOutcome) {
             p.moves,
             p.scans
         );
+        if let Some(f) = &p.refine {
+            let radius = f
+                .turning_radius
+                .map_or("no turning limit".to_string(), |r| format!("R_min {r:.2} m"));
+            let added = if f.added_moves > 0 {
+                format!(", {} moves added", f.added_moves)
+            } else {
+                String::new()
+            };
+            let detail = f.detail.as_ref().map_or(String::new(), |d| format!(": {d}"));
+            println!(
+                "    refinement: {} ({radius}{added}), smallest margin {:.3} → {:.3} m, {:.3} m at the moved points{detail}",
+                f.status.label(),
+                f.margin_before,
+                f.margin_after,
+                f.slack
+            );
+        }
     }
     println!(
         "reached goal   {}",
@@ -522,6 +540,10 @@ fn print_episode(world: &World, r: &RunOutcome) {
     );
     println!("max drift      {:.3} m", r.max_drift);
     println!("min clearance  {:.3} m (true body to obstacles)", r.min_clearance);
+    println!(
+        "tracking error {:.3} m (largest, estimate to planned path)",
+        r.max_tracking_error
+    );
     println!("goal error     {:.3} m (true position)", r.final_goal_error);
     println!("seed           {}", r.seed);
 }

@@ -18,7 +18,8 @@ use std::collections::VecDeque;
 
 use bliss_planner::Vec2;
 
-use crate::robot::params::ControllerParams;
+use super::mpc::{MpcSettings, MpcSteering};
+use crate::robot::params::{ControllerParams, Steering};
 
 /// What the controller asks of the robot for one physics step.
 #[derive(Debug, Clone, PartialEq)]
@@ -51,6 +52,8 @@ pub struct TrackingController {
     last_speed: f64,
     /// Length of the known path after the current waypoint, m (set with the waypoint).
     beyond_target: f64,
+    /// The MPC steering, when the parameters ask for it.
+    mpc: Option<MpcSteering>,
 }
 
 /// Distance from `p` to the segment `a`–`b`, m.
@@ -72,7 +75,10 @@ fn wrap(a: f64) -> f64 {
 
 impl TrackingController {
     pub fn new(params: ControllerParams, spacing: f64, bend_limits: Vec<f64>, top_speed: f64) -> Self {
+        let max_curvature = bend_limits.first().copied().unwrap_or(0.0) / spacing;
+        let mpc = (params.steering == Steering::Mpc).then(|| MpcSteering::new(MpcSettings::default(), max_curvature));
         Self {
+            mpc,
             params,
             spacing,
             bend_limits,
@@ -123,6 +129,9 @@ impl TrackingController {
     pub fn clear_path(&mut self) {
         self.path.clear();
         self.target = 0;
+        if let Some(m) = &mut self.mpc {
+            m.reset();
+        }
     }
 
     /// The plan ahead, starting at the estimate it was made from.
@@ -169,6 +178,12 @@ impl TrackingController {
 
     /// The carrot: `lookahead` along the path from the projection of `p` on the current leg.
     fn carrot(&self, p: Vec2, heading: f64) -> Vec2 {
+        self.ahead(p, heading, self.params.lookahead)
+    }
+
+    /// The point `distance` along the path from the projection of `p` on the current leg
+    /// (past the path's end, straight on the way it last went).
+    fn ahead(&self, p: Vec2, heading: f64, distance: f64) -> Vec2 {
         let i = self.target;
         let a = self.path[i - 1];
         let b = self.path[i];
@@ -176,9 +191,9 @@ impl TrackingController {
         let len = ab.norm();
         let (mut point, mut left) = if len > 1e-9 {
             let t = ((p - a).dot(ab) / (len * len)).clamp(0.0, 1.0);
-            (a + ab * t, self.params.lookahead)
+            (a + ab * t, distance)
         } else {
-            (b, self.params.lookahead)
+            (b, distance)
         };
         let mut k = i;
         let mut last_dir = if len > 1e-9 {
@@ -222,12 +237,18 @@ impl TrackingController {
         let carrot = self.carrot(p, heading);
         let d = carrot - p;
         let alpha = wrap(d.y.atan2(d.x) - heading);
-        let curvature = 2.0 * alpha.sin() / d.norm().max(1e-6);
         let limit = self.bend_limits.first().copied().unwrap_or(0.0);
-        let head_bend = if alpha.abs() > std::f64::consts::FRAC_PI_2 {
-            limit * alpha.signum()
-        } else {
-            (curvature * self.spacing).clamp(-limit, limit)
+        let pursuit = 2.0 * alpha.sin() / d.norm().max(1e-6);
+        let planned = self.mpc.as_ref().map(|m| m.settings).and_then(|s| {
+            let reference: Vec<Vec2> = (1..=s.horizon)
+                .map(|k| self.ahead(p, heading, k as f64 * s.step))
+                .collect();
+            self.mpc.as_mut().and_then(|m| m.curvature(p, heading, &reference))
+        });
+        let (curvature, head_bend) = match planned {
+            Some(k) => (k, (k * self.spacing).clamp(-limit, limit)),
+            None if alpha.abs() > std::f64::consts::FRAC_PI_2 => (pursuit, limit * alpha.signum()),
+            None => (pursuit, (pursuit * self.spacing).clamp(-limit, limit)),
         };
         let mut speed = if remaining < 0.005 {
             0.0
@@ -420,5 +441,53 @@ mod tests {
         assert!(c.cross_track(Vec2::new(4.0, 1.0)) > 2.9);
         c.set_target(pts[2], pts[3]);
         assert!(c.cross_track(Vec2::new(4.0, 1.0)) < 1e-12);
+    }
+
+    /// Largest cross-track error of a kinematic head (its heading turns at the head bend
+    /// over the spacing) driven along a quarter circle of radius 0.6 m between straights.
+    fn largest_error_round_a_bend(steering: Steering) -> f64 {
+        let params = ControllerParams {
+            steering,
+            ..ControllerParams::default()
+        };
+        let mut c = TrackingController::new(params, 0.2, vec![0.6; 4], 0.3);
+        let mut pts = vec![Vec2::new(-1.0, 0.0)];
+        pts.extend((0..=12).map(|k| {
+            let a = k as f64 / 12.0 * std::f64::consts::FRAC_PI_2;
+            Vec2::new(0.6 * a.sin(), 0.6 * (1.0 - a.cos()))
+        }));
+        pts.push(Vec2::new(0.6, 2.0));
+        c.set_path(pts.clone());
+        let (mut p, mut heading, mut s) = (Vec2::new(-1.0, 0.0), 0.0f64, 0.0);
+        let mut leg = 1;
+        c.set_target(pts[0], pts[1]);
+        let mut worst: f64 = 0.0;
+        for _ in 0..4000 {
+            let (a, b) = (pts[leg - 1], pts[leg]);
+            if (p - b).dot(b - a) >= 0.0 {
+                if leg + 1 == pts.len() {
+                    break;
+                }
+                leg += 1;
+                c.set_target(pts[leg - 1], pts[leg]);
+            }
+            let cmd = c.command(p, heading, 1.0, s);
+            let ds = 0.005;
+            p = p + Vec2::new(heading.cos(), heading.sin()) * ds;
+            heading += cmd.bend[0] / 0.2 * ds;
+            s += ds;
+            worst = worst.max(c.cross_track(p));
+        }
+        assert!(p.y > 1.9, "it went round: {p:?}");
+        worst
+    }
+
+    /// The MPC option earns its place: it keeps closer to a bend the body can follow than
+    /// the pure-pursuit arc to a point 0.4 m ahead, which cuts the corner.
+    #[test]
+    fn mpc_steering_stays_closer_to_a_bend_than_pure_pursuit() {
+        let pursuit = largest_error_round_a_bend(Steering::PurePursuit);
+        let mpc = largest_error_round_a_bend(Steering::Mpc);
+        assert!(mpc < 0.8 * pursuit, "mpc {mpc} m, pure pursuit {pursuit} m");
     }
 }

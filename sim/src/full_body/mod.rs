@@ -11,6 +11,7 @@ pub mod build;
 pub mod controller;
 pub mod drive;
 pub mod monitor;
+pub mod mpc;
 pub mod odometry;
 pub mod terrain;
 

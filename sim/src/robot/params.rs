@@ -223,6 +223,19 @@ pub struct ControllerParams {
     /// keeps the light body from skidding through turns and the odometry from counting
     /// thread speed the body cannot reach.
     pub grip_use: f64,
+    /// How the head steers along the plan: `pure-pursuit` (default: the arc to the point
+    /// `lookahead` ahead) or `mpc` (curvatures over the next 0.96 m chosen on Clarabel to
+    /// stay on the path within the yaw limit, `full_body::mpc`).
+    pub steering: Steering,
+}
+
+/// The head's steering law.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Steering {
+    #[default]
+    PurePursuit,
+    Mpc,
 }
 
 impl Default for ControllerParams {
@@ -232,6 +245,7 @@ impl Default for ControllerParams {
             cruise_speed: 0.25,
             tracking_margin: 0.05,
             grip_use: 0.5,
+            steering: Steering::PurePursuit,
         }
     }
 }

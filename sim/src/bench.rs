@@ -16,7 +16,8 @@ use bliss_planner::generator::{random_world, RandomWorldParams};
 use bliss_planner::grid_path::shortest_path;
 use bliss_planner::milp::formulation::ScanCount;
 use bliss_planner::milp::search::{search, StageLog};
-use bliss_planner::{Belief, MilpAlgorithm, MilpPlanner, Planner, World};
+use bliss_planner::risk::RiskAllocation;
+use bliss_planner::{refine_plan, Belief, MilpAlgorithm, MilpPlanner, Planner, RefineSettings, World};
 use serde::Serialize;
 
 /// One measured configuration: an algorithm on `worlds` worlds.
@@ -248,6 +249,54 @@ pub struct FirstPlanRow {
     pub bound_time: f64,
     /// One entry per MILP the search solved, in order.
     pub stages: Vec<StageRow>,
+    /// What the refinement on Clarabel made of the plan (None: no plan with moves).
+    pub refine: Option<RefineRow>,
+}
+
+/// The refinement of a first plan (`bliss_planner::refine_plan`), as an episode would run
+/// it: to the turning radius of the entry, from the heading towards the goal.
+#[derive(Debug, Clone, Serialize)]
+pub struct RefineRow {
+    pub status: String,
+    /// Wall time of `refine_plan` (every SOCP solve and the verification), s.
+    pub time: f64,
+    pub solves: usize,
+    pub added_moves: usize,
+    /// Smallest chance-constraint margin before and after, m.
+    pub margin_before: f64,
+    pub margin_after: f64,
+}
+
+/// A world of `sim bench W.toml …`: its planner settings and how its plans are refined.
+#[derive(Debug, Clone)]
+pub struct FirstPlanWorld {
+    pub name: String,
+    /// `point-mass` or `robot`.
+    pub settings: String,
+    pub world: World,
+    /// Turning radius of the refinement, m (None: clearance and exact speed only).
+    pub turning_radius: Option<f64>,
+    /// Heading at the start the first bend turns from (None: free).
+    pub heading: Option<f64>,
+}
+
+/// Refines `plan` of `w` as an episode does, timed.
+fn refine_row(w: &World, entry: &FirstPlanWorld, plan: &bliss_planner::Plan) -> RefineRow {
+    let kappa = RiskAllocation::new(&w.planner, w.inflated_polygons().len(), plan.horizon).kappa;
+    let settings = RefineSettings {
+        turning_radius: entry.turning_radius,
+        ..RefineSettings::default()
+    };
+    let t0 = Instant::now();
+    let r = refine_plan(w, plan, kappa, entry.heading, &settings);
+    RefineRow {
+        status: r.status.label().to_string(),
+        time: t0.elapsed().as_secs_f64(),
+        solves: r.solves,
+        added_moves: r.added_moves,
+        margin_before: r.margin_before,
+        margin_after: r.margin_after,
+    }
 }
 
 /// One MILP solve of a first-plan call.
@@ -285,14 +334,16 @@ impl StageRow {
     }
 }
 
-/// The first planning call on each world, with each algorithm and settings.
+/// The first planning call on each world, with each algorithm and settings, and the
+/// refinement of its plan.
 pub fn first_plans(
-    worlds: &[(String, String, World)],
+    worlds: &[FirstPlanWorld],
     algorithms: &[MilpAlgorithm],
     mut on_row: impl FnMut(&FirstPlanRow),
 ) -> Result<Vec<FirstPlanRow>, String> {
     let mut rows = Vec::new();
-    for (name, settings, w) in worlds {
+    for entry in worlds {
+        let (name, settings, w) = (&entry.name, &entry.settings, &entry.world);
         for &a in algorithms {
             let mut cfg = w.planner.clone();
             cfg.solver.algorithm = a;
@@ -313,6 +364,11 @@ pub fn first_plans(
                 pieces: r.reach.map_or(0, |x| x.pieces),
                 bound_time: r.bound_time,
                 stages: r.stages.iter().map(StageRow::from_log).collect(),
+                refine: r
+                    .plan
+                    .as_ref()
+                    .filter(|p| p.moves() > 0)
+                    .map(|p| refine_row(&w, entry, p)),
             };
             on_row(&row);
             rows.push(row);
@@ -326,7 +382,7 @@ pub fn first_plan_table(rows: &[FirstPlanRow]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<14} {:<10} {:<12} {:>11} {:>8} {:>7} {:>9} {:>5} {:>8} {:>7} {:>8}",
+        "{:<14} {:<10} {:<12} {:>11} {:>8} {:>7} {:>9} {:>5} {:>8} {:>7} {:>8} {:>11} {:>8} {:>15}",
         "world",
         "settings",
         "algorithm",
@@ -337,12 +393,15 @@ pub fn first_plan_table(rows: &[FirstPlanRow]) -> String {
         "scans",
         "binaries",
         "nodes",
-        "pieces"
+        "pieces",
+        "refine",
+        "refine s",
+        "margin [m]"
     );
     for r in rows {
         let _ = writeln!(
             s,
-            "{:<14} {:<10} {:<12} {:>11} {:>8.3} {:>6.2}% {:>9.2} {:>5} {:>8} {:>7} {:>8}",
+            "{:<14} {:<10} {:<12} {:>11} {:>8.3} {:>6.2}% {:>9.2} {:>5} {:>8} {:>7} {:>8} {:>11} {:>8} {:>15}",
             r.world,
             r.settings,
             r.algorithm,
@@ -353,7 +412,13 @@ pub fn first_plan_table(rows: &[FirstPlanRow]) -> String {
             r.scans,
             r.binaries,
             r.nodes,
-            r.pieces
+            r.pieces,
+            r.refine.as_ref().map_or("-", |f| f.status.as_str()),
+            r.refine.as_ref().map_or("-".to_string(), |f| format!("{:.3}", f.time)),
+            r.refine.as_ref().map_or("-".to_string(), |f| format!(
+                "{:.3} → {:.3}",
+                f.margin_before, f.margin_after
+            ))
         );
     }
     let mut algorithms: Vec<&str> = rows.iter().map(|r| r.algorithm.as_str()).collect();
@@ -374,6 +439,20 @@ pub fn first_plan_table(rows: &[FirstPlanRow]) -> String {
             median(&t),
             t[t.len() - 1]
         );
+        let mut rt: Vec<f64> = rows
+            .iter()
+            .filter(|r| r.algorithm == a)
+            .filter_map(|r| r.refine.as_ref().map(|f| f.time))
+            .collect();
+        rt.sort_by(f64::total_cmp);
+        if let Some(&max) = rt.last() {
+            let _ = writeln!(
+                s,
+                "{a}: {} refinements, median {:.3} s, max {max:.3} s",
+                rt.len(),
+                median(&rt)
+            );
+        }
     }
     s
 }
@@ -400,4 +479,34 @@ pub fn stage_table(rows: &[FirstPlanRow]) -> String {
         }
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn standard() -> World {
+        World::load(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../worlds/standard.toml")).unwrap()
+    }
+
+    /// The first-plan bench refines each plan as an episode would and reports it: with a
+    /// turning radius and a heading the refinement runs and raises the smallest margin of
+    /// the MILP's plan (which hugs its κσ boundary); the table shows it.
+    #[test]
+    fn first_plans_report_the_refinement_of_each_plan() {
+        let entry = FirstPlanWorld {
+            name: "standard".into(),
+            settings: "robot".into(),
+            world: standard(),
+            turning_radius: Some(0.37),
+            heading: Some(std::f64::consts::FRAC_PI_4),
+        };
+        let rows = first_plans(&[entry], &[MilpAlgorithm::Reach], |_| {}).unwrap();
+        let f = rows[0].refine.as_ref().expect("the first plan moves, so it is refined");
+        assert_eq!(f.status, "refined", "{f:?}");
+        assert!(f.solves >= 1 && f.time > 0.0, "{f:?}");
+        assert!(f.margin_after > f.margin_before + 0.05, "{f:?}");
+        let table = first_plan_table(&rows);
+        assert!(table.contains("refined") && table.contains("1 refinements"), "{table}");
+    }
 }

@@ -11,7 +11,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use anyhow::{Context, Result};
 use bliss_planner::generator::{random_world, RandomWorldParams};
 use bliss_planner::{MilpPlanner, Planner, PomdpPlanner, TwoStagePlanner, World};
-use bliss_sim::bench::{bench_table, first_plan_table, first_plans, run_bench, stage_table, BenchSettings};
+use bliss_sim::bench::{
+    bench_table, first_plan_table, first_plans, run_bench, stage_table, BenchSettings, FirstPlanWorld,
+};
 use clap::Parser;
 
 use args::{BenchArgs, Cli, Command, PlannerKind, WorldCommand};
@@ -152,7 +154,8 @@ fn first_plan_command(b: BenchArgs) -> Result<()> {
         .as_ref()
         .map(bliss_sim::robot::Robot::load)
         .transpose()
-        .context("loading the robot")?;
+        .context("loading the robot")?
+        .map(std::sync::Arc::new);
     let mut worlds = Vec::new();
     for path in &b.world_files {
         let w = bliss_planner::World::load(path)?;
@@ -165,9 +168,26 @@ fn first_plan_command(b: BenchArgs) -> Result<()> {
             cfg.solver.mip_gap = g;
         }
         let name = w.name.clone();
-        worlds.push((name.clone(), "point-mass".to_string(), w.with_planner(cfg.clone())?));
+        worlds.push(FirstPlanWorld {
+            name: name.clone(),
+            settings: "point-mass".to_string(),
+            world: w.with_planner(cfg.clone())?,
+            turning_radius: None,
+            heading: None,
+        });
         if let Some(r) = &robot {
-            worlds.push((name, "robot".to_string(), w.with_planner(r.planner_config(&cfg))?));
+            // Refined as the full body's episodes refine: to its turning radius, from its
+            // heading at the start (towards the goal).
+            let to_goal = w.goal - w.start;
+            worlds.push(FirstPlanWorld {
+                name,
+                settings: "robot".to_string(),
+                world: w.with_planner(r.planner_config(&cfg))?,
+                turning_radius: bliss_sim::plant::Plant::turning_radius(&bliss_sim::full_body::FullBodyPlant::new(
+                    r.clone(),
+                )),
+                heading: Some(to_goal.y.atan2(to_goal.x)),
+            });
         }
     }
     let rows = first_plans(&worlds, &b.algorithms, |r| {

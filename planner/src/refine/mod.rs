@@ -261,10 +261,44 @@ pub fn refine_plan(
                     })
                     .unwrap_or(plan.start.position);
                 steps.insert(at, Step::Move { to: here, sigma: 0.0 });
+                // A Move more after the last scan ends the plan blind for longer: past the
+                // goal set's σ no placement of the ends can pass the verifier.
+                let (sigma, limit) = (
+                    end_sigma(world, plan.start.time_since_scan, &steps),
+                    world.planner.goal_sigma,
+                );
+                if sigma > limit {
+                    return kept(
+                        RefineStatus::Untrackable,
+                        solves,
+                        0,
+                        Some(format!(
+                            "a corner too sharp for the turning radius, and a Move more would end the plan with σ {sigma:.3} m above the goal set's {limit:.3} m"
+                        )),
+                    );
+                }
             }
         }
     }
-    kept(RefineStatus::Untrackable, solves, 0, None)
+    kept(
+        RefineStatus::Untrackable,
+        solves,
+        0,
+        Some(format!(
+            "no path within the turning radius with {} added Moves",
+            settings.max_added_moves
+        )),
+    )
+}
+
+/// σ at the end of `steps` from a start `time_since_scan` s after its scan, m.
+fn end_sigma(world: &World, time_since_scan: f64, steps: &[Step]) -> f64 {
+    let cfg = &world.planner;
+    let t = steps.iter().fold(time_since_scan, |t, s| match s {
+        Step::Scan => 0.0,
+        Step::Move { .. } => t + cfg.step_time,
+    });
+    cfg.uncertainty.sigma(t)
 }
 
 #[cfg(test)]

@@ -117,6 +117,43 @@ fn added_moves_round_a_corner_that_the_steps_alone_cannot() {
     assert!(bend <= limit * (1.0 + 1e-6) + 1e-9, "{bend} > {limit}");
 }
 
+/// A plan that ends blind at the goal set's σ cannot take a Move more: a corner that
+/// would need one is reported untrackable (with why), not tried and rejected.
+#[test]
+fn no_move_is_added_that_would_end_above_the_goal_sets_sigma() {
+    let w = block_world();
+    // Past the block, two steps from the goal: the plan goes there blind.
+    let start = Belief::scanned_at(Vec2::new(9.2, 9.2));
+    let (plan, kappa) = milp_plan(&w, start);
+    assert_eq!(plan.scans(), 0, "{plan:?}");
+    let end = end_sigma(&w, plan.start.time_since_scan, &plan.steps);
+    let with_goal_sigma = |goal_sigma: f64| {
+        let mut cfg = w.planner.clone();
+        cfg.goal_sigma = goal_sigma;
+        w.with_planner(cfg).unwrap()
+    };
+    let tight = with_goal_sigma(end + 1e-6);
+    assert!(
+        verify_plan(&tight, &plan).is_valid(),
+        "the plan itself still ends in the goal set"
+    );
+    // Heading away from the goal, at most ~29° per step: Moves must be added.
+    let heading = Some(-2.4);
+    let r_min = 2.0 * w.planner.step_length();
+    let r = refine_plan(&tight, &plan, kappa, heading, &radius(r_min, 8));
+    assert_eq!(r.status, RefineStatus::Untrackable, "{:?}", r.detail);
+    assert!(
+        r.detail.as_deref().is_some_and(|d| d.contains("goal set")),
+        "{:?}",
+        r.detail
+    );
+    assert_eq!((r.plan, r.solves), (plan.clone(), 1));
+    // With room in the goal set's σ the same corner is rounded by added Moves.
+    let loose = refine_plan(&with_goal_sigma(1.0), &plan, kappa, heading, &radius(r_min, 8));
+    assert_eq!(loose.status, RefineStatus::Refined, "{:?}", loose.detail);
+    assert!(loose.added_moves >= 1);
+}
+
 #[test]
 fn the_first_move_turns_from_the_heading() {
     let w = block_world();

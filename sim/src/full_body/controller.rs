@@ -185,19 +185,24 @@ impl TrackingController {
     /// (past the path's end, straight on the way it last went).
     fn ahead(&self, p: Vec2, heading: f64, distance: f64) -> Vec2 {
         let i = self.target;
-        let a = self.path[i - 1];
-        let b = self.path[i];
+        let (a, b) = (self.path[i - 1], self.path[i]);
         let ab = b - a;
         let len = ab.norm();
-        let (mut point, mut left) = if len > 1e-9 {
-            let t = ((p - a).dot(ab) / (len * len)).clamp(0.0, 1.0);
-            (a + ab * t, distance)
+        let point = if len > 1e-9 {
+            a + ab * ((p - a).dot(ab) / (len * len)).clamp(0.0, 1.0)
         } else {
-            (b, distance)
+            b
         };
-        let mut k = i;
-        let mut last_dir = if len > 1e-9 {
-            ab * (1.0 / len)
+        self.walk(point, i, distance, heading)
+    }
+
+    /// From `point` on the leg ending at `path[k]`, the point `distance` further along the
+    /// path (past its end, straight on the way it last went; `heading` if it never went).
+    fn walk(&self, mut point: Vec2, mut k: usize, distance: f64, heading: f64) -> Vec2 {
+        let mut left = distance;
+        let ab = self.path[k] - self.path[k - 1];
+        let mut last_dir = if ab.norm() > 1e-9 {
+            ab * (1.0 / ab.norm())
         } else {
             Vec2::new(heading.cos(), heading.sin())
         };
@@ -216,6 +221,30 @@ impl TrackingController {
         }
         // Past the end of the known path: keep going the way the path last went.
         point + last_dir * left
+    }
+
+    /// The MPC's reference: `n` points `step` apart along the path from the point of the
+    /// path nearest to `p` (on the current leg or the legs before it: a head that lags
+    /// behind the schedule's waypoint tracks the path where it is, not from the leg's start
+    /// ahead of it).
+    fn reference(&self, p: Vec2, heading: f64, n: usize, step: f64) -> Vec<Vec2> {
+        let (point, leg) = (self.target.saturating_sub(2).max(1)..=self.target)
+            .map(|k| {
+                let (a, b) = (self.path[k - 1], self.path[k]);
+                let ab = b - a;
+                let len2 = ab.dot(ab);
+                let q = if len2 > 1e-18 {
+                    a + ab * ((p - a).dot(ab) / len2).clamp(0.0, 1.0)
+                } else {
+                    b
+                };
+                (q, k)
+            })
+            .min_by(|x, y| (x.0 - p).norm().total_cmp(&(y.0 - p).norm()))
+            .expect("a target has a leg");
+        (1..=n)
+            .map(|k| self.walk(point, leg, k as f64 * step, heading))
+            .collect()
     }
 
     /// The command for one step, from the estimated pose, the time left in the current
@@ -239,11 +268,15 @@ impl TrackingController {
         let alpha = wrap(d.y.atan2(d.x) - heading);
         let limit = self.bend_limits.first().copied().unwrap_or(0.0);
         let pursuit = 2.0 * alpha.sin() / d.norm().max(1e-6);
-        let planned = self.mpc.as_ref().map(|m| m.settings).and_then(|s| {
-            let reference: Vec<Vec2> = (1..=s.horizon)
-                .map(|k| self.ahead(p, heading, k as f64 * s.step))
-                .collect();
-            self.mpc.as_mut().and_then(|m| m.curvature(p, heading, &reference))
+        // The MPC's linearisation holds near the path; with the carrot behind the head
+        // (far off after a skid) pure pursuit's full lock brings it round.
+        let near = alpha.abs() <= std::f64::consts::FRAC_PI_2;
+        let planned = self.mpc.as_ref().filter(|_| near).map(|m| m.settings).and_then(|s| {
+            let reference = self.reference(p, heading, s.horizon, s.step);
+            self.mpc.as_mut().and_then(|m| {
+                m.seed(pursuit);
+                m.curvature(p, heading, &reference)
+            })
         });
         let (curvature, head_bend) = match planned {
             Some(k) => (k, (k * self.spacing).clamp(-limit, limit)),
@@ -489,5 +522,28 @@ mod tests {
         let pursuit = largest_error_round_a_bend(Steering::PurePursuit);
         let mpc = largest_error_round_a_bend(Steering::Mpc);
         assert!(mpc < 0.8 * pursuit, "mpc {mpc} m, pure pursuit {pursuit} m");
+    }
+
+    /// A head that lags behind the schedule (its waypoint's leg starts ahead of it) gets
+    /// the MPC's reference from where it is on the path, not from the leg's start.
+    #[test]
+    fn the_mpc_reference_starts_at_the_nearest_point_of_the_path() {
+        let mut c = ctrl();
+        let pts = vec![Vec2::new(0.0, 0.0), Vec2::new(2.0, 0.0), Vec2::new(2.0, 2.0)];
+        c.set_path(pts.clone());
+        c.set_target(pts[1], pts[2]);
+        let r = c.reference(Vec2::new(1.0, 0.1), 0.0, 3, 0.1);
+        for (k, q) in r.iter().enumerate() {
+            let want = Vec2::new(1.0 + 0.1 * (k + 1) as f64, 0.0);
+            assert!((*q - want).norm() < 1e-12, "point {k}: {q:?}, want {want:?}");
+        }
+        // Pure pursuit's carrot still walks from the current leg.
+        assert!((c.carrot(Vec2::new(1.0, 0.1), 0.0) - Vec2::new(2.0, 0.5)).norm() < 1e-12);
+        // On the current leg both agree; past the corner the reference turns with the path.
+        let r = c.reference(Vec2::new(1.95, 0.0), 0.0, 2, 0.1);
+        assert!(
+            (r[0] - Vec2::new(2.0, 0.05)).norm() < 1e-12 && (r[1] - Vec2::new(2.0, 0.15)).norm() < 1e-12,
+            "{r:?}"
+        );
     }
 }

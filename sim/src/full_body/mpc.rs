@@ -74,6 +74,15 @@ impl MpcSteering {
         self.last = 0.0;
     }
 
+    /// Linearises the next solve about a constant curvature (1/m, clamped to the limit)
+    /// instead of the last solution. The controller seeds it with the pure-pursuit arc:
+    /// the last solution is a poor point to linearise about when the body did not follow
+    /// it (on low-gravity ground it winds up at full lock).
+    pub fn seed(&mut self, curvature: f64) {
+        let k = curvature.clamp(-self.max_curvature, self.max_curvature);
+        self.nominal.iter_mut().for_each(|n| *n = k);
+    }
+
     /// The curvature to command now (1/m) for a head at `p` with `heading`, tracking the
     /// path points `reference[k]` = rₖ₊₁, k·Δs ahead (k = 1..N); None when the QP gives no
     /// answer.

@@ -180,3 +180,72 @@ fn pomdp_planner_runs_from_the_command_line() {
     let help = sim(&["--help"]);
     assert!(String::from_utf8_lossy(&help.stdout).contains("pomdp"));
 }
+
+/// `sim` run where there is no checkout (a temporary folder): the built-in robot and the
+/// built-in copy of a shipped world named on the command line make the main job run.
+#[test]
+fn runs_from_any_folder_with_the_built_in_robot_and_worlds() {
+    let dir = scratch("cli-elsewhere");
+    let o = std::process::Command::new(common::sim_binary())
+        .args(["standard", "--seed", "3", "--mcap", "episode.mcap"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("outcome        Reached"), "{out}");
+    assert!(stderr(&o).contains("built-in worlds/standard.toml"), "{}", stderr(&o));
+    assert!(dir.join("episode.mcap").exists(), "the log is written where sim runs");
+    // A robot file still comes from the file; a missing one is an error naming it.
+    let o = std::process::Command::new(common::sim_binary())
+        .args(["standard", "--robot", "robots/eels.toml"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("robots/eels.toml"), "{}", stderr(&o));
+}
+
+/// No world is a usage error (status 2) that shows the usage; so is an unknown flag.
+#[test]
+fn no_world_is_a_usage_error_with_the_usage() {
+    let o = sim(&[]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("Usage: sim"), "{}", stderr(&o));
+    assert!(o.stdout.is_empty());
+    assert_eq!(sim(&["standard", "--no-such-flag"]).status.code(), Some(2));
+}
+
+/// `--json -` and `--csv -` put only that on standard output: it parses as a whole, and the
+/// table goes to standard error. Both on standard output is refused.
+#[test]
+fn results_on_standard_output_are_all_that_is_there() {
+    let args = ["eval", "worlds/standard.toml", "--plant", "point-mass", "--runs", "2"];
+    let o = sim(&[&args[..], &["--json", "-"]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).expect("stdout is one JSON document");
+    assert_eq!(doc["summaries"][0]["runs"], 2);
+    assert!(
+        stderr(&o).contains("collision %"),
+        "the table went to stderr: {}",
+        stderr(&o)
+    );
+    let o = sim(&[&args[..], &["--csv", "-"]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = String::from_utf8_lossy(&o.stdout);
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines.len(), 3, "header and two runs only: {csv}");
+    assert!(lines[0].starts_with("world,planner,plant,seed"), "{csv}");
+    let o = sim(&[&args[..], &["--csv", "-", "--json", "-"]].concat());
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("standard output"), "{}", stderr(&o));
+}
+
+#[test]
+fn help_states_the_exit_statuses() {
+    let o = sim(&["--help"]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    for s in ["Exit status", "2 a usage error", "3 a check failed", "130"] {
+        assert!(out.contains(s), "{s} missing from --help");
+    }
+}

@@ -1,36 +1,31 @@
 //! # bliss-sim
 //!
-//! Plants that execute BLISS-TAMP plans (the point-mass plant of the paper; the full-body
-//! rapier3d snake), the closed-loop episode, Monte Carlo batches and their reports.
-//! Units SI, frame Z-up (x east, y north).
+//! Everything after the planner: a plan goes to a plant, the episode loop closes it, the
+//! experiments run many episodes, and the reports summarise them. Units SI, frame Z-up
+//! (x east, y north).
+//!
+//! - [`worlds`]: the shipped worlds, built in; [`robot`]: the robot description (URDF
+//!   model and parameter file, the default built in), loaded and checked.
+//! - [`plants`]: what executes a plan: the [`Plant`] trait, the paper's point mass
+//!   ([`plants::point_mass`]) and the articulated snake in rapier3d ([`plants::full_body`]).
+//! - [`episode`]: one closed-loop episode (plan, refine, verify, execute, scan, re-plan),
+//!   its outcome ([`RunOutcome`]) and its MCAP recording.
+//! - [`experiments`]: batches of episodes (Monte Carlo, sharded), Δc sweeps and tuning,
+//!   drift calibration, physics convergence and the benchmarks.
+//! - [`report`]: statistics over a batch (Wilson intervals, Table II columns), tables, CSV,
+//!   JSON and plots.
 
-pub mod batch;
-pub mod bench;
-pub mod calibrate;
-pub mod convergence;
-pub mod drift_sources;
 pub mod episode;
-pub mod full_body;
-pub mod physics_bench;
-pub mod plan_cache;
-pub mod plant;
-pub mod plots;
-pub mod point_mass;
-pub mod recording;
-pub mod refinement;
+pub mod experiments;
+pub mod plants;
 pub mod report;
-pub mod results;
 pub mod robot;
-pub mod shard;
-pub mod stats;
-pub mod summary;
-pub mod sweep;
-pub mod tune;
+pub mod worlds;
 
-pub use batch::{run_batch, run_episodes, run_seed, Cell};
+pub use episode::refinement::{RefineLog, RefineMode};
 pub use episode::{run_episode, run_episode_until, EpisodeEnd, EpisodeSettings, RiskBudget, RunOutcome};
-pub use full_body::FullBodyPlant;
-pub use plant::{Collision, MoveResult, PhysicsStats, Plant, PlantError, ScanResult};
-pub use point_mass::{PointMassError, PointMassParams, PointMassPlant};
-pub use refinement::{RefineLog, RefineMode};
-pub use summary::{MeanSd, Summary};
+pub use experiments::batch::{run_batch, run_episodes, run_seed, Cell};
+pub use plants::full_body::FullBodyPlant;
+pub use plants::point_mass::{PointMassError, PointMassParams, PointMassPlant};
+pub use plants::{Collision, MoveResult, PhysicsStats, Plant, PlantError, ScanResult};
+pub use report::summary::{MeanSd, Summary};

@@ -15,6 +15,14 @@ pub use params::RobotParams;
 /// The default robot file, relative to the repository root.
 pub const DEFAULT_ROBOT: &str = "robots/eels.toml";
 
+/// The default robot's parameter file, built into the binary (so that `sim` runs from any
+/// folder without `--robot`).
+pub const BUNDLED_ROBOT_TOML: &str = include_str!("../../../robots/eels.toml");
+/// The URDF the bundled parameter file names (`eels.urdf`), built in with it.
+pub const BUNDLED_ROBOT_URDF: &str = include_str!("../../../robots/eels.urdf");
+/// How the bundled robot is named in messages and results.
+pub const BUNDLED_ROBOT_SOURCE: &str = "<bundled robots/eels.toml>";
+
 /// A loaded robot.
 #[derive(Debug, Clone)]
 pub struct Robot {
@@ -42,6 +50,28 @@ impl Robot {
         Self::from_params(params, dir, path)
     }
 
+    /// The default robot (`robots/eels.toml` and its URDF) as built into the binary.
+    pub fn bundled() -> Result<Robot, RobotError> {
+        let source = Path::new(BUNDLED_ROBOT_SOURCE);
+        let err = |kind| RobotError {
+            path: BUNDLED_ROBOT_SOURCE.to_string(),
+            kind,
+        };
+        let params: RobotParams = toml::from_str(BUNDLED_ROBOT_TOML)
+            .map_err(|e| err(RobotErrorKind::Toml(e.to_string().trim_end().to_string())))?;
+        params.validate().map_err(err)?;
+        let model = RobotModel::from_urdf_str(BUNDLED_ROBOT_URDF, params.scale, &params.sensor_link).map_err(err)?;
+        Self::checked(params, model, source)
+    }
+
+    /// The robot of `path`, or the bundled default without one.
+    pub fn load_or_bundled(path: Option<&Path>) -> Result<Robot, RobotError> {
+        match path {
+            Some(p) => Self::load(p),
+            None => Self::bundled(),
+        }
+    }
+
     /// Builds a robot from parameters; the URDF path is resolved against `dir`.
     pub fn from_params(params: RobotParams, dir: &Path, source: &Path) -> Result<Robot, RobotError> {
         params.validate().map_err(|kind| RobotError {
@@ -50,6 +80,11 @@ impl Robot {
         })?;
         let urdf = dir.join(&params.urdf);
         let model = RobotModel::load(&urdf, params.scale, &params.sensor_link)?;
+        Self::checked(params, model, source)
+    }
+
+    /// The robot of checked parameters and their model, once they agree.
+    fn checked(params: RobotParams, model: RobotModel, source: &Path) -> Result<Robot, RobotError> {
         Self::check_scan(&params, &model)
             .and_then(|()| Self::check_drive_stiffness(&params, &model))
             .map_err(|kind| RobotError {

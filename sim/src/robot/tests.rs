@@ -195,3 +195,18 @@ fn bad_parameter_file() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The robot built into the binary is robots/eels.toml with its URDF: same parameters,
+/// same model (so results of either merge), and it needs no file.
+#[test]
+fn the_bundled_robot_is_the_default_robot_file() {
+    let file = Robot::load(robots_dir().join("eels.toml")).unwrap();
+    let bundled = Robot::bundled().unwrap();
+    assert_eq!(bundled.params, file.params);
+    assert_eq!(format!("{:?}", bundled.model), format!("{:?}", file.model));
+    assert_eq!(bundled.name, file.name);
+    assert_eq!(bundled.source, std::path::Path::new(BUNDLED_ROBOT_SOURCE));
+    assert_eq!(Robot::load_or_bundled(None).unwrap().params, file.params);
+    let e = Robot::load_or_bundled(Some(std::path::Path::new("no/such/robot.toml"))).unwrap_err();
+    assert!(e.to_string().contains("no/such/robot.toml"), "{e}");
+}

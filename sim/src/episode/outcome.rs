@@ -1,0 +1,171 @@
+//! What an episode gives: how it ended, its contacts, times, drift and clearance, the
+//! per-step trace and the log of every planning call.
+
+use bliss_planner::serde_float;
+use bliss_planner::{plan_risk, PlanReport, SolveStats, Vec2, World};
+use serde::{Deserialize, Serialize};
+
+use crate::episode::refinement::RefineLog;
+use crate::plants::{Collision, PhysicsStats};
+
+/// How an episode ended.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "end", rename_all = "kebab-case")]
+pub enum EpisodeEnd {
+    /// The estimate reached the goal set and the plan is done.
+    Reached,
+    /// Stopped at a collision (with `stop_on_collision`).
+    Collided,
+    /// A planning call returned no plan.
+    PlannerFailed { status: String },
+    /// The verifier rejected a plan; it was not executed.
+    PlanRejected { violations: Vec<String> },
+    /// Too many planning calls.
+    PlanLimit,
+    /// The physics went unstable (NaN, explosion, sinking): the episode is void.
+    Unstable { message: String },
+    /// The planner or the plant failed.
+    Error { message: String },
+    /// Stopped by an interrupt (SIGINT, SIGTERM) before it ended; a batch does not record
+    /// it, and `--resume` runs it again.
+    Interrupted,
+}
+/// One sample of the trace (after each step).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TracePoint {
+    /// Episode time, s.
+    #[serde(with = "serde_float")]
+    pub time: f64,
+    pub truth: Vec2,
+    pub estimate: Vec2,
+    /// Planner's σ at this point, m.
+    #[serde(with = "serde_float")]
+    pub sigma: f64,
+    pub scan: bool,
+}
+
+/// Everything measured in one episode. Serialised losslessly (NaN and ∞ included), so a
+/// results file reads back bit for bit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunOutcome {
+    pub seed: u64,
+    pub end: EpisodeEnd,
+    /// Reached the goal with no collision.
+    pub success: bool,
+    pub collisions: Vec<Collision>,
+    /// Execution time: moves × step time + scans × scan time, s.
+    #[serde(with = "serde_float")]
+    pub execution_time: f64,
+    /// Total planning wall time (including verification), s.
+    #[serde(with = "serde_float")]
+    pub compute_time: f64,
+    pub moves: usize,
+    pub scans: usize,
+    pub plans: usize,
+    /// Recovery moves made because no plan met Δc from the belief.
+    pub recoveries: usize,
+    /// Largest ‖truth − estimate‖ seen, m.
+    #[serde(with = "serde_float")]
+    pub max_drift: f64,
+    /// ‖truth − goal‖ at the end, m.
+    #[serde(with = "serde_float")]
+    pub final_goal_error: f64,
+    /// Smallest verifier margin over the executed plans, m.
+    #[serde(with = "serde_float")]
+    pub min_plan_margin: f64,
+    /// Smallest true distance between the robot's body and an obstacle over the executed
+    /// moves, m (∞ without obstacles).
+    #[serde(with = "serde_float")]
+    pub min_clearance: f64,
+    /// Largest distance between the estimate and the planned path over the executed
+    /// moves (the tracking controller's cross-track error), m: 0 for the point mass; NaN
+    /// in records older than it.
+    #[serde(with = "serde_float", default = "not_recorded")]
+    pub max_tracking_error: f64,
+    /// The union bound on the episode's collision probability under the planner's model:
+    /// the sum over the executed planned steps of their risk under their plan's model
+    /// (`bliss_planner::plan_risk`; recovery moves are not charged). Under `episode`
+    /// semantics with carried budgets it is at most Δc; under per-step semantics each
+    /// step is held to Δc on its own. Records written before the risk search charged
+    /// δ × obstacles per step (scans included); NaN in records older than that.
+    #[serde(with = "serde_float", default = "not_recorded")]
+    pub risk_spent: f64,
+    /// Physics speed (full-body plant only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub physics: Option<PhysicsStats>,
+    /// One entry per planning call.
+    pub plan_log: Vec<PlanLogEntry>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub trace: Vec<TracePoint>,
+}
+
+fn not_recorded() -> f64 {
+    f64::NAN
+}
+
+impl RunOutcome {
+    /// Sets every wall-clock measurement to 0 (planning time, per-call solve time, physics
+    /// wall time): what is left depends only on the inputs and the seed.
+    pub fn strip_timing(&mut self) {
+        self.compute_time = 0.0;
+        for p in &mut self.plan_log {
+            p.stats.wall_time = 0.0;
+        }
+        if let Some(p) = &mut self.physics {
+            p.wall_time = 0.0;
+        }
+    }
+}
+
+/// What one planning call returned.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlanLogEntry {
+    pub status: String,
+    pub stats: SolveStats,
+    /// Objective of the returned plan (NaN without one), s.
+    #[serde(with = "serde_float")]
+    pub objective: f64,
+    pub moves: usize,
+    pub scans: usize,
+    /// The plan's collision risk under the planner's model (`plan_risk`; NaN without a
+    /// plan or in records older than it).
+    #[serde(with = "serde_float", default = "not_recorded")]
+    pub risk: f64,
+    /// Planner calls of the risk search behind this plan (1: no search).
+    #[serde(default = "one")]
+    pub search_calls: usize,
+    /// The plan was planned with every (step, obstacle) pair at this multiple of the uniform
+    /// split's δ (1: the uniform split).
+    #[serde(with = "serde_float", default = "one_f64")]
+    pub risk_scale: f64,
+    /// What the refinement did to the plan (None: not refined). The entry's moves, scans,
+    /// objective and risk are those of the plan sent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub refine: Option<RefineLog>,
+}
+
+fn one() -> usize {
+    1
+}
+
+fn one_f64() -> f64 {
+    1.0
+}
+
+impl PlanLogEntry {
+    /// The entry of one planning call's report in `world`, after `calls` calls of the risk
+    /// search that chose `scale`.
+    pub(crate) fn of(report: &PlanReport, world: &World, calls: usize, scale: f64) -> Self {
+        Self {
+            status: report.status.label().to_string(),
+            stats: report.stats,
+            objective: report.plan.as_ref().map_or(f64::NAN, |p| p.objective),
+            moves: report.plan.as_ref().map_or(0, |p| p.moves()),
+            scans: report.plan.as_ref().map_or(0, |p| p.scans()),
+            risk: report.plan.as_ref().map_or(f64::NAN, |p| plan_risk(world, p).total),
+            search_calls: calls,
+            risk_scale: scale,
+            refine: None,
+        }
+    }
+}

@@ -1,0 +1,575 @@
+//! Drift calibration: drive the full-body snake blind along random paths, measure the
+//! odometry error against time since the last scan, and fit the planner's uncertainty
+//! model σ(t) = σ_scan + σ_rate·t (the MILP's model) to it.
+//!
+//! σ at time t is the RMS error along the worse of the two axes of the robot's estimated
+//! frame (along-track and cross-track), so the chance constraint holds for an obstacle edge
+//! of any orientation. Every leg starts with a real scan (the fix has its noise) and drives
+//! for `leg_time` seconds with a heading that random-walks between waypoints.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use bliss_planner::{Belief, Plan, Step, Vec2, World};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::experiments::batch::run_seed;
+use crate::plants::full_body::FullBodyPlant;
+use crate::plants::{Plant, PlantError};
+use crate::robot::{Robot, RobotError, RobotErrorKind};
+
+/// How to calibrate.
+#[derive(Debug, Clone, Serialize)]
+pub struct CalibrationSpec {
+    /// Blind legs (each one episode with its own terrain, gyro bias and seed).
+    pub legs: usize,
+    /// Blind time per leg, s.
+    pub leg_time: f64,
+    /// Heading change between waypoints, 1σ, rad.
+    pub turn_sigma: f64,
+    pub seed: u64,
+    /// Gravity of the ground the legs drive on, m/s² (`World::gravity`).
+    pub gravity: f64,
+    /// Coulomb friction of that ground (`World::ground_friction`).
+    pub ground_friction: f64,
+    /// A world whose ground (terrain, gravity, friction) the legs drive on instead, from its
+    /// start, with its obstacles removed (`None`: open ground with the two fields above).
+    #[serde(skip)]
+    pub ground: Option<World>,
+    /// That world's name, for the record.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ground_world: Option<String>,
+}
+
+impl CalibrationSpec {
+    /// The legs on `world`'s ground (its terrain, gravity and friction).
+    pub fn on_world(mut self, world: &World) -> Self {
+        self.gravity = world.gravity;
+        self.ground_friction = world.ground_friction;
+        self.ground_world = Some(world.name.clone());
+        self.ground = Some(world.clone());
+        self
+    }
+}
+
+impl Default for CalibrationSpec {
+    fn default() -> Self {
+        Self {
+            legs: 40,
+            leg_time: 80.0,
+            turn_sigma: 0.1,
+            seed: 0,
+            gravity: bliss_planner::world::DEFAULT_GRAVITY,
+            ground_friction: bliss_planner::world::DEFAULT_GROUND_FRICTION,
+            ground: None,
+            ground_world: None,
+        }
+    }
+}
+
+/// The error statistics at one time since the scan.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct CalibrationBin {
+    /// Time since the scan, s.
+    pub time: f64,
+    pub samples: usize,
+    /// RMS error along the estimated heading, m.
+    pub along: f64,
+    /// RMS error across it, m.
+    pub cross: f64,
+    /// max(along, cross), the σ the fit uses, m.
+    pub sigma: f64,
+    /// The fitted model at this time, m.
+    pub fitted: f64,
+    /// The tail σ ([`tail_sigma`] of the legs' along and cross errors), m.
+    pub tail: f64,
+    /// The tail fit at this time, m.
+    pub tail_fitted: f64,
+}
+
+/// A calibration result.
+#[derive(Debug, Clone, Serialize)]
+pub struct Calibration {
+    pub spec: CalibrationSpec,
+    pub bins: Vec<CalibrationBin>,
+    /// σ right after a scan, m.
+    pub sigma_scan: f64,
+    /// Growth of σ per second blind, m/s.
+    pub sigma_rate: f64,
+    /// Largest |measured − fitted| over the bins, m.
+    pub max_residual: f64,
+    /// The same line fitted to the bins' tail σ (the quantiles the chance constraint
+    /// uses), m and m/s, and its largest residual, m.
+    pub tail_sigma_scan: f64,
+    pub tail_sigma_rate: f64,
+    pub tail_max_residual: f64,
+    /// The line fitted to the larger of the two σ at every time (the RMS where the errors
+    /// are light-tailed, e.g. a per-leg bias; the quantiles where they are heavy), m and m/s:
+    /// what `sim calibrate --write` stores by default.
+    pub envelope_sigma_scan: f64,
+    pub envelope_sigma_rate: f64,
+    /// Legs whose physics went unstable: left out of the bins and the fit, and reported.
+    pub unstable: Vec<UnstableLeg>,
+}
+
+/// A calibration leg that ended because the simulation went unstable.
+#[derive(Debug, Clone, Serialize)]
+pub struct UnstableLeg {
+    /// The leg's index and seed.
+    pub leg: usize,
+    pub seed: u64,
+    /// `PlantError::Unstable`'s message.
+    pub reason: String,
+}
+
+/// Quantile levels of the tail fit.
+pub const TAIL_LEVELS: [f64; 3] = [0.90, 0.95, 0.99];
+
+/// The q-quantile of `values` (linear between order statistics; `values` sorted).
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    let pos = q * (sorted.len() - 1) as f64;
+    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+    sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)
+}
+
+/// The σ a normal error would need for its tails to reach the sample's: for each level q in
+/// [`TAIL_LEVELS`] and each axis, Q_q(|x|) / Φ⁻¹((1 + q)/2) (a normal's |x| has that
+/// quantile at σ = 1); the largest of them. For normal errors it is the RMS; for heavier
+/// tails it is larger, as the chance constraint κσ needs. NaN without samples.
+pub fn tail_sigma(along: &[f64], cross: &[f64]) -> f64 {
+    let mut sigma = f64::NAN;
+    for axis in [along, cross] {
+        if axis.is_empty() {
+            continue;
+        }
+        let mut abs: Vec<f64> = axis.iter().map(|x| x.abs()).collect();
+        abs.sort_by(f64::total_cmp);
+        for q in TAIL_LEVELS {
+            let s = quantile(&abs, q) / bliss_planner::risk::normal_quantile(0.5 + 0.5 * q);
+            sigma = if sigma.is_nan() { s } else { sigma.max(s) };
+        }
+    }
+    sigma
+}
+
+/// Least-squares line through (t, σ) with a non-negative intercept.
+pub fn fit_line(points: &[(f64, f64)]) -> (f64, f64) {
+    let n = points.len() as f64;
+    let (st, ss) = points.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
+    let (mt, ms) = (st / n, ss / n);
+    let var: f64 = points.iter().map(|p| (p.0 - mt).powi(2)).sum();
+    let cov: f64 = points.iter().map(|p| (p.0 - mt) * (p.1 - ms)).sum();
+    let slope = if var > 0.0 { cov / var } else { 0.0 };
+    let intercept = ms - slope * mt;
+    if intercept >= 0.0 {
+        (intercept, slope)
+    } else {
+        // Through the origin instead.
+        let stt: f64 = points.iter().map(|p| p.0 * p.0).sum();
+        let sts: f64 = points.iter().map(|p| p.0 * p.1).sum();
+        (0.0, if stt > 0.0 { sts / stt } else { 0.0 })
+    }
+}
+
+/// Open ground, no obstacles, Earth's gravity and ice.
+pub fn open_world() -> World {
+    open_ground(
+        bliss_planner::world::DEFAULT_GRAVITY,
+        bliss_planner::world::DEFAULT_GROUND_FRICTION,
+    )
+    .expect("valid calibration world")
+}
+
+/// Open ground, no obstacles, with this gravity (m/s²) and friction: the world of the
+/// calibration legs. Out-of-range values are the world file's errors.
+pub fn open_ground(gravity: f64, ground_friction: f64) -> Result<World, bliss_planner::WorldError> {
+    let text = "name = \"calibration\"\nstart = [0.0, 0.0]\ngoal = [1.0, 0.0]\nbounds = { min = [-200.0, -200.0], max = [200.0, 200.0] }\n";
+    let mut spec: bliss_planner::WorldSpec = toml::from_str(text).expect("valid calibration world");
+    spec.gravity = Some(gravity);
+    spec.ground_friction = Some(ground_friction);
+    World::from_spec(spec, "<calibration ground>")
+}
+
+/// The world a leg drives in: open ground, or the given world's ground without its
+/// obstacles, its bounds grown by the farthest a leg can drive (plus 5 m) so that the leg
+/// stays on its heightfield (a generated one continues its bumps there, a grid its edge
+/// heights; patches stay where they are).
+pub fn leg_world(robot: &Robot, spec: &CalibrationSpec) -> Result<World, PlantError> {
+    let Some(world) = &spec.ground else {
+        return open_ground(spec.gravity, spec.ground_friction).map_err(|e| PlantError::InvalidStart(e.to_string()));
+    };
+    let mut w = world.clone();
+    w.obstacles.clear();
+    let reach = robot.planner_config(&w.planner).max_speed * spec.leg_time + 5.0;
+    w.bounds.min = [
+        w.start.x.min(w.bounds.min[0]) - reach,
+        w.start.y.min(w.bounds.min[1]) - reach,
+    ];
+    w.bounds.max = [
+        w.start.x.max(w.bounds.max[0]) + reach,
+        w.start.y.max(w.bounds.max[1]) + reach,
+    ];
+    Ok(w)
+}
+
+/// (time since scan, along error, cross error) after every step of one leg.
+fn drive_leg(robot: &Arc<Robot>, seed: u64, spec: &CalibrationSpec) -> Result<Vec<(f64, f64, f64)>, PlantError> {
+    let world = leg_world(robot, spec)?;
+    let cfg = robot.planner_config(&world.planner);
+    let step_time = cfg.step_time;
+    let step_len = cfg.max_speed * step_time;
+    let mut plant = FullBodyPlant::new(robot.clone());
+    plant.reset(&world, seed)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_CA11);
+    plant.execute_scan(2.0 * robot.params.scan.raise_time + 1.0)?;
+    let mut heading = plant.estimated_heading();
+    let mut target = plant.estimate();
+    let steps = (spec.leg_time / step_time).round() as usize;
+    let mut out = Vec::with_capacity(steps + 1);
+    let record = |plant: &FullBodyPlant, t: f64, out: &mut Vec<(f64, f64, f64)>| {
+        let e = plant.estimate() - plant.truth();
+        let h = plant.estimated_heading();
+        let along = e.x * h.cos() + e.y * h.sin();
+        let cross = -e.x * h.sin() + e.y * h.cos();
+        out.push((t, along, cross));
+    };
+    record(&plant, 0.0, &mut out);
+    let targets: Vec<Vec2> = (0..steps)
+        .map(|_| {
+            heading += spec.turn_sigma * rng.sample::<f64, _>(StandardNormal);
+            target = target + Vec2::new(heading.cos(), heading.sin()) * step_len;
+            target
+        })
+        .collect();
+    // The leg is one plan, known to the controller as a plan would be (it brakes only at
+    // its end).
+    let leg = Plan {
+        start: Belief::scanned_at(plant.estimate()),
+        steps: targets
+            .iter()
+            .enumerate()
+            .map(|(k, &to)| Step::Move {
+                to,
+                sigma: cfg.uncertainty.sigma((k + 1) as f64 * step_time),
+            })
+            .collect(),
+        horizon: steps,
+        objective: steps as f64 * step_time,
+    };
+    plant.observe_plan(&leg, &world);
+    for (k, &to) in targets.iter().enumerate() {
+        plant.execute_move(to, step_time)?;
+        record(&plant, (k + 1) as f64 * step_time, &mut out);
+    }
+    Ok(out)
+}
+
+/// One leg's samples: (time since scan, along error, cross error).
+type LegSamples = Vec<(f64, f64, f64)>;
+/// A leg's index, seed and outcome.
+type LegResult = (usize, u64, Result<LegSamples, PlantError>);
+
+/// The legs that finished, and the unstable ones listed; any other error, or every leg
+/// unstable, is an error.
+fn sort_legs(results: Vec<LegResult>) -> Result<(Vec<LegSamples>, Vec<UnstableLeg>), PlantError> {
+    let mut legs = Vec::with_capacity(results.len());
+    let mut unstable = Vec::new();
+    let mut first_error = None;
+    for (leg, seed, r) in results {
+        match r {
+            Ok(l) => legs.push(l),
+            Err(e @ PlantError::Unstable { .. }) => {
+                unstable.push(UnstableLeg {
+                    leg,
+                    seed,
+                    reason: e.to_string(),
+                });
+                first_error.get_or_insert(e);
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    match first_error {
+        Some(e) if legs.is_empty() => Err(e),
+        _ => Ok((legs, unstable)),
+    }
+}
+
+/// Runs the calibration legs in parallel (results independent of the thread count).
+///
+/// A leg whose physics goes unstable is left out and listed in `unstable` (the others are
+/// still fitted); any other error, or every leg unstable, is an error.
+pub fn run_calibration(robot: Arc<Robot>, spec: &CalibrationSpec) -> Result<Calibration, PlantError> {
+    let results: Vec<LegResult> = (0..spec.legs)
+        .into_par_iter()
+        .map(|i| {
+            let seed = run_seed(spec.seed, i as u64);
+            (i, seed, drive_leg(&robot, seed, spec))
+        })
+        .collect();
+    let (legs, unstable) = sort_legs(results)?;
+    let n_bins = legs.iter().map(|l| l.len()).min().unwrap_or(0);
+    let mut bins = Vec::with_capacity(n_bins);
+    for b in 0..n_bins {
+        let samples: Vec<(f64, f64, f64)> = legs.iter().map(|l| l[b]).collect();
+        let n = samples.len() as f64;
+        let along = (samples.iter().map(|s| s.1 * s.1).sum::<f64>() / n).sqrt();
+        let cross = (samples.iter().map(|s| s.2 * s.2).sum::<f64>() / n).sqrt();
+        let along_errors: Vec<f64> = samples.iter().map(|s| s.1).collect();
+        let cross_errors: Vec<f64> = samples.iter().map(|s| s.2).collect();
+        bins.push(CalibrationBin {
+            time: samples[0].0,
+            samples: samples.len(),
+            along,
+            cross,
+            sigma: along.max(cross),
+            fitted: f64::NAN,
+            tail: tail_sigma(&along_errors, &cross_errors),
+            tail_fitted: f64::NAN,
+        });
+    }
+    let points: Vec<(f64, f64)> = bins.iter().map(|b| (b.time, b.sigma)).collect();
+    let (sigma_scan, sigma_rate) = fit_line(&points);
+    let tail_points: Vec<(f64, f64)> = bins.iter().map(|b| (b.time, b.tail)).collect();
+    let (tail_sigma_scan, tail_sigma_rate) = fit_line(&tail_points);
+    let envelope_points: Vec<(f64, f64)> = bins.iter().map(|b| (b.time, b.sigma.max(b.tail))).collect();
+    let (envelope_sigma_scan, envelope_sigma_rate) = fit_line(&envelope_points);
+    let mut max_residual: f64 = 0.0;
+    let mut tail_max_residual: f64 = 0.0;
+    for b in &mut bins {
+        b.fitted = sigma_scan + sigma_rate * b.time;
+        max_residual = max_residual.max((b.sigma - b.fitted).abs());
+        b.tail_fitted = tail_sigma_scan + tail_sigma_rate * b.time;
+        tail_max_residual = tail_max_residual.max((b.tail - b.tail_fitted).abs());
+    }
+    Ok(Calibration {
+        spec: spec.clone(),
+        bins,
+        sigma_scan,
+        sigma_rate,
+        max_residual,
+        tail_sigma_scan,
+        tail_sigma_rate,
+        tail_max_residual,
+        envelope_sigma_scan,
+        envelope_sigma_rate,
+        unstable,
+    })
+}
+
+/// Writes the fitted model into the robot parameter file's `[planner]` table, keeping the
+/// rest of the file (comments included) as it is.
+/// `note`, when given, is written as a comment after σ_rate (e.g. the ground it was
+/// calibrated on).
+pub fn write_planner_model(
+    path: &Path,
+    sigma_scan: f64,
+    sigma_rate: f64,
+    note: Option<&str>,
+) -> Result<(), RobotError> {
+    let err = |kind| RobotError {
+        path: path.display().to_string(),
+        kind,
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| err(RobotErrorKind::Io(e.to_string())))?;
+    let mut doc: toml_edit::DocumentMut = text
+        .parse()
+        .map_err(|e: toml_edit::TomlError| err(RobotErrorKind::Toml(e.to_string())))?;
+    let round = |v: f64| (v * 1e5).round() / 1e5;
+    if !doc.contains_table("planner") {
+        doc["planner"] = toml_edit::table();
+    }
+    doc["planner"]["sigma_scan"] = toml_edit::value(round(sigma_scan));
+    doc["planner"]["sigma_rate"] = toml_edit::value(round(sigma_rate));
+    if let (Some(note), Some(v)) = (note, doc["planner"]["sigma_rate"].as_value_mut()) {
+        v.decor_mut().set_suffix(format!(" # {note}"));
+    }
+    std::fs::write(path, doc.to_string()).map_err(|e| err(RobotErrorKind::Io(e.to_string())))
+}
+
+/// The calibration as a text table.
+pub fn calibration_table(c: &Calibration) -> String {
+    let mut s = String::from("   t [s]  legs  along [m]  cross [m]  σ [m]  fit [m]  tail σ [m]  tail fit [m]\n");
+    for b in &c.bins {
+        s.push_str(&format!(
+            "{:>8.1} {:>5} {:>10.3} {:>10.3} {:>6.3} {:>8.3} {:>11.3} {:>13.3}\n",
+            b.time, b.samples, b.along, b.cross, b.sigma, b.fitted, b.tail, b.tail_fitted
+        ));
+    }
+    s.push_str(&format!(
+        "fit: σ(t) = {:.4} m + {:.5} m/s · t (largest residual {:.3} m)\n",
+        c.sigma_scan, c.sigma_rate, c.max_residual
+    ));
+    s.push_str(&format!(
+        "tail fit (90/95/99 % quantiles of |along| and |cross| as normal σ): σ(t) = {:.4} m + {:.5} m/s · t (largest residual {:.3} m)\n",
+        c.tail_sigma_scan, c.tail_sigma_rate, c.tail_max_residual
+    ));
+    s.push_str(&format!(
+        "envelope fit (the larger σ at every time): σ(t) = {:.4} m + {:.5} m/s · t\n",
+        c.envelope_sigma_scan, c.envelope_sigma_rate
+    ));
+    if !c.unstable.is_empty() {
+        s.push_str(&format!(
+            "{} of {} legs went unstable and are left out of the fit:\n",
+            c.unstable.len(),
+            c.spec.legs
+        ));
+        for u in &c.unstable {
+            s.push_str(&format!("  leg {} (seed {}): {}\n", u.leg, u.seed, u.reason));
+        }
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// For normal errors the tail σ is the RMS; for a heavy-tailed mixture (90 % N(0, 1),
+    /// 10 % N(0, 5²), RMS 1.84) its 99 % quantile puts it far above.
+    #[test]
+    fn the_tail_sigma_is_the_rms_for_normal_errors_and_larger_for_heavy_tails() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let normal: Vec<f64> = (0..20000).map(|_| 2.0 * rng.sample::<f64, _>(StandardNormal)).collect();
+        let t = tail_sigma(&normal, &normal[..10000]);
+        assert!((t - 2.0).abs() < 0.1, "normal σ 2: tail σ {t}");
+        let mixed: Vec<f64> = (0..20000)
+            .map(|i| if i % 10 == 0 { 5.0 } else { 1.0 } * rng.sample::<f64, _>(StandardNormal))
+            .collect();
+        let rms = (mixed.iter().map(|x| x * x).sum::<f64>() / mixed.len() as f64).sqrt();
+        let t = tail_sigma(&mixed, &[]);
+        assert!((rms - 1.84).abs() < 0.1 && t > 1.5 * rms, "RMS {rms}, tail σ {t}");
+        assert!(tail_sigma(&[], &[]).is_nan());
+        assert_eq!(quantile(&[1.0, 2.0, 3.0], 0.75), 2.5);
+    }
+
+    #[test]
+    fn an_unstable_leg_is_left_out_and_listed_and_other_errors_stop_the_calibration() {
+        let unstable = || PlantError::Unstable {
+            time: 3.0,
+            what: "body 9 sank".into(),
+        };
+        let ok = |x: f64| Ok(vec![(0.0, x, 0.0)]);
+        let (legs, bad) = sort_legs(vec![(0, 10, ok(1.0)), (1, 11, Err(unstable())), (2, 12, ok(2.0))]).unwrap();
+        assert_eq!(legs.len(), 2);
+        assert_eq!((legs[0][0].1, legs[1][0].1), (1.0, 2.0));
+        assert_eq!((bad.len(), bad[0].leg, bad[0].seed), (1, 1, 11));
+        assert!(bad[0].reason.contains("body 9 sank"), "{}", bad[0].reason);
+        // Every leg unstable: nothing to fit.
+        assert!(matches!(
+            sort_legs(vec![(0, 10, Err(unstable()))]),
+            Err(PlantError::Unstable { .. })
+        ));
+        // A bad start is the caller's error, not a leg to skip.
+        let bad_start = sort_legs(vec![
+            (0, 10, ok(1.0)),
+            (1, 11, Err(PlantError::InvalidStart("inside".into()))),
+        ]);
+        assert!(matches!(bad_start, Err(PlantError::InvalidStart(_))));
+    }
+
+    #[test]
+    fn line_fit_recovers_a_line_and_keeps_the_intercept_non_negative() {
+        let pts: Vec<(f64, f64)> = (0..10).map(|k| (k as f64, 0.02 + 0.01 * k as f64)).collect();
+        let (a, b) = fit_line(&pts);
+        assert!((a - 0.02).abs() < 1e-12 && (b - 0.01).abs() < 1e-12);
+        let pts = [(1.0, 0.0), (2.0, 0.5), (3.0, 1.0)];
+        let (a, b) = fit_line(&pts);
+        assert_eq!(a, 0.0);
+        assert!(b > 0.0);
+    }
+
+    /// The legs drive on the ground they are given. With the terrain factor small (its
+    /// default 1 %), on Earth's ice most of the blind error comes from the physics (slip
+    /// in turns against the odometry's fixed speed factor): switching every modelled
+    /// source off leaves most of it. At Enceladus's gravity the body presses on the ground
+    /// with 1/87 of its weight (the screws' grip and the ground friction shrink with it),
+    /// and the error grows faster with the modelled sources on or off. Fails if the legs
+    /// ignore the ground they are given.
+    #[test]
+    fn at_low_gravity_the_drift_comes_from_the_physics() {
+        use crate::experiments::drift_sources::{without, DriftSource};
+        let robot = crate::plants::full_body::tests::eels();
+        let quiet = std::sync::Arc::new(without(&robot, &DriftSource::ALL).unwrap());
+        let along_at_end = |robot: &std::sync::Arc<crate::robot::Robot>, gravity: f64| {
+            let spec = CalibrationSpec {
+                legs: 6,
+                leg_time: 60.0,
+                seed: 4,
+                gravity,
+                ..Default::default()
+            };
+            run_calibration(robot.clone(), &spec)
+                .unwrap()
+                .bins
+                .last()
+                .unwrap()
+                .along
+        };
+        let (earth_on, earth_off) = (along_at_end(&robot, 9.81), along_at_end(&quiet, 9.81));
+        let (low_on, low_off) = (along_at_end(&robot, 0.113), along_at_end(&quiet, 0.113));
+        // Measured (6 legs of 60 s): Earth 0.567 of 0.580 m left with every source off.
+        assert!(
+            earth_off > 0.8 * earth_on,
+            "Earth: {earth_off} m without the modelled sources, {earth_on} m with"
+        );
+        assert!(
+            low_on > 1.5 * earth_on,
+            "blind error after 60 s: {low_on} m at g = 0.113, {earth_on} m on Earth"
+        );
+        assert!(
+            low_off > 1.5 * earth_off,
+            "the physics alone: {low_off} m at g = 0.113, {earth_off} m on Earth"
+        );
+        assert!(open_ground(0.0, 0.1).is_err() && open_ground(0.113, 3.0).is_err());
+        assert!(open_ground(f64::NAN, 0.1)
+            .unwrap_err()
+            .to_string()
+            .contains("gravity NaN"));
+    }
+
+    #[test]
+    fn writing_the_model_keeps_comments_and_other_keys() {
+        let dir = std::env::temp_dir().join(format!("bliss-calib-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("r.toml");
+        std::fs::write(&p, "# my robot\nscale = 0.5\n\n[planner]\nsigma_scan = 0.1 # old\n").unwrap();
+        write_planner_model(&p, 0.0312, 0.012346, Some("calibrated at g = 0.113 m/s²")).unwrap();
+        let text = std::fs::read_to_string(&p).unwrap();
+        assert!(text.starts_with("# my robot\nscale = 0.5"), "{text}");
+        let v: toml::Value = toml::from_str(&text).unwrap();
+        assert_eq!(v["planner"]["sigma_scan"].as_float(), Some(0.0312));
+        assert_eq!(v["planner"]["sigma_rate"].as_float(), Some(0.01235));
+        assert!(
+            text.contains("sigma_rate = 0.01235 # calibrated at g = 0.113 m/s²"),
+            "{text}"
+        );
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    /// Calibration on a world's ground: the legs drive from its start over its terrain
+    /// (its obstacles gone, its bounds grown so a leg stays on its heightfield), and over
+    /// bumps the odometry error grows faster than on flat ice with the same legs.
+    #[test]
+    fn calibration_drives_on_the_ground_of_a_given_world() {
+        let robot = crate::plants::full_body::tests::eels();
+        let dunes = World::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../worlds/dunes.toml")).unwrap();
+        let base = CalibrationSpec {
+            legs: 4,
+            leg_time: 30.0,
+            ..Default::default()
+        };
+        let on_dunes = base.clone().on_world(&dunes);
+        let w = leg_world(&robot, &on_dunes).unwrap();
+        assert!(w.obstacles.is_empty() && w.start == dunes.start && w.terrain == dunes.terrain);
+        assert!(w.bounds.min[0] < dunes.bounds.min[0] - 10.0 && w.bounds.max[1] > dunes.bounds.max[1] + 10.0);
+        let flat = run_calibration(robot.clone(), &base).unwrap();
+        let bumpy = run_calibration(robot, &on_dunes).unwrap();
+        let (f, b) = (flat.bins.last().unwrap().sigma, bumpy.bins.last().unwrap().sigma);
+        assert!(b > 1.1 * f, "after 30 s: {b} m on the dunes vs {f} m on flat ice");
+    }
+}

@@ -1,0 +1,621 @@
+//! The full-body plant: an articulated snake from URDF in rapier3d, driven by its screws,
+//! steered by a tracking controller that sees only its own odometry, scanning by raising
+//! its head, with every body–obstacle contact recorded.
+//!
+//! Drake-style separation: [`build`] makes the plant (scene), [`controller`] is the
+//! short-range controller, [`odometry`] the estimator, [`drive`] the actuator model and
+//! [`monitor`] the observer; [`FullBodyPlant`] wires them into the episode loop's
+//! [`Plant`] interface. Frame: world z up, robot x forward.
+
+pub mod build;
+pub mod controller;
+pub mod drive;
+pub mod monitor;
+pub mod mpc;
+pub mod odometry;
+pub mod terrain;
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use bliss_planner::{Plan, Step, Vec2, World};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+use rapier3d::prelude::*;
+
+use self::build::{build_scene, placement_on, Scene};
+use self::controller::{Command, TrackingController};
+use self::monitor::{check_sane, ContactMonitor};
+use self::odometry::Odometry;
+use crate::episode::recording::McapLog;
+use crate::plants::{Collision, MoveResult, PhysicsStats, Plant, PlantError, ScanResult};
+use crate::robot::{Robot, ShapeKind};
+
+/// One physics snapshot of the robot for loggers: true poses of all bodies.
+pub struct BodySnapshot<'a> {
+    pub names: &'a [String],
+    pub poses: Vec<Pose>,
+}
+
+/// The episode state of a full-body plant (everything `reset` rebuilds).
+struct Episode {
+    world: World,
+    scene: Scene,
+    odometry: Odometry,
+    controller: TrackingController,
+    monitor: ContactMonitor,
+    rng: ChaCha8Rng,
+    /// Terrain factor of this episode (multiplies the drive efficiency).
+    terrain: f64,
+    /// Episode time, s.
+    time: f64,
+    /// Current pitch of each junction for the scan pose, rad (robot convention: + lifts).
+    lift: Vec<f64>,
+    /// Last command.
+    command: Command,
+    /// The servos' current targets (yaw, pitch) per junction, rad: they follow the wanted
+    /// angles at no more than each joint's velocity limit.
+    servo_targets: Vec<[f32; 2]>,
+    steps_since_clearance: usize,
+    next_log_time: f64,
+    /// Contacts made outside a Move (settling, scanning), reported with the next Move.
+    pending: Vec<Collision>,
+}
+
+/// The full-body snake plant.
+pub struct FullBodyPlant {
+    robot: Arc<Robot>,
+    link_names: Vec<String>,
+    /// Junction spacing along the body, m.
+    spacing: f64,
+    /// Screw radius of each body (its largest round shape), m.
+    screw_radii: Vec<f32>,
+    episode: Option<Episode>,
+    stats: PhysicsStats,
+    log: Option<McapLog>,
+    /// The collision rule (`Plant::set_collision_distance`), m.
+    collision_distance: f64,
+}
+
+/// The body's ground contact after the last step: the normal force (N) over its contact
+/// points within `tolerance` (m, signed distance), from the normal impulses the solver
+/// applied, and the ground's normal there (+z on flat ground; on a heightfield the
+/// impulse-weighted mean of the touching manifolds' normals); `None` when no point is that
+/// close (rapier also keeps speculative points up to its prediction distance, about 2 cm,
+/// above the ground).
+fn ground_contact(scene: &Scene, body: &build::BodyHandles, tolerance: f64) -> Option<drive::GroundContact> {
+    let tolerance = tolerance as f32;
+    let dt = scene.physics.integration_parameters.dt;
+    let uneven = scene.hooks.terrain.heightfield.is_some();
+    let mut touching = false;
+    let mut impulse = 0.0;
+    let mut normal_sum = Vector::ZERO;
+    for &c in &body.colliders {
+        let Some(pair) = scene.physics.narrow_phase.contact_pair(scene.ground, c) else {
+            continue;
+        };
+        // Manifold normals point from collider 1 to collider 2: up when the ground is 1.
+        let sign = if pair.collider1 == scene.ground { 1.0 } else { -1.0 };
+        // The solver writes impulses into the manifolds it solved: contact clusters when
+        // rapier clustered the pair, the plain manifolds otherwise.
+        for m in pair.solver_manifolds() {
+            for pt in m.points.iter().filter(|pt| pt.dist <= tolerance) {
+                touching = true;
+                let j = pt.data.impulse.abs();
+                impulse += j;
+                normal_sum += m.data.normal * (sign * j.max(1e-9));
+            }
+        }
+    }
+    let up = if uneven && normal_sum.length() > 0.0 {
+        normal_sum.normalize()
+    } else {
+        Vector::Z
+    };
+    touching.then_some(drive::GroundContact {
+        normal_force: impulse / dt,
+        up,
+    })
+}
+
+/// A junction frame's yaw axis (z), pitch axis (y) and the level left direction of its
+/// forward (x) axis, all in the world.
+fn junction_axes(frame: &Pose) -> (Vector, Vector, Vector) {
+    let fwd = frame.rotation * Vector::X;
+    let level = Vector::new(fwd.x, fwd.y, 0.0);
+    let level = if level.length() > 1e-6 {
+        level.normalize()
+    } else {
+        Vector::X
+    };
+    let left = Vector::Z.cross(level);
+    (frame.rotation * Vector::Z, frame.rotation * Vector::Y, left)
+}
+
+fn yaw_of(rot: Rotation) -> f64 {
+    let x = rot * Vector::X;
+    (x.y as f64).atan2(x.x as f64)
+}
+
+/// The smallest turning radius of `robot` with junctions `spacing` apart, m (None
+/// without a junction that can yaw).
+pub fn turning_radius(robot: &Robot, spacing: f64) -> Option<f64> {
+    robot
+        .model
+        .junctions
+        .iter()
+        .filter_map(|j| j.yaw.map(|a| a.limits[0].abs().min(a.limits[1].abs()) as f64))
+        .filter(|&limit| limit > 0.0)
+        .reduce(f64::min)
+        .map(|limit| spacing / limit)
+}
+
+impl FullBodyPlant {
+    pub fn new(robot: Arc<Robot>) -> Self {
+        let link_names = robot.model.bodies.iter().map(|b| b.name.clone()).collect();
+        let m = &robot.model;
+        // Mean distance between neighbouring junctions (the head's length if only one).
+        let anchors: Vec<Vector> = m
+            .junctions
+            .iter()
+            .map(|j| (m.bodies[j.parent].pose * j.frame_in_parent).translation)
+            .collect();
+        let spacing = if anchors.len() > 1 {
+            anchors.windows(2).map(|w| (w[1] - w[0]).length() as f64).sum::<f64>() / (anchors.len() - 1) as f64
+        } else {
+            (anchors[0] - m.bodies[0].pose.translation).length() as f64 * 2.0
+        };
+        // A segment's screw radius: its largest round shape (0 without one: no sideways
+        // push, force at the centre of mass).
+        let screw_radii = m
+            .bodies
+            .iter()
+            .map(|b| {
+                b.shapes
+                    .iter()
+                    .map(|s| match s.kind {
+                        ShapeKind::Cylinder { radius, .. } | ShapeKind::Capsule { radius, .. } => radius,
+                        ShapeKind::Sphere { radius } => radius,
+                        ShapeKind::Box { .. } => 0.0,
+                    })
+                    .fold(0.0f32, f32::max)
+            })
+            .collect();
+        Self {
+            robot,
+            link_names,
+            screw_radii,
+            spacing,
+            episode: None,
+            stats: PhysicsStats::default(),
+            log: None,
+            collision_distance: 0.0,
+        }
+    }
+
+    /// Records the next episodes into an MCAP log.
+    pub fn with_log(mut self, log: McapLog) -> Self {
+        self.log = Some(log);
+        self
+    }
+
+    /// Takes the log (to finish it).
+    pub fn take_log(&mut self) -> Option<McapLog> {
+        self.log.take()
+    }
+
+    pub fn robot(&self) -> &Robot {
+        &self.robot
+    }
+
+    fn ep(&self) -> &Episode {
+        self.episode.as_ref().expect("FullBodyPlant used before reset")
+    }
+
+    /// True poses of all bodies.
+    pub fn snapshot(&self) -> BodySnapshot<'_> {
+        let ep = self.ep();
+        BodySnapshot {
+            names: &self.link_names,
+            poses: ep
+                .scene
+                .bodies
+                .iter()
+                .map(|b| *ep.scene.physics.bodies[b.body].position())
+                .collect(),
+        }
+    }
+
+    /// True heading of the head, rad.
+    pub fn true_heading(&self) -> f64 {
+        let ep = self.ep();
+        yaw_of(*ep.scene.physics.bodies[ep.scene.bodies[0].body].rotation())
+    }
+
+    /// The head's roll about its own axis (x, forward), rad: 0 upright, positive by the
+    /// right-hand rule about x (its left side going up).
+    pub fn head_roll(&self) -> f64 {
+        let ep = self.ep();
+        let rotation = *ep.scene.physics.bodies[ep.scene.bodies[0].body].rotation();
+        let (y, z) = (rotation * Vector::Y, rotation * Vector::Z);
+        (y.z as f64).atan2(z.z as f64)
+    }
+
+    /// Estimated heading of the head, rad.
+    pub fn estimated_heading(&self) -> f64 {
+        self.ep().odometry.heading
+    }
+
+    /// Height of the scan sensor above the ground under it, m.
+    pub fn sensor_height(&self) -> f64 {
+        let ep = self.ep();
+        let (b, local) = self.robot.model.sensor;
+        let p = (ep.scene.physics.bodies[ep.scene.bodies[b].body].position() * local).translation;
+        p.z as f64 - ep.world.terrain.height_at(Vec2::new(p.x as f64, p.y as f64))
+    }
+
+    /// Current junction angles read by the encoders, (bend, lift) per junction, rad, in the
+    /// controller's convention (bend + turns the front left, lift + raises the front).
+    pub fn encoders(&self) -> Vec<(f64, f64)> {
+        let ep = self.ep();
+        let bodies = &ep.scene.physics.bodies;
+        self.robot
+            .model
+            .junctions
+            .iter()
+            .map(|j| {
+                let fp = bodies[ep.scene.bodies[j.parent].body].position() * j.frame_in_parent;
+                let fc = bodies[ep.scene.bodies[j.child].body].position() * j.frame_in_child;
+                // Child frame's x axis in the parent junction frame: the joint angles.
+                let x = (fp.rotation.inverse() * fc.rotation) * Vector::X;
+                let q_yaw = (x.y as f64).atan2(x.x as f64);
+                let q_pitch = (-(x.z as f64)).atan2(((x.x * x.x + x.y * x.y) as f64).sqrt());
+                let (z_axis, y_axis, left) = junction_axes(&fp);
+                // The rotation vector in the world, back to bend (about up) and lift.
+                let w = z_axis * q_yaw as f32 + y_axis * q_pitch as f32;
+                (-(w.z as f64), w.dot(left) as f64)
+            })
+            .collect()
+    }
+
+    fn top_odometry_speed(robot: &Robot) -> f64 {
+        drive::max_thread_speed(&robot.params.drive) * robot.params.odometry.speed_factor
+    }
+
+    /// One physics step under `command`.
+    fn step(&mut self) -> Result<Vec<Collision>, PlantError> {
+        let t0 = Instant::now();
+        let robot = &self.robot;
+        let ep = self.episode.as_mut().expect("reset first");
+        let dt = robot.params.physics.dt;
+        let drive_params = &robot.params.drive;
+        let u =
+            (ep.command.speed / robot.params.odometry.speed_factor).clamp(0.0, drive::max_thread_speed(drive_params));
+        // Joint servos.
+        for (k, (j, &h)) in robot.model.junctions.iter().zip(&ep.scene.junctions).enumerate() {
+            let joint = ep.scene.physics.impulse_joints.get_mut(h, false).expect("joint exists");
+            // Bend (about the world's up) and lift (about the level left axis) as a rotation
+            // vector, projected on the joint's axes: correct whatever the body's roll (a
+            // snake on ice rolls; each segment's accelerometer gives the gravity direction).
+            let fp = ep.scene.physics.bodies[ep.scene.bodies[j.parent].body].position() * j.frame_in_parent;
+            let (z_axis, y_axis, left) = junction_axes(&fp);
+            let w = Vector::Z * (-ep.command.bend[k] as f32) + left * ep.lift[k] as f32;
+            let targets = [
+                (JointAxis::AngZ, j.yaw, w.dot(z_axis)),
+                (JointAxis::AngY, j.pitch, w.dot(y_axis)),
+            ];
+            for (i, (axis, model, angle)) in targets.into_iter().enumerate() {
+                if let Some(a) = model {
+                    let wanted = angle.clamp(a.limits[0], a.limits[1]);
+                    let last = &mut ep.servo_targets[k][i];
+                    let reach = a.velocity * dt as f32;
+                    let q = *last + (wanted - *last).clamp(-reach, reach);
+                    *last = q;
+                    let (stiffness, damping) = build::servo_gains(robot, a.effort);
+                    joint.data.set_motor_position(axis, q, stiffness, damping);
+                }
+            }
+        }
+        // Screw drive on every segment touching the ground: a contact point within
+        // `drive.contact_tolerance` (rapier also keeps speculative points up to its
+        // prediction distance, about 2 cm, above the ground: those do not push).
+        // The grip is traction × the normal force of the last step.
+        for (i, b) in ep.scene.bodies.iter().enumerate() {
+            let contact = ground_contact(&ep.scene, b, drive_params.contact_tolerance);
+            let rb = &mut ep.scene.physics.bodies[b.body];
+            rb.reset_forces(false);
+            if let Some(contact) = contact {
+                let axis = rb.rotation() * Vector::X;
+                // The patch under the segment scales the grip and the efficiency (at most
+                // the whole thread speed reaches the ground).
+                let bite = ep.scene.hooks.traction_at(rb.translation());
+                let terrain = ep.terrain * bite.min(1.0 / drive_params.efficiency);
+                let grip = drive::GroundContact {
+                    normal_force: contact.normal_force * bite as f32,
+                    ..contact
+                };
+                let screw = drive::Screw::of(drive_params, i, self.screw_radii[i]);
+                let f = drive::screw_force(drive_params, terrain, u, axis, rb.linvel(), grip, screw);
+                rb.add_force(f, true);
+            }
+        }
+        let head_yaw_before = yaw_of(*ep.scene.physics.bodies[ep.scene.bodies[0].body].rotation());
+        ep.scene.physics.step_with_events(&ep.scene.hooks, &());
+        // Proprioception. The gyro senses the head's actual rotation over the step (the
+        // solver's position corrections included, which its end-of-step velocity misses).
+        let head_yaw_after = yaw_of(*ep.scene.physics.bodies[ep.scene.bodies[0].body].rotation());
+        let turned = (head_yaw_after - head_yaw_before + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+            - std::f64::consts::PI;
+        let yaw_rate = turned / dt;
+        let speed = ep.odometry.speed_reading(u, ep.scene.bodies.len(), &mut ep.rng);
+        ep.odometry.step(dt, yaw_rate, speed, &mut ep.rng);
+        ep.time += dt;
+        // Observers.
+        let collisions = ep.monitor.new_contacts(&ep.scene, &ep.world, &self.link_names, ep.time);
+        ep.steps_since_clearance += 1;
+        if ep.steps_since_clearance >= robot.params.physics.clearance_every {
+            ep.steps_since_clearance = 0;
+            ep.monitor.measure_clearance(&ep.scene);
+        }
+        check_sane(&ep.scene, ep.time, 0.0)?;
+        self.stats.steps += 1;
+        self.stats.stepped_time += dt;
+        self.stats.wall_time += t0.elapsed().as_secs_f64();
+        if !collisions.is_empty() {
+            if let Some(log) = &mut self.log {
+                for c in &collisions {
+                    log.collision(c);
+                }
+            }
+        }
+        self.log_tick(false);
+        Ok(collisions)
+    }
+
+    fn log_tick(&mut self, force: bool) {
+        let Some(mut log) = self.log.take() else {
+            return;
+        };
+        let ep = self.ep();
+        let time = ep.time;
+        if force || time + 1e-9 >= ep.next_log_time {
+            log.robot(time, &self.robot, &self.link_names, &self.snapshot().poses);
+            log.estimate(
+                time,
+                self.estimate(),
+                self.estimated_heading(),
+                self.truth(),
+                self.sensor_height(),
+            );
+            let next = time + 1.0 / self.robot.params.physics.log_rate;
+            self.episode.as_mut().unwrap().next_log_time = next;
+        }
+        self.log = Some(log);
+    }
+
+    /// Steps `n` times with pitch targets ramped from `from` to `to`, speed zero.
+    fn ramp_lift(&mut self, n: usize, from: &[f64], to: &[f64]) -> Result<Vec<Collision>, PlantError> {
+        let mut hits = Vec::new();
+        for k in 1..=n {
+            let s = k as f64 / n as f64;
+            let ep = self.episode.as_mut().unwrap();
+            for (i, l) in ep.lift.iter_mut().enumerate() {
+                let a = from.get(i).copied().unwrap_or(0.0);
+                let b = to.get(i).copied().unwrap_or(0.0);
+                *l = a + (b - a) * s;
+            }
+            let d = ep.odometry.distance;
+            ep.command = ep.controller.hold(d);
+            hits.extend(self.step()?);
+        }
+        Ok(hits)
+    }
+}
+
+impl Plant for FullBodyPlant {
+    fn name(&self) -> &'static str {
+        "full-body"
+    }
+
+    fn set_collision_distance(&mut self, distance: f64) {
+        self.collision_distance = distance;
+    }
+
+    fn reset(&mut self, world: &World, seed: u64) -> Result<(), PlantError> {
+        let robot = self.robot.clone();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let to_goal = world.goal - world.start;
+        let heading = to_goal.y.atan2(to_goal.x);
+        let place = placement_on(world, &robot, world.start, heading);
+        let scene = build_scene(world, &robot, place);
+        // The body must start clear of every obstacle (the world only checks the point).
+        let mut monitor = ContactMonitor::new(self.collision_distance);
+        monitor.measure_clearance(&scene);
+        let clearance = monitor.take_clearance();
+        if clearance <= 0.0 {
+            return Err(PlantError::InvalidStart(format!(
+                "the body laid out behind the start {:?} (heading {:.1}° towards the goal) overlaps an obstacle",
+                [world.start.x, world.start.y],
+                heading.to_degrees()
+            )));
+        }
+        let terrain = 1.0 + robot.params.drive.efficiency_spread * rng.sample::<f64, _>(StandardNormal);
+        let odometry = Odometry::new(robot.params.odometry.clone(), world.start, heading, &mut rng);
+        let limits = robot
+            .model
+            .junctions
+            .iter()
+            .map(|j| j.yaw.map_or(0.0, |a| a.limits[0].abs().min(a.limits[1].abs()) as f64))
+            .collect();
+        // The grip: traction × the gravity pressing the body onto the ground.
+        let pressing = world.terrain.gravity_along_ground(world.gravity)[2].abs();
+        let grip = robot.params.controller.grip_use * robot.params.drive.traction * pressing;
+        let controller = TrackingController::new(
+            robot.params.controller.clone(),
+            self.spacing,
+            limits,
+            Self::top_odometry_speed(&robot),
+        )
+        .with_grip(grip, robot.params.physics.dt);
+        let n = robot.model.junctions.len();
+        self.stats = PhysicsStats::default();
+        self.episode = Some(Episode {
+            world: world.clone(),
+            scene,
+            odometry,
+            controller,
+            monitor,
+            rng,
+            terrain,
+            time: 0.0,
+            lift: vec![0.0; n],
+            command: Command {
+                speed: 0.0,
+                bend: vec![0.0; n],
+            },
+            steps_since_clearance: 0,
+            next_log_time: 0.0,
+            pending: Vec::new(),
+            servo_targets: vec![[0.0; 2]; n],
+        });
+        if let Some(log) = &mut self.log {
+            log.world(world, seed);
+        }
+        // Let the body settle onto the ground before the first plan.
+        let settle = (0.5 / robot.params.physics.dt).ceil() as usize;
+        let zero = vec![0.0; n];
+        let log = self.log.take();
+        let settled = self.ramp_lift(settle, &zero, &zero);
+        self.log = log;
+        let hits = settled?;
+        let ep = self.episode.as_mut().unwrap();
+        ep.pending = hits;
+        ep.time = 0.0;
+        ep.next_log_time = 0.0;
+        let truth = self.truth();
+        let heading = self.true_heading();
+        let ep = self.episode.as_mut().unwrap();
+        ep.odometry.reset(truth, heading);
+        ep.monitor.take_clearance();
+        self.log_tick(true);
+        Ok(())
+    }
+
+    fn observe_plan(&mut self, plan: &Plan, world: &World) {
+        let ep = self.episode.as_mut().expect("reset first");
+        let mut points = vec![plan.start.position];
+        for s in &plan.steps {
+            match s {
+                Step::Move { to, .. } => points.push(*to),
+                Step::Scan => break,
+            }
+        }
+        ep.controller.set_path(points);
+        let time = ep.time;
+        if let Some(log) = &mut self.log {
+            log.plan(time, plan, world);
+        }
+    }
+
+    fn execute_move(&mut self, to: Vec2, duration: f64) -> Result<MoveResult, PlantError> {
+        let dt = self.robot.params.physics.dt;
+        let n = (duration / dt).round().max(1.0) as usize;
+        {
+            let ep = self.episode.as_mut().expect("reset first");
+            let from = ep.odometry.position;
+            ep.controller.set_target(from, to);
+        }
+        let mut collisions = std::mem::take(&mut self.episode.as_mut().unwrap().pending);
+        let mut tracking_error = 0.0f64;
+        for k in 0..n {
+            let ep = self.episode.as_mut().unwrap();
+            let time_left = (n - k) as f64 * dt;
+            let (p, h, d) = (ep.odometry.position, ep.odometry.heading, ep.odometry.distance);
+            ep.command = ep.controller.command(p, h, time_left, d);
+            collisions.extend(self.step()?);
+            let ep = self.episode.as_mut().unwrap();
+            tracking_error = tracking_error.max(ep.controller.cross_track(ep.odometry.position));
+        }
+        let ep = self.episode.as_mut().unwrap();
+        ep.monitor.measure_clearance(&ep.scene);
+        Ok(MoveResult {
+            collisions,
+            min_clearance: ep.monitor.take_clearance(),
+            tracking_error,
+        })
+    }
+
+    fn execute_scan(&mut self, duration: f64) -> Result<ScanResult, PlantError> {
+        let robot = self.robot.clone();
+        let dt = robot.params.physics.dt;
+        let sp = &robot.params.scan;
+        let raise = sp.raise_time.min(duration / 2.0);
+        let n_raise = (raise / dt).round() as usize;
+        let zero = vec![0.0; robot.model.junctions.len()];
+        let up = sp.raise_angles.clone();
+        let mut hits = self.ramp_lift(n_raise, &zero, &up)?;
+        let hold = (duration - 2.0 * n_raise as f64 * dt).max(0.0);
+        if sp.simulate_hold {
+            let n_hold = (hold / dt).round() as usize;
+            hits.extend(self.ramp_lift(n_hold, &up, &up)?);
+        } else {
+            let ep = self.episode.as_mut().unwrap();
+            ep.time += hold;
+            ep.next_log_time = ep.time;
+        }
+        let ep = self.episode.as_mut().unwrap();
+        let nx: f64 = ep.rng.sample(StandardNormal);
+        let ny: f64 = ep.rng.sample(StandardNormal);
+        let nh: f64 = ep.rng.sample(StandardNormal);
+        hits.extend(self.ramp_lift(n_raise, &up, &zero)?);
+        // The fix: truth plus scan noise, position and heading, of the pose after the head
+        // is lowered (where the next move starts: the lowering's head motion is known from
+        // the joints, so the fix is carried to it).
+        let truth = self.truth();
+        let heading = self.true_heading();
+        let ep = self.episode.as_mut().unwrap();
+        let measured = truth + Vec2::new(nx, ny) * sp.position_sigma;
+        ep.odometry.reset(measured, heading + nh * sp.heading_sigma);
+        ep.controller.clear_path();
+        let time = ep.time;
+        if let Some(log) = &mut self.log {
+            log.scan(time, measured, truth);
+        }
+        let ep = self.episode.as_mut().unwrap();
+        ep.monitor.measure_clearance(&ep.scene);
+        Ok(ScanResult {
+            measured: self.estimate(),
+            collisions: hits,
+            min_clearance: self.episode.as_mut().unwrap().monitor.take_clearance(),
+        })
+    }
+
+    fn estimate(&self) -> Vec2 {
+        self.ep().odometry.position
+    }
+
+    fn heading(&self) -> Option<f64> {
+        self.episode.as_ref().map(|ep| ep.odometry.heading)
+    }
+
+    /// The controller bends the head junction by curvature × junction spacing, within the
+    /// yaw limit, and the body follows: the tightest curve is spacing / the smallest yaw
+    /// limit of the junctions that can yaw.
+    fn turning_radius(&self) -> Option<f64> {
+        turning_radius(&self.robot, self.spacing)
+    }
+
+    fn truth(&self) -> Vec2 {
+        let ep = self.ep();
+        let p = ep.scene.physics.bodies[ep.scene.bodies[0].body].translation();
+        Vec2::new(p.x as f64, p.y as f64)
+    }
+
+    fn physics_stats(&self) -> Option<PhysicsStats> {
+        Some(self.stats)
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests;

@@ -1,0 +1,342 @@
+//! Point-mass plant: the paper's evaluation model.
+//!
+//! The true position moves with the commanded displacement plus a drift velocity b that is
+//! drawn after every scan, and optional white noise. The estimate is dead-reckoned from the
+//! commands; a scan sets it to the truth plus a scan error. Two error models
+//! ([`PointMassError`]):
+//! - `independent` (the default, the paper's): scan error ~ N(0, σ_scan² I) and
+//!   b ~ N(0, (scale·σ_rate)² I), independent. The error after t seconds blind has
+//!   σ = √(σ_scan² + (scale·σ_rate·t)²), below the planner's σ_scan + σ_rate·t.
+//! - `planner`: one z ~ N(0, I) per scan, scan error σ_scan·z and b = scale·σ_rate·z, so
+//!   the error after t blind is (σ_scan + scale·σ_rate·t)·z: with `noise_scale` = 1 its
+//!   distribution at every time is exactly the planner's model N(0, σ(t)² I). It is also
+//!   linear in time between steps, so a step whose ends clear an edge clears it all the
+//!   way. The start is a scan too (the truth starts σ_scan·z from the world's start).
+//!
+//! A collision is the true segment of a step coming within the collision distance of an
+//! obstacle (default 0: touching or entering it; the point has no size, obstacles are not
+//! inflated).
+
+use bliss_planner::{ConvexPolygon, UncertaintyModel, Vec2, World};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use serde::{Deserialize, Serialize};
+
+use crate::plants::{Collision, MoveResult, Plant, PlantError, ScanResult};
+
+/// Noise settings of the point-mass plant.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PointMassParams {
+    /// Multiplies the planner's σ_rate for the true drift (1 = the planner's model is
+    /// exact; > 1 = the planner is optimistic). Default 1.
+    pub noise_scale: f64,
+    /// Extra white noise on every step, m/√s per axis. Default 0.
+    pub white_noise: f64,
+    /// How the scan error and the drift are drawn. Default `independent`.
+    pub error: PointMassError,
+}
+
+impl Default for PointMassParams {
+    fn default() -> Self {
+        Self {
+            noise_scale: 1.0,
+            white_noise: 0.0,
+            error: PointMassError::Independent,
+        }
+    }
+}
+
+/// The point mass's error model (module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum PointMassError {
+    /// Scan error and drift independent (the paper's evaluation): σ(t) below the planner's.
+    #[default]
+    Independent,
+    /// Scan error and drift from one draw per scan: σ(t) exactly the planner's.
+    Planner,
+}
+
+/// The point-mass plant.
+pub struct PointMassPlant {
+    params: PointMassParams,
+    model: UncertaintyModel,
+    obstacles: Vec<(String, ConvexPolygon)>,
+    rng: ChaCha8Rng,
+    truth: Vec2,
+    estimate: Vec2,
+    drift: Vec2,
+    time: f64,
+    /// The collision rule (`Plant::set_collision_distance`), m.
+    collision_distance: f64,
+}
+
+impl PointMassPlant {
+    pub fn new(params: PointMassParams) -> Self {
+        Self {
+            params,
+            model: UncertaintyModel::default(),
+            obstacles: Vec::new(),
+            rng: ChaCha8Rng::seed_from_u64(0),
+            truth: Vec2::ZERO,
+            estimate: Vec2::ZERO,
+            drift: Vec2::ZERO,
+            time: 0.0,
+            collision_distance: 0.0,
+        }
+    }
+
+    fn gaussian2(&mut self, sigma: f64) -> Vec2 {
+        if sigma <= 0.0 {
+            return Vec2::ZERO;
+        }
+        let n = Normal::new(0.0, sigma).expect("σ > 0");
+        Vec2::new(n.sample(&mut self.rng), n.sample(&mut self.rng))
+    }
+
+    fn draw_drift(&mut self) {
+        self.drift = self.gaussian2(self.params.noise_scale * self.model.sigma_rate);
+    }
+
+    /// After a scan (or at the start): the drift velocity, and the error of the fix
+    /// (estimate − truth).
+    fn draw_scan_error(&mut self) -> Vec2 {
+        match self.params.error {
+            PointMassError::Independent => {
+                let fix_error = self.gaussian2(self.model.sigma_scan);
+                self.draw_drift();
+                fix_error
+            }
+            PointMassError::Planner => {
+                let z = self.gaussian2(1.0);
+                self.drift = z.scale(self.params.noise_scale * self.model.sigma_rate);
+                z.scale(-self.model.sigma_scan)
+            }
+        }
+    }
+}
+
+impl Plant for PointMassPlant {
+    fn name(&self) -> &'static str {
+        "point-mass"
+    }
+
+    fn set_collision_distance(&mut self, distance: f64) {
+        self.collision_distance = distance;
+    }
+
+    fn reset(&mut self, world: &World, seed: u64) -> Result<(), PlantError> {
+        self.model = world.planner.uncertainty;
+        self.obstacles = world
+            .obstacles
+            .iter()
+            .map(|o| (o.name.clone(), o.polygon.clone()))
+            .collect();
+        self.rng = ChaCha8Rng::seed_from_u64(seed);
+        self.time = 0.0;
+        self.estimate = world.start;
+        self.truth = world.start;
+        match self.params.error {
+            // The paper's: the robot starts exactly at the start, the drift drawn.
+            PointMassError::Independent => self.draw_drift(),
+            PointMassError::Planner => {
+                let fix_error = self.draw_scan_error();
+                self.truth = world.start - fix_error;
+            }
+        }
+        Ok(())
+    }
+
+    fn execute_move(&mut self, to: Vec2, duration: f64) -> Result<MoveResult, PlantError> {
+        let commanded = to - self.estimate;
+        let white = self.gaussian2(self.params.white_noise * duration.sqrt());
+        let from = self.truth;
+        self.truth = from + commanded + self.drift.scale(duration) + white;
+        self.estimate = to;
+        self.time += duration;
+        let distances: Vec<f64> = self
+            .obstacles
+            .iter()
+            .map(|(_, poly)| poly.distance_to_segment(from, self.truth))
+            .collect();
+        let collisions = self
+            .obstacles
+            .iter()
+            .zip(&distances)
+            .filter(|(_, &d)| d <= self.collision_distance)
+            .map(|(o, _)| o)
+            .map(|(name, _)| Collision {
+                time: self.time,
+                link: "body".into(),
+                obstacle: name.clone(),
+                point: self.truth,
+            })
+            .collect();
+        let min_clearance = distances.into_iter().fold(f64::INFINITY, f64::min);
+        // The estimate moves along the plan exactly: no tracking error.
+        Ok(MoveResult {
+            collisions,
+            min_clearance,
+            ..Default::default()
+        })
+    }
+
+    fn execute_scan(&mut self, duration: f64) -> Result<ScanResult, PlantError> {
+        self.time += duration;
+        let fix_error = self.draw_scan_error();
+        self.estimate = self.truth + fix_error;
+        // The point stands still while it scans.
+        let min_clearance = self
+            .obstacles
+            .iter()
+            .map(|(_, poly)| poly.distance_to_point(self.truth))
+            .fold(f64::INFINITY, f64::min);
+        Ok(ScanResult {
+            measured: self.estimate,
+            collisions: Vec::new(),
+            min_clearance,
+        })
+    }
+
+    fn estimate(&self) -> Vec2 {
+        self.estimate
+    }
+
+    fn truth(&self) -> Vec2 {
+        self.truth
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn world() -> World {
+        World::from_toml_str(
+            "name='t'\nstart=[0.0,0.0]\ngoal=[10.0,10.0]\nbounds={min=[-1.0,-1.0],max=[11.0,11.0]}\n",
+            "t",
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn the_collision_rule_is_a_distance_a_near_miss_is_not_a_collision() {
+        // A block whose lower face is at y = 0.01; the point drives along y = `y` in truth.
+        let exact = PointMassParams {
+            noise_scale: 0.0,
+            ..Default::default()
+        };
+        let pass = |rule: f64, y: f64| {
+            let w = World::from_toml_str(
+                &format!(
+                    "name='t'\nstart=[0.0,{y}]\ngoal=[10.0,{y}]\nbounds={{min=[-1.0,-1.0],max=[11.0,11.0]}}\n\
+                     [[obstacles]]\nvertices=[[2.0,0.01],[3.0,0.01],[3.0,1.0],[2.0,1.0]]\n"
+                ),
+                "t",
+            )
+            .unwrap();
+            let mut p = PointMassPlant::new(exact);
+            p.set_collision_distance(rule);
+            p.reset(&w, 1).unwrap();
+            // The scan noise moved the estimate, not the truth: command relative to it.
+            let off = p.truth() - p.estimate();
+            p.execute_move(Vec2::new(5.0, y) - off, 1.0).unwrap()
+        };
+        let a = pass(0.0, 0.0);
+        assert!(
+            a.collisions.is_empty() && (a.min_clearance - 0.01).abs() < 1e-9,
+            "{a:?}"
+        );
+        assert_eq!(pass(0.02, 0.0).collisions.len(), 1, "a 2 cm rule misses a 1 cm pass");
+        assert_eq!(pass(0.0, 0.01).collisions.len(), 1, "grazing the face is no collision");
+    }
+
+    #[test]
+    fn drift_grows_linearly_with_the_planners_rate() {
+        // Empirical σ of the error after 10 s blind over many seeds ≈ σ_rate·10.
+        let w = world();
+        let n = 4000;
+        let mut sq = 0.0;
+        for seed in 0..n {
+            let mut p = PointMassPlant::new(PointMassParams::default());
+            p.reset(&w, seed).unwrap();
+            for i in 1..=20 {
+                p.execute_move(Vec2::new(0.25 * i as f64, 0.0), 0.5).unwrap();
+            }
+            let e = p.truth() - p.estimate();
+            sq += e.x * e.x;
+        }
+        let sigma = (sq / n as f64).sqrt();
+        let expected = w.planner.uncertainty.sigma_rate * 10.0;
+        assert!((sigma - expected).abs() < 0.05 * expected, "σ {sigma} vs {expected}");
+    }
+
+    /// The error's spread after t blind, per axis, over many seeds, for each error model:
+    /// the planner's model gives σ_scan + σ_rate·t (exactly what the planner assumes), the
+    /// independent one √(σ_scan² + (σ_rate·t)²).
+    #[test]
+    fn the_planner_error_model_has_the_planners_sigma_at_every_time() {
+        let w = world();
+        let m = w.planner.uncertainty;
+        let spread = |error: PointMassError, blind_steps: usize| {
+            let n = 4000;
+            let mut sq = 0.0;
+            for seed in 0..n {
+                let mut p = PointMassPlant::new(PointMassParams {
+                    error,
+                    ..Default::default()
+                });
+                p.reset(&w, seed).unwrap();
+                p.execute_scan(1.0).unwrap();
+                let x0 = p.estimate().x;
+                for i in 1..=blind_steps {
+                    p.execute_move(Vec2::new(x0 + 0.25 * i as f64, 0.0), 0.5).unwrap();
+                }
+                let e = p.truth() - p.estimate();
+                sq += e.x * e.x;
+            }
+            (sq / n as f64).sqrt()
+        };
+        for steps in [0, 4, 20] {
+            let t = 0.5 * steps as f64;
+            let planner = spread(PointMassError::Planner, steps);
+            let model = m.sigma(t);
+            assert!(
+                (planner - model).abs() < 0.04 * model,
+                "t {t}: σ {planner} vs the model's {model}"
+            );
+            let independent = spread(PointMassError::Independent, steps);
+            let expected = (m.sigma_scan.powi(2) + (m.sigma_rate * t).powi(2)).sqrt();
+            assert!(
+                (independent - expected).abs() < 0.04 * expected,
+                "t {t}: σ {independent} vs {expected}"
+            );
+        }
+        // At the start the planner model's truth is off the start by the scan error.
+        let mut p = PointMassPlant::new(PointMassParams {
+            error: PointMassError::Planner,
+            ..Default::default()
+        });
+        p.reset(&w, 5).unwrap();
+        assert!(p.truth() != p.estimate() && p.estimate() == w.start);
+    }
+
+    #[test]
+    fn scan_resets_estimate_to_truth_within_scan_noise() {
+        let w = world();
+        let mut p = PointMassPlant::new(PointMassParams {
+            noise_scale: 5.0,
+            ..Default::default()
+        });
+        p.reset(&w, 3).unwrap();
+        for i in 1..=20 {
+            p.execute_move(Vec2::new(0.25 * i as f64, 0.0), 0.5).unwrap();
+        }
+        assert!((p.truth() - p.estimate()).norm() > 0.2);
+        let measured = p.execute_scan(100.0).unwrap().measured;
+        assert_eq!(measured, p.estimate());
+        assert!((p.truth() - p.estimate()).norm() < 5.0 * w.planner.uncertainty.sigma_scan * 2.0);
+    }
+}

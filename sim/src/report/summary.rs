@@ -1,0 +1,161 @@
+//! Statistics over a batch: the paper's Table II columns (SR, ET, CT) and more.
+
+use bliss_planner::{PlannerConfig, RefineStatus};
+use serde::{Deserialize, Serialize};
+
+use crate::episode::{EpisodeEnd, RunOutcome};
+use crate::report::stats::{nan_as_null, Proportion};
+
+/// Mean and sample standard deviation.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MeanSd {
+    #[serde(deserialize_with = "nan_as_null")]
+    pub mean: f64,
+    #[serde(deserialize_with = "nan_as_null")]
+    pub sd: f64,
+    pub n: usize,
+}
+
+impl MeanSd {
+    pub fn of(values: impl IntoIterator<Item = f64>) -> Self {
+        let v: Vec<f64> = values.into_iter().collect();
+        let n = v.len();
+        if n == 0 {
+            return Self {
+                mean: f64::NAN,
+                sd: f64::NAN,
+                n,
+            };
+        }
+        let mean = v.iter().sum::<f64>() / n as f64;
+        let sd = if n > 1 {
+            (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
+        } else {
+            0.0
+        };
+        Self { mean, sd, n }
+    }
+}
+
+impl Default for MeanSd {
+    /// No values.
+    fn default() -> Self {
+        Self::of([])
+    }
+}
+
+impl std::fmt::Display for MeanSd {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.n == 0 {
+            write!(f, "-")
+        } else {
+            let p = f.precision().unwrap_or(2);
+            write!(f, "{:.p$} ± {:.p$}", self.mean, self.sd)
+        }
+    }
+}
+
+/// One row of the results table: a planner on a world with a plant.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub world: String,
+    pub planner: String,
+    pub plant: String,
+    /// Δc.
+    pub risk: f64,
+    /// How Δc was split (`per-step` or `episode`).
+    pub risk_semantics: String,
+    pub runs: usize,
+    /// Success rate: reached the goal without collision, %.
+    #[serde(deserialize_with = "nan_as_null")]
+    pub success_rate: f64,
+    /// Runs with at least one collision.
+    pub collided_runs: usize,
+    /// Collision rate over the runs that ran to an end (reached or collided) or collided
+    /// on the way, with its 95 % Wilson interval.
+    pub collision_rate: Proportion,
+    /// Runs whose planner returned no plan, or whose plan was rejected, or that errored.
+    pub failed_runs: usize,
+    /// Execution time over successful runs, s.
+    pub execution_time: MeanSd,
+    /// Planning time per episode over successful runs, s.
+    pub compute_time: MeanSd,
+    /// Scans per successful run.
+    pub scans: MeanSd,
+    /// Largest odometry drift per run (all runs), m.
+    pub max_drift: MeanSd,
+    /// Runs that needed at least one recovery move (no plan met Δc from a belief).
+    #[serde(default)]
+    pub recovered_runs: usize,
+    /// Smallest true robot–obstacle distance per run (all runs that measured one), m.
+    #[serde(default)]
+    pub min_clearance: MeanSd,
+    /// Largest tracking error (estimate to planned path) per run (all runs that measured
+    /// one), m.
+    #[serde(default)]
+    pub tracking_error: MeanSd,
+    /// Whether plans were refined before they were sent (`on`: some plan log says so).
+    #[serde(default)]
+    pub refine: String,
+    /// Plans sent as the planner made them because no refinement within the turning limit
+    /// was found (over all runs).
+    #[serde(default)]
+    pub untrackable_plans: usize,
+}
+
+impl Summary {
+    /// Summarises `runs` of `planner` on `world` with `plant`, planned with `cfg`.
+    pub fn new(world: &str, planner: &str, plant: &str, cfg: &PlannerConfig, runs: &[RunOutcome]) -> Self {
+        let ok: Vec<&RunOutcome> = runs.iter().filter(|r| r.success).collect();
+        let failed = runs
+            .iter()
+            .filter(|r| !matches!(r.end, EpisodeEnd::Reached | EpisodeEnd::Collided))
+            .count();
+        let collided = runs.iter().filter(|r| !r.collisions.is_empty()).count();
+        let refinements = || runs.iter().flat_map(|r| &r.plan_log).filter_map(|e| e.refine.as_ref());
+        // Runs that say something about collisions: ran to an end, or collided on the way.
+        let judged = runs
+            .iter()
+            .filter(|r| matches!(r.end, EpisodeEnd::Reached | EpisodeEnd::Collided) || !r.collisions.is_empty())
+            .count();
+        Self {
+            world: world.into(),
+            planner: planner.into(),
+            plant: plant.into(),
+            risk: cfg.risk,
+            risk_semantics: cfg.risk_semantics.to_string(),
+            runs: runs.len(),
+            success_rate: if runs.is_empty() {
+                f64::NAN
+            } else {
+                100.0 * ok.len() as f64 / runs.len() as f64
+            },
+            collided_runs: collided,
+            collision_rate: Proportion::new(collided, judged, 0.95),
+            failed_runs: failed,
+            execution_time: MeanSd::of(ok.iter().map(|r| r.execution_time)),
+            compute_time: MeanSd::of(ok.iter().map(|r| r.compute_time)),
+            scans: MeanSd::of(ok.iter().map(|r| r.scans as f64)),
+            max_drift: MeanSd::of(runs.iter().filter(|r| r.max_drift.is_finite()).map(|r| r.max_drift)),
+            recovered_runs: runs.iter().filter(|r| r.recoveries > 0).count(),
+            min_clearance: MeanSd::of(runs.iter().map(|r| r.min_clearance).filter(|c| c.is_finite())),
+            tracking_error: MeanSd::of(runs.iter().map(|r| r.max_tracking_error).filter(|e| e.is_finite())),
+            refine: if refinements().next().is_some() { "on" } else { "off" }.into(),
+            untrackable_plans: refinements().filter(|r| r.status == RefineStatus::Untrackable).count(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mean_and_sample_sd() {
+        let m = MeanSd::of([1.0, 2.0, 3.0, 4.0]);
+        assert_eq!(m.mean, 2.5);
+        assert!((m.sd - (5.0f64 / 3.0).sqrt()).abs() < 1e-12);
+        assert_eq!(format!("{:.1}", m), "2.5 ± 1.3");
+        assert_eq!(MeanSd::of([]).to_string(), "-");
+    }
+}

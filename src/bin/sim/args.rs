@@ -1,0 +1,630 @@
+//! Command-line interface of `sim`.
+
+use std::path::PathBuf;
+
+use bliss_planner::{MilpAlgorithm, RiskSemantics};
+use bliss_sim::{PointMassError, RefineMode, RiskBudget};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "sim",
+    version,
+    about = "BLISS-TAMP: plan where to move and when to scan, and run the plan in closed loop",
+    long_about = "Runs closed-loop episodes of a BLISS-TAMP planner on a plant.\n\n\
+        With one world and --runs 1 it prints the episode's outcome; with several runs or worlds it prints \
+        the paper's Table II columns (SR, ET, CT) per world and planner.\n\
+        Units are SI (m, s); frames are Z-up (x east, y north).",
+    args_conflicts_with_subcommands = true,
+    after_long_help = "Exit status: 0 done; 1 an error (bad input, a file that cannot be read or written, an \
+        episode that could not run); 2 a usage error (unknown flag, bad value, no world); 3 a check failed \
+        (the collision-rate gate of `sim eval --gate` or `sim merge --gate`, `sim stability`); 130 \
+        interrupted (Ctrl-C, SIGTERM: what finished is kept).\n\n\
+        Output: tables and messages go to standard output, progress bars and warnings to standard error. \
+        With --json - or --csv - the results own standard output and the tables go to standard error, \
+        so `sim eval W.toml --json - | jq` reads JSON only."
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+    #[command(flatten)]
+    pub run: RunArgs,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Generate world files.
+    World {
+        #[command(subcommand)]
+        kind: WorldCommand,
+    },
+    /// Monte Carlo evaluation: N episodes per world (in parallel, one recorded seed per run),
+    /// collision rate with its 95 % Wilson interval, SR, ET, CT, scans, drift, throughput;
+    /// with --gate, fail when the collision rate is significantly above the target.
+    Eval(EvalArgs),
+    /// Sweep Δc × worlds × plants × risk semantics: table, CSV, JSON and plots (SVG, PNG).
+    Sweep(SweepArgs),
+    /// Fit the planner's σ(t) to the full-body odometry drift (blind legs on open ground);
+    /// --write puts it into the robot file.
+    Calibrate(CalibrateArgs),
+    /// Find the largest Δc whose full-body collision rate meets a target with confidence.
+    Tune(TuneArgs),
+    /// Combine the results files of a sharded batch (`--shard K/N --stream FILE`) into the
+    /// table, CSV and JSON the single run gives; refuses files of different batches.
+    Merge(MergeArgs),
+    /// Benchmark MILP solve time against the number of obstacles and the horizon.
+    Bench(BenchArgs),
+    /// Benchmark the full-body physics: simulated seconds per wall second on one core.
+    PhysicsBench(PhysicsBenchArgs),
+    /// Rerun the same blind legs (and episodes) at several physics time steps and solver
+    /// iteration counts: drift model, end-of-leg errors, collision rates per setting.
+    PhysicsConvergence(ConvergenceArgs),
+    /// Run full-body episodes and check the physics stayed sane (no NaN, explosion or
+    /// sinking); prints one line per episode and fails if any went unstable.
+    Stability(StabilityArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    #[command(flatten)]
+    pub run: RunArgs,
+    #[command(flatten)]
+    pub gate: GateArgs,
+}
+
+#[derive(Debug, Clone, Args)]
+pub struct GateArgs {
+    /// Exit non-zero when a world's collision rate is significantly above the target (its
+    /// one-sided lower confidence bound exceeds it). Meaningful with --risk-semantics
+    /// episode, where Δc bounds the whole episode's risk.
+    #[arg(long)]
+    pub gate: bool,
+    /// Collision-rate target for the gate (default: the world's Δc).
+    #[arg(long)]
+    pub target: Option<f64>,
+    /// Confidence of the gate's bound.
+    #[arg(long, default_value_t = 0.95)]
+    pub confidence: f64,
+}
+
+#[derive(Debug, Args)]
+pub struct SweepArgs {
+    #[command(flatten)]
+    pub episode: EpisodeArgs,
+    /// World files.
+    #[arg(value_name = "WORLD", required_unless_present = "from_json")]
+    pub worlds: Vec<PathBuf>,
+    /// Re-draw the table and plots of a saved sweep (its sweep.json) instead of running one.
+    #[arg(long)]
+    pub from_json: Option<PathBuf>,
+    /// Δc values, comma-separated (e.g. 0.01,0.05,0.1).
+    #[arg(long, value_delimiter = ',', default_values_t = bliss_sim::experiments::sweep::DEFAULT_RISKS)]
+    pub risks: Vec<f64>,
+    /// Plants, side by side, comma-separated (both plan with the robot's settings).
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [PlantKind::PointMass, PlantKind::FullBody])]
+    pub plants: Vec<PlantKind>,
+    /// Risk semantics, comma-separated (per-step,episode).
+    #[arg(long, value_delimiter = ',', value_parser = parse_semantics, default_value = "per-step,episode")]
+    pub semantics: Vec<RiskSemantics>,
+    /// Episodes per cell.
+    #[arg(long, default_value_t = 20)]
+    pub runs: usize,
+    /// Batch seed (the same seeds in every cell).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Robot parameter file (TOML naming its URDF, relative to the file). Default: the
+    /// robot built into sim (robots/eels.toml and eels.urdf), from any folder.
+    #[arg(long)]
+    pub robot: Option<PathBuf>,
+    /// Solver time limit per planning call, s (overrides the worlds).
+    #[arg(long)]
+    pub time_limit: Option<f64>,
+    /// Output directory: sweep.csv, sweep.json and the plots.
+    #[arg(long, default_value = "out/sweep")]
+    pub out: PathBuf,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    #[command(flatten)]
+    pub batch: BatchArgs,
+}
+
+#[derive(Debug, Args)]
+pub struct CalibrateArgs {
+    /// Robot parameter file (TOML naming its URDF, relative to the file). Default: the
+    /// robot built into sim (robots/eels.toml and eels.urdf), from any folder.
+    #[arg(long)]
+    pub robot: Option<PathBuf>,
+    /// Blind legs (each with its own terrain, gyro bias and seed).
+    #[arg(long, default_value_t = 40)]
+    pub legs: usize,
+    /// Blind time per leg, s.
+    #[arg(long, default_value_t = 80.0)]
+    pub leg_time: f64,
+    /// Heading change between waypoints, 1σ, rad (0 drives straight, where slip errors
+    /// add up along one axis; large values spread them over both).
+    #[arg(long, default_value_t = 0.1)]
+    pub turn_sigma: f64,
+    /// Seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Gravity of the open ground the legs drive on, m/s² (Enceladus: 0.113).
+    #[arg(long, default_value_t = bliss_planner::world::DEFAULT_GRAVITY)]
+    pub gravity: f64,
+    /// Coulomb friction of that ground (ice: 0.1).
+    #[arg(long, default_value_t = bliss_planner::world::DEFAULT_GROUND_FRICTION)]
+    pub ground_friction: f64,
+    /// Drive the legs on this world's ground instead (its terrain: slope, heightfield,
+    /// patches; its gravity and friction), from its start, its obstacles removed; overrides
+    /// --gravity and --ground-friction.
+    #[arg(long, conflicts_with_all = ["gravity", "ground_friction"])]
+    pub world: Option<std::path::PathBuf>,
+    /// Write the fitted σ_scan and σ_rate into the robot file's [planner] table (needs
+    /// --robot FILE: the bundled robot cannot be written).
+    #[arg(long)]
+    pub write: bool,
+    /// Which fit --write stores: envelope (fitted to the larger of the RMS and the tail σ
+    /// at every time), tail (fitted to the 90/95/99 % quantiles of |along| and |cross|,
+    /// each read as a normal's σ: what the chance constraints use) or rms (fitted to the
+    /// RMS error). All three are printed.
+    #[arg(long, value_enum, default_value_t = CalibrationFit::Envelope)]
+    pub fit: CalibrationFit,
+    /// Also print where the drift comes from: the legs rerun with each modelled source
+    /// switched off in turn (terrain factor, gyro bias, gyro noise, speed noise) and with
+    /// all off (what the physics adds), with each one's share of the squared error at 30 s
+    /// and at the legs' end.
+    #[arg(long)]
+    pub ablation: bool,
+    /// Also write the result as JSON here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+}
+
+#[derive(Debug, Args)]
+pub struct TuneArgs {
+    #[command(flatten)]
+    pub episode: EpisodeArgs,
+    /// World files (tuned one by one).
+    #[arg(value_name = "WORLD", required = true)]
+    pub worlds: Vec<PathBuf>,
+    /// Target full-body collision rate (episodes with any contact), in (0, 1).
+    #[arg(long, default_value_t = 0.05)]
+    pub target: f64,
+    /// Confidence that the true rate is at or below the target.
+    #[arg(long, default_value_t = 0.9)]
+    pub confidence: f64,
+    /// Episodes per evaluated Δc.
+    #[arg(long, default_value_t = 40)]
+    pub runs: usize,
+    /// Candidate Δc values, comma-separated.
+    #[arg(long, value_delimiter = ',', default_values_t = bliss_sim::experiments::tune::DEFAULT_CANDIDATES)]
+    pub candidates: Vec<f64>,
+    /// Risk semantics of the tuned Δc.
+    #[arg(long, value_parser = parse_semantics, default_value = "episode")]
+    pub risk_semantics: RiskSemantics,
+    /// Robot parameter file (TOML naming its URDF, relative to the file). Default: the
+    /// robot built into sim (robots/eels.toml and eels.urdf), from any folder.
+    #[arg(long)]
+    pub robot: Option<PathBuf>,
+    /// Batch seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Solver time limit per planning call, s (overrides the worlds).
+    #[arg(long)]
+    pub time_limit: Option<f64>,
+    /// Also write the result as JSON here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// With --shard, --stream or --resume, every candidate is evaluated (the whole grid,
+    /// streamed, shardable) and the bisection then reads the grid: the same result as the
+    /// sequential bisection, which runs fewer episodes but cannot be spread over machines.
+    #[command(flatten)]
+    pub batch: BatchArgs,
+}
+
+#[derive(Debug, Args)]
+pub struct PhysicsBenchArgs {
+    /// Robot parameter file (TOML naming its URDF, relative to the file). Default: the
+    /// robot built into sim (robots/eels.toml and eels.urdf), from any folder.
+    #[arg(long)]
+    pub robot: Option<PathBuf>,
+    /// Simulated seconds per repeat.
+    #[arg(long, default_value_t = 60.0)]
+    pub seconds: f64,
+    /// Repeats (the table shows each and the median).
+    #[arg(long, default_value_t = 3)]
+    pub repeats: usize,
+    /// Ground under the bench world: flat ice, or seeded bumps (a heightfield, as in
+    /// worlds/dunes.toml).
+    #[arg(long, value_enum, default_value = "flat")]
+    pub ground: bliss_sim::experiments::physics_bench::BenchGround,
+}
+
+#[derive(Debug, Args)]
+pub struct ConvergenceArgs {
+    /// Robot parameter file (TOML naming its URDF, relative to the file). Default: the
+    /// robot built into sim (robots/eels.toml and eels.urdf), from any folder.
+    #[arg(long)]
+    pub robot: Option<PathBuf>,
+    /// Physics time steps to compare, s, comma-separated.
+    #[arg(long, value_delimiter = ',', default_values_t = [0.02, 0.01, 0.005])]
+    pub dts: Vec<f64>,
+    /// Solver iterations per step to compare, comma-separated.
+    #[arg(long, value_delimiter = ',', default_values_t = [2, 4, 8])]
+    pub iterations: Vec<usize>,
+    /// Blind legs on open ground per setting (the same seeds at every setting).
+    #[arg(long, default_value_t = 20)]
+    pub legs: usize,
+    /// Blind time per leg, s.
+    #[arg(long, default_value_t = 40.0)]
+    pub leg_time: f64,
+    /// Heading change between the legs' waypoints, 1σ, rad.
+    #[arg(long, default_value_t = 0.1)]
+    pub turn_sigma: f64,
+    /// Also run closed-loop full-body MILP episodes on this world at every setting
+    /// (collision rate with its interval, drift).
+    #[arg(long)]
+    pub world: Option<PathBuf>,
+    /// Episodes per setting with --world.
+    #[arg(long, default_value_t = 10)]
+    pub episodes: usize,
+    /// Seed of the legs and the episodes.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Also write the rows as JSON to this file.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+pub struct StabilityArgs {
+    /// World files; the episodes are spread over them.
+    #[arg(value_name = "WORLD", required = true)]
+    pub worlds: Vec<PathBuf>,
+    /// Robot parameter file (TOML naming its URDF, relative to the file). Default: the
+    /// robot built into sim (robots/eels.toml and eels.urdf), from any folder.
+    #[arg(long)]
+    pub robot: Option<PathBuf>,
+    /// Episodes in total.
+    #[arg(long, default_value_t = 20)]
+    pub episodes: usize,
+    /// Batch seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Solver time limit per planning call, s.
+    #[arg(long, default_value_t = 20.0)]
+    pub time_limit: f64,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum WorldCommand {
+    /// A random world of convex quadrilaterals (the paper's Random maps).
+    Random {
+        /// Generator seed: the same seed gives the same world.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Number of quadrilaterals.
+        #[arg(long, default_value_t = 6)]
+        obstacles: usize,
+        /// World name (default: random-seed<SEED>).
+        #[arg(long)]
+        name: Option<String>,
+        /// Write the TOML here instead of standard output.
+        #[arg(long, short)]
+        output: Option<PathBuf>,
+    },
+}
+
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// World files: time the first planning call from each world's start instead of the
+    /// random sweeps (with the world's settings and, with --robot, the robot's).
+    #[arg(value_name = "WORLD")]
+    pub world_files: Vec<PathBuf>,
+    /// With WORLD files: also plan with this robot's planner settings (cruise speed, body
+    /// radius + tracking margin, σ model), as the full body does.
+    #[arg(long)]
+    pub robot: Option<PathBuf>,
+    /// Search algorithms to compare (reach: the exact reachable-set search, the default;
+    /// scan-staged: one MILP per scan count; monolithic: the whole edge formulation as one
+    /// MILP).
+    #[arg(long, value_delimiter = ',', value_parser = parse_algorithm, default_values = ["reach", "scan-staged"])]
+    pub algorithms: Vec<MilpAlgorithm>,
+    /// Obstacle counts for the first sweep (automatic horizon; `--obstacles` with no value:
+    /// none).
+    #[arg(long, value_delimiter = ',', num_args = 0.., default_values_t = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12])]
+    pub obstacles: Vec<usize>,
+    /// Horizons N for the second sweep (`--horizons` with no value: none).
+    #[arg(long, value_delimiter = ',', num_args = 0.., default_values_t = [20, 30, 40, 50, 60])]
+    pub horizons: Vec<usize>,
+    /// Obstacle count used in the horizon sweep.
+    #[arg(long, default_value_t = 4)]
+    pub horizon_obstacles: usize,
+    /// Random worlds per row (seeds SEED, SEED+1, …); the row shows median and max time.
+    #[arg(long, default_value_t = 3)]
+    pub worlds: usize,
+    /// Wall-clock safety net per planning call, s (a call that hits it says `time-limit`).
+    #[arg(long, default_value_t = 30.0)]
+    pub time_limit: f64,
+    /// Branch-and-bound nodes per planning call (default: the planner's, 6000).
+    #[arg(long)]
+    pub node_limit: Option<u64>,
+    /// Relative gap at which a planning call may stop (default: the planner's, 1e-4, i.e.
+    /// optimal); the search then skips every stage whose proven floor is within the gap
+    /// of the best plan, and the status says `within-gap` with the proven gap.
+    #[arg(long)]
+    pub mip_gap: Option<f64>,
+    /// Seed of the first random world.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// With WORLD files: also print every MILP each call solved (scan count, horizon,
+    /// status, objective, bound, nodes, time) and the time of the relaxation bounds.
+    #[arg(long)]
+    pub stages: bool,
+    /// Also write the rows as JSON to this file.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+fn parse_algorithm(s: &str) -> Result<MilpAlgorithm, String> {
+    match s {
+        "scan-staged" => Ok(MilpAlgorithm::ScanStaged),
+        "monolithic" => Ok(MilpAlgorithm::Monolithic),
+        "reach" => Ok(MilpAlgorithm::Reach),
+        _ => Err(format!("'{s}' is not one of: scan-staged, monolithic, reach")),
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PlannerKind {
+    /// The paper's chance-constrained MILP (HiGHS).
+    Milp,
+    /// A* path then greedy scan scheduling (the paper's first baseline).
+    TwoStage,
+    /// MCTS with double progressive widening over beliefs, with a cost-to-go roadmap from
+    /// the goal (the paper's second baseline).
+    Pomdp,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PlantKind {
+    /// The articulated snake of --robot in rapier3d: screw drive, tracking controller,
+    /// drifting odometry, head-raising scans, body collisions.
+    FullBody,
+    /// The paper's point mass with linearly growing drift.
+    PointMass,
+}
+
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// World files (TOML). Several worlds give one table row each. A shipped world's name
+    /// (standard, narrow, entrapped, random-01 … random-10, snowfield, dunes, enceladus, or
+    /// worlds/NAME.toml) loads its built-in copy when there is no such file.
+    #[arg(value_name = "WORLD")]
+    pub worlds: Vec<PathBuf>,
+    /// Planner(s); comma-separated for a side-by-side table.
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [PlannerKind::Milp])]
+    pub planner: Vec<PlannerKind>,
+    /// Plant that executes the plans. With full-body, the planner uses the robot's cruise
+    /// speed, its uncertainty model and the body radius + tracking margin as inflation.
+    #[arg(long, value_enum, default_value_t = PlantKind::FullBody)]
+    pub plant: PlantKind,
+    /// Robot parameter file (TOML naming its URDF, relative to the file) for the full-body
+    /// plant. Default: the robot built into sim (robots/eels.toml and eels.urdf).
+    #[arg(long)]
+    pub robot: Option<PathBuf>,
+    /// With --plant point-mass: plan with the robot's settings too (cruise speed, step
+    /// time, inflation, σ model), so both plants run the same plans; the point mass then
+    /// drifts by the robot's σ model.
+    #[arg(long)]
+    pub robot_planner: bool,
+    /// MCAP log of the episode (Foxglove opens it); single full-body episodes only (one
+    /// world, one planner, --runs 1). Default: out/<world>-seed<SEED>.mcap.
+    #[arg(long)]
+    pub mcap: Option<PathBuf>,
+    /// Write no MCAP log.
+    #[arg(long, conflicts_with = "mcap")]
+    pub no_mcap: bool,
+    /// Episodes per world and planner.
+    #[arg(long, default_value_t = 1)]
+    pub runs: usize,
+    /// Batch seed; run i uses a seed derived from it (printed per run in CSV/JSON).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Replay one episode with exactly this episode seed (as printed per run in the CSV,
+    /// JSON and failure lines); implies --runs 1.
+    #[arg(long, conflicts_with_all = ["runs", "seed"])]
+    pub replay: Option<u64>,
+    /// Risk tolerance Δc in (0, 1) (overrides the world file).
+    #[arg(long)]
+    pub risk: Option<f64>,
+    /// How Δc is split: per-step (paper: Δc/N_obstacles at every step) or episode (Boole over obstacles × steps).
+    #[arg(long, value_parser = parse_semantics)]
+    pub risk_semantics: Option<RiskSemantics>,
+    #[command(flatten)]
+    pub episode: EpisodeArgs,
+    /// MILP horizon N in steps (default: automatic from the shortest path).
+    #[arg(long)]
+    pub horizon: Option<usize>,
+    /// Obstacle inflation, m (overrides the world file).
+    #[arg(long)]
+    pub inflation: Option<f64>,
+    /// Solver time limit per planning call, s.
+    #[arg(long)]
+    pub time_limit: Option<f64>,
+    /// Relative MIP gap at which the solver stops.
+    #[arg(long)]
+    pub mip_gap: Option<f64>,
+    /// Branch-and-bound nodes per planning call, over all its MILPs: the deterministic work
+    /// limit (default 6000).
+    #[arg(long)]
+    pub node_limit: Option<u64>,
+    /// Search of the MILP planner's formulation: reach (default; the exact reachable-set
+    /// search, no branch-and-bound), scan-staged (one MILP per scan count) or monolithic
+    /// (the whole edge formulation as one MILP). All three reach the same optimum.
+    #[arg(long, value_parser = parse_algorithm)]
+    pub algorithm: Option<MilpAlgorithm>,
+    /// Solver threads per planning call.
+    #[arg(long)]
+    pub threads: Option<u32>,
+    /// Point-mass drift relative to the planner's model (1 = the model's rate).
+    #[arg(long, default_value_t = 1.0)]
+    pub noise_scale: f64,
+    /// Point-mass error model: independent (the paper's: scan error and drift drawn apart,
+    /// so the error after t blind is √(σ_scan² + (σ_rate·t)²), below the planner's σ(t)) or
+    /// planner (one draw per scan: the error is exactly the planner's N(0, σ(t)²)).
+    #[arg(long, value_enum, default_value_t = PointMassError::Independent)]
+    pub point_mass_error: PointMassError,
+    /// The collision rule of both plants, m: the robot (its true shapes, or the point's
+    /// path) within this distance of an obstacle is a collision; 0 = touching or
+    /// penetrating. Farther passes are near misses (see the clearance histogram of eval).
+    #[arg(long, default_value_t = 0.0)]
+    pub collision_distance: f64,
+    /// Write the summaries and every run as JSON to this file ('-' for standard output).
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Write one CSV line per run to this file ('-' for standard output).
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
+    /// Write the MILP of the first planning call (from the start) to this file (.mps or .lp) and exit.
+    #[arg(long)]
+    pub export_model: Option<PathBuf>,
+    /// Worker threads for the episodes (default: all cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+    #[command(flatten)]
+    pub batch: BatchArgs,
+}
+
+/// How an episode plans (`sim`, `eval`, `sweep`, `tune`): how it shares Δc between its
+/// plans, and how each plan is refined before it is sent.
+#[derive(Debug, Clone, Args)]
+pub struct EpisodeArgs {
+    /// Under episode semantics, what each re-plan may spend: carried (what the executed
+    /// steps of the earlier plans left of Δc, so Δc bounds the whole episode under the
+    /// planner's model) or per-plan (every plan gets the whole Δc again, as in the paper).
+    #[arg(long, value_enum, default_value_t = RiskBudget::Carried)]
+    pub risk_budget: RiskBudget,
+    /// Under episode semantics, planner calls of the risk search after the uniform split:
+    /// each plan is re-planned with every (step, obstacle) pair at a larger risk δ (a
+    /// bisection) and the fastest plan whose own total risk (union bound over its steps
+    /// and obstacles) is still within its budget is kept. 0 plans with the uniform split
+    /// δ = Δc / (obstacles × horizon) only.
+    #[arg(long, default_value_t = bliss_planner::RiskSearch::default().steps)]
+    pub risk_search_steps: usize,
+    /// Refine every plan on Clarabel before it is sent: the same scans and obstacle edges,
+    /// exact speed, a path within the robot's turning radius (the first step turning from
+    /// its heading), the most clearance. auto: on for the full body, off for the point
+    /// mass; on; off (the planner's plans as they are).
+    #[arg(long, value_enum, default_value_t = RefineMode::Auto)]
+    pub refine: RefineMode,
+    /// The refinement's turning radius, m (default: the plant's; the full body's is its
+    /// junction spacing over its smallest yaw limit, the point mass has none).
+    #[arg(long, value_parser = parse_positive_metres)]
+    pub turning_radius: Option<f64>,
+    /// Moves the refinement may add to a plan to round a corner tighter than the turning
+    /// radius (one step time each); a plan that needs more is sent as planned and counted
+    /// as untrackable.
+    #[arg(long, default_value_t = bliss_planner::RefineSettings::default().max_added_moves)]
+    pub max_added_moves: usize,
+}
+
+impl EpisodeArgs {
+    /// The default episode settings with this budget, search and refinement.
+    pub fn settings(&self) -> bliss_sim::EpisodeSettings {
+        bliss_sim::EpisodeSettings {
+            risk_budget: self.risk_budget,
+            risk_search_steps: self.risk_search_steps,
+            refine: self.refine,
+            turning_radius: self.turning_radius,
+            max_added_moves: self.max_added_moves,
+            ..Default::default()
+        }
+    }
+}
+
+/// A length in metres, finite and > 0.
+fn parse_positive_metres(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        Ok(v) => Err(format!("must be a finite length > 0 m, got {v}")),
+        Err(e) => Err(format!("not a number: {e}")),
+    }
+}
+
+/// Sharding, streaming and resuming of batches (`sim eval`, `sim WORLD… --runs N`).
+#[derive(Debug, Clone, Args)]
+pub struct BatchArgs {
+    /// Run only shard K of N of the batch: the episodes whose index in the whole batch
+    /// (cells in order, runs within a cell) is K mod N, with the same seeds as a single run.
+    /// `slurm` takes K and N from SLURM_ARRAY_TASK_ID/_MIN/_COUNT (sbatch --array);
+    /// `k8s/N` takes K from JOB_COMPLETION_INDEX (a Kubernetes Indexed Job). Needs
+    /// --stream; `sim merge` combines the shards' streams.
+    #[arg(long, value_name = "K/N|slurm|k8s/N")]
+    pub shard: Option<String>,
+    /// Stream every finished episode to this results file (JSON Lines: a header line, then
+    /// one flushed line per episode), for `sim merge` and `--resume`. A stopped or killed
+    /// batch keeps every episode that finished.
+    #[arg(long, value_name = "FILE.jsonl", conflicts_with = "resume")]
+    pub stream: Option<PathBuf>,
+    /// Continue the batch of this results file: run only its missing episodes and append
+    /// them (the command line must describe the same batch and shard). The final table,
+    /// CSV and JSON are those of an uninterrupted run.
+    #[arg(long, value_name = "FILE.jsonl")]
+    pub resume: Option<PathBuf>,
+    /// Record wall-clock measurements (planning time, physics wall time) as 0, so results
+    /// files are byte-identical across machines, thread counts and shards.
+    #[arg(long)]
+    pub no_timing: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct MergeArgs {
+    /// Results files (from --stream or --resume) of the shards of one batch.
+    #[arg(value_name = "FILE.jsonl", required = true)]
+    pub files: Vec<PathBuf>,
+    /// Merge even if some episodes of the batch are in no file (the table then covers
+    /// the episodes given).
+    #[arg(long)]
+    pub allow_missing: bool,
+    /// Write the summaries and every run as JSON to this file ('-' for standard output),
+    /// as the single run would.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Write one CSV line per run to this file ('-' for standard output).
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
+    /// For the shards of a `sim sweep`: folder of the sweep's table, CSV, JSON and plots.
+    #[arg(long, default_value = "out/sweep")]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub gate: GateArgs,
+}
+
+fn parse_semantics(s: &str) -> Result<RiskSemantics, String> {
+    match s {
+        "per-step" => Ok(RiskSemantics::PerStep),
+        "episode" => Ok(RiskSemantics::Episode),
+        _ => Err(format!("'{s}' is not one of: per-step, episode")),
+    }
+}
+
+/// The σ(t) fit `sim calibrate --write` stores.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum CalibrationFit {
+    /// Fitted to the larger of the RMS and the tail σ at every time.
+    Envelope,
+    /// Fitted to the error's 90/95/99 % quantiles (as a normal's σ).
+    Tail,
+    /// Fitted to the RMS error.
+    Rms,
+}

@@ -249,3 +249,30 @@ fn help_states_the_exit_statuses() {
         assert!(out.contains(s), "{s} missing from --help");
     }
 }
+
+/// `--plot` draws a single full-body episode with the body's outline; it is refused for a
+/// batch and for a format it cannot write.
+#[test]
+fn plot_draws_a_single_episode() {
+    let dir = scratch("cli-plot");
+    let svg = dir.join("episode.svg");
+    let o = sim(&[
+        "worlds/standard.toml",
+        "--seed",
+        "3",
+        "--no-mcap",
+        "--plot",
+        svg.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(
+        text.contains("body every 20 s") && text.contains("plan 1"),
+        "no body or plan in the plot"
+    );
+    let o = sim(&["worlds/standard.toml", "--runs", "2", "--plot", svg.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("single episode"), "{}", stderr(&o));
+    let o = sim(&["worlds/standard.toml", "--plot", dir.join("x.pdf").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+}

@@ -6,7 +6,7 @@ pub mod recording;
 pub mod refinement;
 pub mod settings;
 
-pub use outcome::{EpisodeEnd, PlanLogEntry, RunOutcome, TracePoint};
+pub use outcome::{BodyOutline, EpisodeEnd, PlanLogEntry, RunOutcome, TracePoint, OUTLINE_INTERVAL};
 pub use settings::{EpisodeSettings, RiskBudget, BUDGET_SPENT, MIN_BUDGET_SHARE};
 
 use bliss_planner::recovery::recovery_plan;
@@ -98,6 +98,8 @@ pub fn run_episode_until(
         physics: None,
         plan_log: Vec::new(),
         trace: Vec::new(),
+        sent_plans: Vec::new(),
+        outlines: Vec::new(),
     };
     if let Err(e) = reset {
         out.end = plant_failed(e);
@@ -121,6 +123,12 @@ pub fn run_episode_until(
                 sigma,
                 scan,
             });
+            if out.outlines.last().is_none_or(|o| time - o.time >= OUTLINE_INTERVAL) {
+                let links = plant.outline();
+                if !links.is_empty() {
+                    out.outlines.push(BodyOutline { time, links });
+                }
+            }
         }
     };
     record(&mut out, plant, time, cfg.uncertainty.sigma(0.0), true);
@@ -246,6 +254,9 @@ pub fn run_episode_until(
             break;
         }
         plant.observe_plan(&plan, world);
+        if settings.record_trace {
+            out.sent_plans.push(plan.clone());
+        }
         // What each step spends: its risk under the plan's model, as verified.
         let step_risks = check.risk.per_step;
         let mut t_blind = belief.time_since_scan;
@@ -303,6 +314,12 @@ pub fn run_episode_until(
         break;
     }
     out.final_goal_error = (plant.truth() - world.goal).norm();
+    if settings.record_trace && out.outlines.last().is_some_and(|o| o.time < time) {
+        out.outlines.push(BodyOutline {
+            time,
+            links: plant.outline(),
+        });
+    }
     out.physics = plant.physics_stats();
     out.success = out.end == EpisodeEnd::Reached && out.collisions.is_empty();
     out

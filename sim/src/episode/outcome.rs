@@ -2,7 +2,7 @@
 //! per-step trace and the log of every planning call.
 
 use bliss_planner::serde_float;
-use bliss_planner::{plan_risk, PlanReport, SolveStats, Vec2, World};
+use bliss_planner::{plan_risk, Plan, PlanReport, SolveStats, Vec2, World};
 use serde::{Deserialize, Serialize};
 
 use crate::episode::refinement::RefineLog;
@@ -97,6 +97,25 @@ pub struct RunOutcome {
     pub plan_log: Vec<PlanLogEntry>,
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub trace: Vec<TracePoint>,
+    /// Every plan sent to the plant, in order (with `record_trace`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub sent_plans: Vec<Plan>,
+    /// The body's footprint every [`OUTLINE_INTERVAL`] s and at the end (with
+    /// `record_trace`, for plants with a body).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub outlines: Vec<BodyOutline>,
+}
+
+/// Episode time between two recorded body outlines, s.
+pub const OUTLINE_INTERVAL: f64 = 20.0;
+
+/// The robot's true footprint at one instant: one convex polygon per link (top view).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BodyOutline {
+    /// Episode time, s.
+    #[serde(with = "serde_float")]
+    pub time: f64,
+    pub links: Vec<Vec<Vec2>>,
 }
 
 fn not_recorded() -> f64 {

@@ -123,6 +123,8 @@ pub(crate) fn failed_run(seed: u64, message: String) -> RunOutcome {
         physics: None,
         plan_log: Vec::new(),
         trace: Vec::new(),
+        sent_plans: Vec::new(),
+        outlines: Vec::new(),
     }
 }
 

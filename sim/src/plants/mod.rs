@@ -116,6 +116,11 @@ pub trait Plant {
     fn heading(&self) -> Option<f64> {
         None
     }
+    /// The true footprint of the robot's body, top view: one convex polygon per link
+    /// (empty for a plant without a body, such as a point).
+    fn outline(&self) -> Vec<Vec<Vec2>> {
+        Vec::new()
+    }
     /// The smallest turning radius the robot's body can follow, m (None: any path, as a
     /// point's). Plans are refined to it by default.
     fn turning_radius(&self) -> Option<f64> {

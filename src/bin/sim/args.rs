@@ -428,6 +428,12 @@ pub struct RunArgs {
     /// world, one planner, --runs 1). Default: out/<world>-seed<SEED>.mcap.
     #[arg(long)]
     pub mcap: Option<PathBuf>,
+    /// Top view of a single episode (one world, one planner, --runs 1; either plant) as
+    /// SVG or PNG, by the file's extension: obstacles and their inflation, the goal set,
+    /// every plan sent with σ at its steps, the true and the estimated path, scans,
+    /// contacts and (full body) the body's outline every 20 s.
+    #[arg(long, value_name = "FILE.svg|FILE.png")]
+    pub plot: Option<PathBuf>,
     /// Write no MCAP log.
     #[arg(long, conflicts_with = "mcap")]
     pub no_mcap: bool,

@@ -11,6 +11,7 @@ use anyhow::{bail, Context, Result};
 use bliss_planner::{Belief, MilpPlanner, World};
 use bliss_sim::episode::recording::McapLog;
 use bliss_sim::experiments::results::{CellInfo, Header, ResultsFile, FORMAT};
+use bliss_sim::report::episode_plot::episode_plot;
 use bliss_sim::report::stats::Proportion;
 use bliss_sim::report::tables::{clearance_histogram, eval_table, runs_csv, summaries_csv, table, RUNS_CSV_HEADER};
 use bliss_sim::robot::Robot;
@@ -198,11 +199,24 @@ pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
     if a.mcap.is_some() && !(single && robot.is_some()) {
         bail!("--mcap logs a single full-body episode: one world, one planner, --runs 1, --plant full-body");
     }
-    if single {
-        if let Some(robot) = &robot {
-            let world = &worlds[0];
-            let planner = planner_of(a.planner[0]);
-            let seed = a.replay.unwrap_or_else(|| run_seed(a.seed, 0));
+    if let Some(p) = &a.plot {
+        if !single {
+            bail!("--plot draws a single episode: one world, one planner, --runs 1");
+        }
+        if !matches!(p.extension().and_then(|x| x.to_str()), Some("svg" | "png")) {
+            bail!("--plot {}: the file must end in .svg or .png", p.display());
+        }
+    }
+    if single && (robot.is_some() || a.plot.is_some()) {
+        let world = &worlds[0];
+        let planner = planner_of(a.planner[0]);
+        let seed = a.replay.unwrap_or_else(|| run_seed(a.seed, 0));
+        let settings = EpisodeSettings {
+            record_trace: settings.record_trace || a.plot.is_some(),
+            ..settings
+        };
+        let wall = std::time::Instant::now();
+        let (run, log) = if let Some(robot) = &robot {
             let mut plant = FullBodyPlant::new(robot.clone());
             let path = (!a.no_mcap).then(|| {
                 a.mcap
@@ -212,44 +226,54 @@ pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
             if let Some(p) = &path {
                 plant = plant.with_log(McapLog::create(p)?);
             }
-            let wall = std::time::Instant::now();
             let run = run_episode_until(world, planner.as_ref(), &mut plant, seed, &settings, &crate::STOP);
-            let wall = wall.elapsed().as_secs_f64();
-            print_episode(world, &run);
-            if let Some(p) = &run.physics {
-                reportln!(
-                    "physics        {} steps, {:.1} s stepped in {:.2} s: {:.0}× real time (episode wall {:.2} s)",
-                    p.steps,
-                    p.stepped_time,
-                    p.wall_time,
-                    p.real_time_factor(),
-                    wall
-                );
-            }
-            if let Some(log) = plant.take_log() {
-                let summary = log.finish()?;
-                let total: u64 = summary.counts.values().sum();
-                reportln!(
-                    "MCAP log       {} ({} messages; open it in Foxglove: File > Open local file)",
-                    summary.path.display(),
-                    total
-                );
-            }
-            if run.end == EpisodeEnd::Interrupted {
-                bail!(crate::Interrupted("the episode was stopped before it ended".into()));
-            }
-            return write_reports(
-                &a,
-                &[Summary::new(
-                    &world.name,
-                    planner.name(),
-                    plant_name,
-                    &world.planner,
-                    std::slice::from_ref(&run),
-                )],
-                &[(world.name.clone(), planner.name().to_string(), vec![run])],
+            (run, plant.take_log())
+        } else {
+            let mut plant = make_plant();
+            let run = run_episode_until(world, planner.as_ref(), plant.as_mut(), seed, &settings, &crate::STOP);
+            (run, None)
+        };
+        let wall = wall.elapsed().as_secs_f64();
+        print_episode(world, &run);
+        if let Some(p) = &run.physics {
+            reportln!(
+                "physics        {} steps, {:.1} s stepped in {:.2} s: {:.0}× real time (episode wall {:.2} s)",
+                p.steps,
+                p.stepped_time,
+                p.wall_time,
+                p.real_time_factor(),
+                wall
             );
         }
+        if let Some(p) = &a.plot {
+            if run.end != EpisodeEnd::Interrupted {
+                episode_plot(world, &run, p)?;
+                reportln!("plot           {}", p.display());
+            }
+        }
+        if let Some(log) = log {
+            let summary = log.finish()?;
+            let total: u64 = summary.counts.values().sum();
+            reportln!(
+                "MCAP log       {} ({} messages; open it in Foxglove: File > Open local file)",
+                summary.path.display(),
+                total
+            );
+        }
+        if run.end == EpisodeEnd::Interrupted {
+            bail!(crate::Interrupted("the episode was stopped before it ended".into()));
+        }
+        return write_reports(
+            &a,
+            &[Summary::new(
+                &world.name,
+                planner.name(),
+                plant_name,
+                &world.planner,
+                std::slice::from_ref(&run),
+            )],
+            &[(world.name.clone(), planner.name().to_string(), vec![run])],
+        );
     }
 
     if a.replay.is_some() && (a.batch.shard.is_some() || a.batch.stream.is_some() || a.batch.resume.is_some()) {

@@ -13,6 +13,7 @@ pub mod drive;
 pub mod monitor;
 pub mod mpc;
 pub mod odometry;
+pub mod outline;
 pub mod terrain;
 
 use std::sync::Arc;
@@ -604,6 +605,12 @@ impl Plant for FullBodyPlant {
     /// limit of the junctions that can yaw.
     fn turning_radius(&self) -> Option<f64> {
         turning_radius(&self.robot, self.spacing)
+    }
+
+    fn outline(&self) -> Vec<Vec<Vec2>> {
+        self.episode
+            .as_ref()
+            .map_or_else(Vec::new, |ep| outline::footprint(&self.robot, &ep.scene))
     }
 
     fn truth(&self) -> Vec2 {

@@ -14,7 +14,8 @@ prerequisites:
 run: prerequisites
 	cargo run --release --bin sim -- $(WORLD) $(ARGS)
 
-## make test: build everything and run every test (unit and end-to-end)
+## make test: build everything and run every test (unit, end-to-end and the Python API's)
 test: prerequisites
 	cargo build --release --workspace --all-targets
 	cargo test --release --workspace
+	./scripts/python-tests.sh

@@ -111,7 +111,7 @@ fn gate_passes_the_shipped_robot_and_trips_on_a_broken_odometry() {
     let dir = scratch("gate");
     let broken = robot_variant(&dir, "broken.toml", "speed_factor = 0.78", "speed_factor = 1.1");
     let bad = run(args(&broken));
-    assert_eq!(bad.status.code(), Some(1), "{}", stdout(&bad));
+    assert_eq!(bad.status.code(), Some(3), "a failed check: {}", stdout(&bad));
     assert!(stdout(&bad).contains("gate FAIL"), "{}", stdout(&bad));
     assert!(
         stderr(&bad).contains("significantly above the target"),

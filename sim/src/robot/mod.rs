@@ -3,6 +3,7 @@
 pub mod error;
 pub mod model;
 pub mod params;
+mod urdf;
 
 use std::path::{Path, PathBuf};
 

@@ -4,6 +4,7 @@
 mod output;
 mod args;
 mod driver;
+mod episode_print;
 mod experiments;
 mod physics_cmds;
 mod run;

@@ -3,7 +3,9 @@ use std::sync::Arc;
 
 use bliss_planner::{Vec2, World};
 
+use super::build::build_scene;
 use super::*;
+use crate::plants::MoveResult;
 
 pub(crate) fn eels() -> Arc<Robot> {
     let p = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../robots/eels.toml"));

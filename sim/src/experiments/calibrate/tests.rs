@@ -1,0 +1,145 @@
+use super::*;
+
+/// For normal errors the tail σ is the RMS; for a heavy-tailed mixture (90 % N(0, 1),
+/// 10 % N(0, 5²), RMS 1.84) its 99 % quantile puts it far above.
+#[test]
+fn the_tail_sigma_is_the_rms_for_normal_errors_and_larger_for_heavy_tails() {
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let normal: Vec<f64> = (0..20000).map(|_| 2.0 * rng.sample::<f64, _>(StandardNormal)).collect();
+    let t = tail_sigma(&normal, &normal[..10000]);
+    assert!((t - 2.0).abs() < 0.1, "normal σ 2: tail σ {t}");
+    let mixed: Vec<f64> = (0..20000)
+        .map(|i| if i % 10 == 0 { 5.0 } else { 1.0 } * rng.sample::<f64, _>(StandardNormal))
+        .collect();
+    let rms = (mixed.iter().map(|x| x * x).sum::<f64>() / mixed.len() as f64).sqrt();
+    let t = tail_sigma(&mixed, &[]);
+    assert!((rms - 1.84).abs() < 0.1 && t > 1.5 * rms, "RMS {rms}, tail σ {t}");
+    assert!(tail_sigma(&[], &[]).is_nan());
+    assert_eq!(quantile(&[1.0, 2.0, 3.0], 0.75), 2.5);
+}
+
+#[test]
+fn an_unstable_leg_is_left_out_and_listed_and_other_errors_stop_the_calibration() {
+    let unstable = || PlantError::Unstable {
+        time: 3.0,
+        what: "body 9 sank".into(),
+    };
+    let ok = |x: f64| Ok(vec![(0.0, x, 0.0)]);
+    let (legs, bad) = sort_legs(vec![(0, 10, ok(1.0)), (1, 11, Err(unstable())), (2, 12, ok(2.0))]).unwrap();
+    assert_eq!(legs.len(), 2);
+    assert_eq!((legs[0][0].1, legs[1][0].1), (1.0, 2.0));
+    assert_eq!((bad.len(), bad[0].leg, bad[0].seed), (1, 1, 11));
+    assert!(bad[0].reason.contains("body 9 sank"), "{}", bad[0].reason);
+    // Every leg unstable: nothing to fit.
+    assert!(matches!(
+        sort_legs(vec![(0, 10, Err(unstable()))]),
+        Err(PlantError::Unstable { .. })
+    ));
+    // A bad start is the caller's error, not a leg to skip.
+    let bad_start = sort_legs(vec![
+        (0, 10, ok(1.0)),
+        (1, 11, Err(PlantError::InvalidStart("inside".into()))),
+    ]);
+    assert!(matches!(bad_start, Err(PlantError::InvalidStart(_))));
+}
+
+#[test]
+fn line_fit_recovers_a_line_and_keeps_the_intercept_non_negative() {
+    let pts: Vec<(f64, f64)> = (0..10).map(|k| (k as f64, 0.02 + 0.01 * k as f64)).collect();
+    let (a, b) = fit_line(&pts);
+    assert!((a - 0.02).abs() < 1e-12 && (b - 0.01).abs() < 1e-12);
+    let pts = [(1.0, 0.0), (2.0, 0.5), (3.0, 1.0)];
+    let (a, b) = fit_line(&pts);
+    assert_eq!(a, 0.0);
+    assert!(b > 0.0);
+}
+
+/// The legs drive on the ground they are given. With the terrain factor small (its
+/// default 1 %), on Earth's ice most of the blind error comes from the physics (slip
+/// in turns against the odometry's fixed speed factor): switching every modelled
+/// source off leaves most of it. At Enceladus's gravity the body presses on the ground
+/// with 1/87 of its weight (the screws' grip and the ground friction shrink with it),
+/// and the error grows faster with the modelled sources on or off. Fails if the legs
+/// ignore the ground they are given.
+#[test]
+fn at_low_gravity_the_drift_comes_from_the_physics() {
+    use crate::experiments::drift_sources::{without, DriftSource};
+    let robot = crate::plants::full_body::tests::eels();
+    let quiet = std::sync::Arc::new(without(&robot, &DriftSource::ALL).unwrap());
+    let along_at_end = |robot: &std::sync::Arc<crate::robot::Robot>, gravity: f64| {
+        let spec = CalibrationSpec {
+            legs: 6,
+            leg_time: 60.0,
+            seed: 4,
+            gravity,
+            ..Default::default()
+        };
+        run_calibration(robot.clone(), &spec)
+            .unwrap()
+            .bins
+            .last()
+            .unwrap()
+            .along
+    };
+    let (earth_on, earth_off) = (along_at_end(&robot, 9.81), along_at_end(&quiet, 9.81));
+    let (low_on, low_off) = (along_at_end(&robot, 0.113), along_at_end(&quiet, 0.113));
+    // Measured (6 legs of 60 s): Earth 0.567 of 0.580 m left with every source off.
+    assert!(
+        earth_off > 0.8 * earth_on,
+        "Earth: {earth_off} m without the modelled sources, {earth_on} m with"
+    );
+    assert!(
+        low_on > 1.5 * earth_on,
+        "blind error after 60 s: {low_on} m at g = 0.113, {earth_on} m on Earth"
+    );
+    assert!(
+        low_off > 1.5 * earth_off,
+        "the physics alone: {low_off} m at g = 0.113, {earth_off} m on Earth"
+    );
+    assert!(open_ground(0.0, 0.1).is_err() && open_ground(0.113, 3.0).is_err());
+    assert!(open_ground(f64::NAN, 0.1)
+        .unwrap_err()
+        .to_string()
+        .contains("gravity NaN"));
+}
+
+#[test]
+fn writing_the_model_keeps_comments_and_other_keys() {
+    let dir = std::env::temp_dir().join(format!("bliss-calib-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("r.toml");
+    std::fs::write(&p, "# my robot\nscale = 0.5\n\n[planner]\nsigma_scan = 0.1 # old\n").unwrap();
+    write_planner_model(&p, 0.0312, 0.012346, Some("calibrated at g = 0.113 m/s²")).unwrap();
+    let text = std::fs::read_to_string(&p).unwrap();
+    assert!(text.starts_with("# my robot\nscale = 0.5"), "{text}");
+    let v: toml::Value = toml::from_str(&text).unwrap();
+    assert_eq!(v["planner"]["sigma_scan"].as_float(), Some(0.0312));
+    assert_eq!(v["planner"]["sigma_rate"].as_float(), Some(0.01235));
+    assert!(
+        text.contains("sigma_rate = 0.01235 # calibrated at g = 0.113 m/s²"),
+        "{text}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Calibration on a world's ground: the legs drive from its start over its terrain
+/// (its obstacles gone, its bounds grown so a leg stays on its heightfield), and over
+/// bumps the odometry error grows faster than on flat ice with the same legs.
+#[test]
+fn calibration_drives_on_the_ground_of_a_given_world() {
+    let robot = crate::plants::full_body::tests::eels();
+    let dunes = World::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../worlds/dunes.toml")).unwrap();
+    let base = CalibrationSpec {
+        legs: 4,
+        leg_time: 30.0,
+        ..Default::default()
+    };
+    let on_dunes = base.clone().on_world(&dunes);
+    let w = leg_world(&robot, &on_dunes).unwrap();
+    assert!(w.obstacles.is_empty() && w.start == dunes.start && w.terrain == dunes.terrain);
+    assert!(w.bounds.min[0] < dunes.bounds.min[0] - 10.0 && w.bounds.max[1] > dunes.bounds.max[1] + 10.0);
+    let flat = run_calibration(robot.clone(), &base).unwrap();
+    let bumpy = run_calibration(robot, &on_dunes).unwrap();
+    let (f, b) = (flat.bins.last().unwrap().sigma, bumpy.bins.last().unwrap().sigma);
+    assert!(b > 1.1 * f, "after 30 s: {b} m on the dunes vs {f} m on flat ice");
+}

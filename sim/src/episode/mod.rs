@@ -16,6 +16,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::episode::refinement::{refine_for, settings_for};
 use crate::plants::{Collision, Plant, PlantError};
+
 /// The world a planning call sees: `world` itself, or under carried `episode` budgets the
 /// same world with Δc set to what the executed steps left; and whether that budget is
 /// spent.

@@ -30,6 +30,7 @@ pub enum EpisodeEnd {
     /// it, and `--resume` runs it again.
     Interrupted,
 }
+
 /// One sample of the trace (after each step).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TracePoint {

@@ -214,6 +214,9 @@ fn no_world_is_a_usage_error_with_the_usage() {
     assert!(stderr(&o).contains("Usage: sim"), "{}", stderr(&o));
     assert!(o.stdout.is_empty());
     assert_eq!(sim(&["standard", "--no-such-flag"]).status.code(), Some(2));
+    let o = sim(&["eval", "--runs", "2"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("Usage: sim eval"), "{}", stderr(&o));
 }
 
 /// `--json -` and `--csv -` put only that on standard output: it parses as a whole, and the

@@ -60,9 +60,13 @@ pub struct SearchedPlan {
 
 /// κ of the chance constraints `world` holds `report`'s plan to (NaN without a plan).
 fn kappa_of(world: &World, report: &PlanReport) -> f64 {
-    report.plan.as_ref().map_or(f64::NAN, |p| {
-        RiskAllocation::new(&world.planner, world.inflated_polygons().len(), p.horizon).kappa
-    })
+    report.plan.as_ref().map_or(f64::NAN, |p| plan_kappa(world, p))
+}
+
+/// κ of the chance constraints a plan made in `world` keeps (uniform split of Δc over
+/// the plan's horizon and the world's obstacles).
+pub fn plan_kappa(world: &World, plan: &Plan) -> f64 {
+    RiskAllocation::new(&world.planner, world.inflated_polygons().len(), plan.horizon).kappa
 }
 
 impl RiskSearch {

@@ -16,7 +16,7 @@ use bliss_planner::generator::{random_world, RandomWorldParams};
 use bliss_planner::grid_path::shortest_path;
 use bliss_planner::milp::formulation::ScanCount;
 use bliss_planner::milp::search::{search, StageLog};
-use bliss_planner::risk::RiskAllocation;
+use bliss_planner::risk_search::plan_kappa;
 use bliss_planner::{refine_plan, Belief, MilpAlgorithm, MilpPlanner, Planner, RefineSettings, World};
 use serde::Serialize;
 
@@ -282,7 +282,7 @@ pub struct FirstPlanWorld {
 
 /// Refines `plan` of `w` as an episode does, timed.
 fn refine_row(w: &World, entry: &FirstPlanWorld, plan: &bliss_planner::Plan) -> RefineRow {
-    let kappa = RiskAllocation::new(&w.planner, w.inflated_polygons().len(), plan.horizon).kappa;
+    let kappa = plan_kappa(w, plan);
     let settings = RefineSettings {
         turning_radius: entry.turning_radius,
         ..RefineSettings::default()

@@ -43,12 +43,14 @@ impl Robot {
             path: label.clone(),
             kind: RobotErrorKind::Io(e.to_string()),
         })?;
-        let params: RobotParams = toml::from_str(&text).map_err(|e| RobotError {
-            path: label.clone(),
-            kind: RobotErrorKind::Toml(e.to_string().trim_end().to_string()),
-        })?;
+        let params = Self::parse(&text).map_err(|kind| RobotError { path: label, kind })?;
         let dir = path.parent().unwrap_or(Path::new("."));
         Self::from_params(params, dir, path)
+    }
+
+    /// The parameters of a robot file's text.
+    fn parse(text: &str) -> Result<RobotParams, RobotErrorKind> {
+        toml::from_str(text).map_err(|e| RobotErrorKind::Toml(e.to_string().trim_end().to_string()))
     }
 
     /// The default robot (`robots/eels.toml` and its URDF) as built into the binary.
@@ -58,8 +60,7 @@ impl Robot {
             path: BUNDLED_ROBOT_SOURCE.to_string(),
             kind,
         };
-        let params: RobotParams = toml::from_str(BUNDLED_ROBOT_TOML)
-            .map_err(|e| err(RobotErrorKind::Toml(e.to_string().trim_end().to_string())))?;
+        let params = Self::parse(BUNDLED_ROBOT_TOML).map_err(err)?;
         params.validate().map_err(err)?;
         let model = RobotModel::from_urdf_str(BUNDLED_ROBOT_URDF, params.scale, &params.sensor_link).map_err(err)?;
         Self::checked(params, model, source)

@@ -58,12 +58,22 @@ pub(crate) const EXIT_INTERRUPTED: i32 = 130;
 
 fn main() {
     let cli = Cli::parse();
-    if cli.command.is_none() && cli.run.worlds.is_empty() {
-        // Nothing to run: the usage, as for any other usage error (status 2).
+    // No world to run (`sim`, `sim eval`): the usage, as for any other usage error.
+    let no_world = match &cli.command {
+        None => cli.run.worlds.is_empty().then_some(None),
+        Some(Command::Eval(e)) => e.run.worlds.is_empty().then_some(Some("eval")),
+        Some(_) => None,
+    };
+    if let Some(sub) = no_world {
         use clap::CommandFactory;
         let mut cmd = Cli::command();
-        eprintln!("{}", cmd.render_help());
-        eprintln!("error: no world given: try `sim worlds/standard.toml` (in the checkout) or `sim --help`");
+        cmd.build();
+        let help = match sub.and_then(|s| cmd.find_subcommand_mut(s)) {
+            Some(c) => c.render_help(),
+            None => cmd.render_help(),
+        };
+        eprintln!("{help}");
+        eprintln!("error: no world given: try `sim standard` (a shipped world, built in) or `sim --help`");
         std::process::exit(2);
     }
     let handler = ctrlc::set_handler(|| {

@@ -124,9 +124,6 @@ pub fn merge_command(m: MergeArgs) -> Result<()> {
 
 pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
     crate::output::claim_stdout(&[("--json", a.json.as_deref()), ("--csv", a.csv.as_deref())])?;
-    if a.worlds.is_empty() {
-        bail!("no world file given (try `sim worlds/standard.toml`, or `sim --help`)");
-    }
     if a.runs == 0 {
         bail!("--runs must be at least 1");
     }

@@ -184,16 +184,20 @@ impl TrackingController {
     /// The point `distance` along the path from the projection of `p` on the current leg
     /// (past the path's end, straight on the way it last went).
     fn ahead(&self, p: Vec2, heading: f64, distance: f64) -> Vec2 {
-        let i = self.target;
-        let (a, b) = (self.path[i - 1], self.path[i]);
+        self.walk(self.on_leg(self.target, p), self.target, distance, heading)
+    }
+
+    /// The projection of `p` on the leg `path[k − 1]` → `path[k]` (its end if the leg has
+    /// no length).
+    fn on_leg(&self, k: usize, p: Vec2) -> Vec2 {
+        let (a, b) = (self.path[k - 1], self.path[k]);
         let ab = b - a;
-        let len = ab.norm();
-        let point = if len > 1e-9 {
-            a + ab * ((p - a).dot(ab) / (len * len)).clamp(0.0, 1.0)
+        let len2 = ab.dot(ab);
+        if len2 > 1e-18 {
+            a + ab * ((p - a).dot(ab) / len2).clamp(0.0, 1.0)
         } else {
             b
-        };
-        self.walk(point, i, distance, heading)
+        }
     }
 
     /// From `point` on the leg ending at `path[k]`, the point `distance` further along the
@@ -229,17 +233,7 @@ impl TrackingController {
     /// ahead of it).
     fn reference(&self, p: Vec2, heading: f64, n: usize, step: f64) -> Vec<Vec2> {
         let (point, leg) = (self.target.saturating_sub(2).max(1)..=self.target)
-            .map(|k| {
-                let (a, b) = (self.path[k - 1], self.path[k]);
-                let ab = b - a;
-                let len2 = ab.dot(ab);
-                let q = if len2 > 1e-18 {
-                    a + ab * ((p - a).dot(ab) / len2).clamp(0.0, 1.0)
-                } else {
-                    b
-                };
-                (q, k)
-            })
+            .map(|k| (self.on_leg(k, p), k))
             .min_by(|x, y| (x.0 - p).norm().total_cmp(&(y.0 - p).norm()))
             .expect("a target has a leg");
         (1..=n)

@@ -6,12 +6,13 @@
 //!
 //!   Σₖ ‖pₖ − rₖ‖² + w_κ Σⱼ (Δs·κⱼ)² + w_Δ Σⱼ (Δs·(κⱼ − κⱼ₋₁))²,  |κⱼ| ≤ κ_max,
 //!
-//! where rₖ is the path point k·Δs ahead of the head's projection on the plan (the
-//! pure-pursuit carrot at look-ahead k·Δs), κ₋₁ the curvature commanded last and κ_max the
-//! head junction's yaw limit over the junction spacing. The positions are linearised
-//! about the roll-out of the last solution (a real-time iteration of sequential quadratic
-//! programming: one Clarabel QP per command), so pₖ = p̄ₖ + Σⱼ Gₖⱼ (κⱼ − κ̄ⱼ) with
-//! Gₖⱼ = Δs² Σ_{j<i<k} n̄ᵢ (n̄ᵢ the nominal heading's normal).
+//! where rₖ is the path point k·Δs along the plan from its point nearest the head, κ₋₁
+//! the curvature commanded last and κ_max the head junction's yaw limit over the junction
+//! spacing. The positions are linearised about a nominal roll-out, so
+//! pₖ = p̄ₖ + Σⱼ Gₖⱼ (κⱼ − κ̄ⱼ) with Gₖⱼ = Δs² Σ_{j<i<k} n̄ᵢ (n̄ᵢ the nominal heading's
+//! normal), and one Clarabel QP is solved per command. The nominal is the last solution
+//! (a real-time iteration of sequential quadratic programming) unless [`MpcSteering::seed`]
+//! sets it; the controller seeds it with the pure-pursuit arc before every command.
 
 use bliss_planner::Vec2;
 use clarabel::algebra::CscMatrix;

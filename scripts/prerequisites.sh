@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs what building bliss needs and a fresh machine may lack: cmake and libclang
-# (bindgen) for the bundled HiGHS solver, fontconfig and a font for the PNG plots.
+# (bindgen) for the bundled HiGHS solver, fontconfig and a font for the PNG plots, and
+# Python's venv for the Python API's tests.
 # Idempotent: does nothing when all are present.
 set -euo pipefail
 
@@ -16,6 +17,10 @@ if ! dpkg -s libfontconfig1-dev >/dev/null 2>&1; then
 fi
 if ! dpkg -s fonts-dejavu-core >/dev/null 2>&1; then
   need+=(fonts-dejavu-core)
+fi
+# The Python API's tests (make test) build it in a virtual environment.
+if ! python3 -c "import venv, ensurepip" >/dev/null 2>&1; then
+  need+=(python3-venv python3-pip)
 fi
 if [ ${#need[@]} -eq 0 ]; then
   exit 0

@@ -92,6 +92,18 @@ pub struct DriveParams {
     /// cancel, as counter-rotating screw pairs do; **unsourced** for EELS), `right` or
     /// `left` (every screw the same: the snake crabs sideways and rolls).
     pub handedness: Handedness,
+    /// Roll hold, m/s of thread speed per rad of the segment's roll off upright on the
+    /// ground under it: each screw's speed is trimmed by h·(gain·roll + damping·roll
+    /// rate), at most `roll_hold_limit`, so the screws' roll reaction torques hold the body
+    /// upright (a straight snake of cylinders has no roll stiffness of its own, and
+    /// alternating hands cancel only on average). Default 0.1 (**a design choice**, not a
+    /// measured EELS gain: without it the default snake rolled over within 20 s of
+    /// driving straight on ice). 0 switches the hold off.
+    pub roll_hold_gain: f64,
+    /// Roll hold's rate term, m/s per rad/s. Default 0.03 (a design choice, as above).
+    pub roll_hold_damping: f64,
+    /// Largest roll-hold trim of a screw's thread speed, m/s. Default 0.05.
+    pub roll_hold_limit: f64,
 }
 
 /// Thread handedness of the screws along the body.
@@ -129,6 +141,9 @@ impl Default for DriveParams {
             contact_tolerance: 0.01,
             traction: 0.6,
             handedness: Handedness::Alternating,
+            roll_hold_gain: 0.1,
+            roll_hold_damping: 0.03,
+            roll_hold_limit: 0.05,
         }
     }
 }
@@ -168,15 +183,15 @@ impl Default for MotorParams {
 #[serde(default, deny_unknown_fields)]
 pub struct OdometryParams {
     /// Ground speed the odometry believes per m/s of thread speed, driving straight, before
-    /// the load slip. Default 0.92734 (calibrated for robots/eels.toml on Earth's ice:
+    /// the load slip. Default 0.9104 (calibrated for robots/eels.toml on Earth's ice:
     /// robots/README.md).
     pub speed_factor: f64,
-    /// Slip speed of a steady load, m/s. Default 0.01043 (calibrated).
+    /// Slip speed of a steady load, m/s. Default 0.00624 (calibrated).
     pub load_slip: f64,
-    /// Fall of the speed factor per 1/m of curvature, m. Default 0.01378 (calibrated).
+    /// Fall of the speed factor per 1/m of curvature, m. Default 0.00644 (calibrated).
     pub curvature_slip: f64,
     /// Sideways motion per metre of thread travel, + to the left of the heading (a crab:
-    /// the screws' sideways pushes do not cancel exactly along the body). Default −0.0002
+    /// the screws' sideways pushes do not cancel exactly along the body). Default −0.00098
     /// (calibrated).
     pub crab: f64,
     /// Gyro white noise, rad/s/√Hz. Default 0.0003 (≈ 1°/√h, a MEMS gyro).
@@ -212,10 +227,10 @@ impl OdometryParams {
 impl Default for OdometryParams {
     fn default() -> Self {
         Self {
-            speed_factor: 0.92734,
-            load_slip: 0.01043,
-            curvature_slip: 0.01378,
-            crab: -0.0002,
+            speed_factor: 0.9104,
+            load_slip: 0.00624,
+            curvature_slip: 0.00644,
+            crab: -0.00098,
             gyro_noise: 0.0003,
             gyro_bias: 0.0005,
             speed_noise: 0.02,
@@ -392,6 +407,9 @@ impl RobotParams {
             pos,
         )?;
         check("drive.lateral_gain", d.lateral_gain, d.lateral_gain >= 0.0, nonneg)?;
+        check("drive.roll_hold_gain", d.roll_hold_gain, d.roll_hold_gain >= 0.0, nonneg)?;
+        check("drive.roll_hold_damping", d.roll_hold_damping, d.roll_hold_damping >= 0.0, nonneg)?;
+        check("drive.roll_hold_limit", d.roll_hold_limit, d.roll_hold_limit >= 0.0, nonneg)?;
         check(
             "drive.contact_tolerance",
             d.contact_tolerance,

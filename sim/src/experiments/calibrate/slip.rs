@@ -109,10 +109,12 @@ impl SlipCalibration {
             ));
         }
         s.push_str(&format!(
-            "calibrated slip model: v = ({:.4} − {:.4}·|κ|)·u − {:.4} m/s along the heading, {:+.4}·u to its left ({})\n",
+            "calibrated slip model: v = ({:.4} {} {:.4}·|κ|)·u {} {:.4} m/s along the heading, {:+.4}·u to its left ({})\n",
             self.model.speed_factor,
-            self.model.curvature_slip,
-            self.model.load_slip,
+            if self.model.curvature_slip < 0.0 { "+" } else { "−" },
+            self.model.curvature_slip.abs(),
+            if self.model.load_slip < 0.0 { "+" } else { "−" },
+            self.model.load_slip.abs(),
             self.model.crab,
             if self.unbiased {
                 "the legs' mean error is within 0.2 of its spread at every time"

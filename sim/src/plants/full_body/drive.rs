@@ -40,22 +40,26 @@
 //! pull F_a it pushes sideways by h·tan α·F_a towards the segment's right (h = +1 for a
 //! right-handed thread, −1 for a left-handed one: a right-handed screw turning to drive
 //! forward sweeps its underside to the left, and the ground pushes back). Counter-handed
-//! neighbours cancel along the body. All of it acts at the centre of mass. Not modelled:
-//! the roll torque of that push about the axis (h·F_a·lead/2π, the screw's reaction
-//! torque), because the rigid segment is both chassis and screw and no way of applying it
-//! tried so far behaves. Three attempts, each with the torque on the chassis:
-//! - alone: the segment rolled like a wheel on its Coulomb contact, the wrong way (a
-//!   right-handed snake went 0.23 m left in 8 s instead of right);
-//! - with the contacts' tangent velocity set to the chassis's roll (so friction meets a
-//!   screw that turns freely along its thread), a roll damping ("spin drag") and the roll
-//!   fed back into the thread speed: nothing holds a straight snake's roll, it random-walks,
-//!   and a default snake driving straight at Earth g rolled over after 18 s and thrashed;
-//! - the same without the tangent velocity: stable on flat ground, but the right-handed
-//!   snake drifted 1.5 cm left, and a head raise after 30 s rolled the body over (sensor
-//!   0.10 → 0.01 m).
-//!
-//! Doing it properly needs the screw as its own body turning on the chassis (twice the
-//! bodies) or anisotropic friction, which rapier 0.36 does not have.
+//! neighbours cancel along the body. The push acts where the thread meets the ground, one
+//! radius r below the axis: at the centre of mass as a force, plus its moment about the axis,
+//! −h·tan α·F_a·r = −h·F_a·lead/2π, the screw's roll reaction torque (the reaction of the
+//! torque the motor turns the shell with). The shell turns on the chassis at the motor's
+//! rate, so the chassis's own roll ω about its axis changes the thread's speed over the
+//! ground by h·ω·lead/2π: a snake whose screws all have one hand turns against them like a
+//! log until the shells nearly stand still on the ground. Alternating hands cancel only on
+//! average (the pulls differ with the load and the ground), and a straight snake of
+//! cylinders has no roll stiffness of its own, so a roll hold trims each screw's speed by
+//! h·(gain·roll + damping·roll rate) from the segment's tilt sensor (`roll_hold_trim`;
+//! without it the default snake rolled over within 20 s). Not applied:
+//! - the pull's pitch moment (−r·F_a about the segment's left axis): it lifted the head's
+//!   nose off the ground (a wheelie), and with the roll hold's trims the head pitched at
+//!   0.5–1 rad/s and the body rolled over within 26 s;
+//! - the moment of the sideways resistance: with the contact point's velocity the damper
+//!   sees the roll, whose effective mass there is a third of the segment's, and the explicit
+//!   law needs gain·dt/m < 1/3 there (45 N s/m × 0.02 s / (1.24/3) kg = 2.2).
+//! - the shells' kinetic friction as they turn on the ground (the hulls' Coulomb friction
+//!   stays across the axis, as for a rigid cylinder).
+//! Doing it fully needs the screw as its own body turning on the chassis (twice the bodies).
 //!
 use rapier3d::prelude::*;
 
@@ -90,11 +94,43 @@ impl GroundContact {
     }
 }
 
-/// The drive force on one segment, N (world frame, in the ground's tangent plane), at
-/// most `traction · contact.normal_force` in magnitude.
-/// (`Screw::plain` for a segment without a screw radius: no sideways push.)
+/// The roll hold's trim of a screw's thread speed, m/s: h·(gain·roll + damping·roll
+/// rate) within ± the limit (`DriveParams::roll_hold_*`). `roll` is the segment's roll
+/// off upright on the ground under it, rad, and `roll_rate` its angular velocity about
+/// its axis, rad/s. A right-handed screw (h = +1) turning faster pulls harder and turns
+/// the body the other way about the axis (its reaction torque is −h·F_a·lead/2π), so a
+/// positive roll is met by speeding up the right-handed screws and slowing the left.
+pub fn roll_hold_trim(params: &DriveParams, hand: f32, roll: f64, roll_rate: f64) -> f64 {
+    let trim = params.roll_hold_gain * roll + params.roll_hold_damping * roll_rate;
+    hand as f64 * trim.clamp(-params.roll_hold_limit, params.roll_hold_limit)
+}
+
+/// The thread's speed over the ground, m/s: the motor turns the shell on the chassis at
+/// `thread_speed`, and the chassis's own roll about the axis (`roll_rate`, rad/s) adds to
+/// a right-handed shell's turn (h·roll rate·lead/2π).
+pub fn thread_ground_speed(params: &DriveParams, hand: f32, thread_speed: f64, roll_rate: f64) -> f64 {
+    thread_speed + hand as f64 * roll_rate * params.lead / std::f64::consts::TAU
+}
+
+/// What the screw puts into one segment: a force at the centre of mass and a moment
+/// about it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScrewDrive {
+    /// N, world frame, in the ground's tangent plane, at most `traction · normal_force`.
+    pub force: Vector,
+    /// The roll reaction torque about the segment's axis, N m (positive by the right-hand
+    /// rule about the axis): the moment about the centre of the thread's sideways push,
+    /// which acts where the thread meets the ground, one radius below the axis:
+    /// −h·tan α·F_a·r = −h·F_a·lead/2π, the reaction of the torque the motor turns the
+    /// shell with. (The pull's pitch moment and the sideways resistance's moment are not
+    /// applied; see the module notes.)
+    pub roll_torque: f32,
+}
+
+/// The drive on one segment: the force at the centre (see [`ScrewDrive`]) and its moment.
+/// (`Screw::plain` for a segment without a screw radius: no sideways push, no moment.)
 #[allow(clippy::too_many_arguments)]
-pub fn screw_force(
+pub fn screw_drive(
     params: &DriveParams,
     terrain: f64,
     thread_speed: f64,
@@ -102,13 +138,16 @@ pub fn screw_force(
     velocity: Vector,
     contact: GroundContact,
     screw: Screw,
-) -> Vector {
+) -> ScrewDrive {
     let up = contact.up;
     let a = axis - up * axis.dot(up);
     let len = a.length();
     if len < 1e-3 {
         // Standing on end: the screw does not bite.
-        return Vector::ZERO;
+        return ScrewDrive {
+            force: Vector::ZERO,
+            roll_torque: 0.0,
+        };
     }
     let a = a / len;
     let n = up.cross(a);
@@ -123,13 +162,28 @@ pub fn screw_force(
         0.0
     };
     // n is the segment's left: the thread's push goes to the right for h > 0.
-    let f = a * pull - n * (screw.hand * tan_helix * pull) - n * (k_lateral * velocity.dot(n));
+    let push = screw.hand * tan_helix * pull;
+    let f = a * pull - n * push - n * (k_lateral * velocity.dot(n));
     let magnitude = f.length();
-    if magnitude > grip {
-        f * (grip / magnitude)
-    } else {
-        f
+    let scale = if magnitude > grip { grip / magnitude } else { 1.0 };
+    ScrewDrive {
+        force: f * scale,
+        roll_torque: -push * scale * screw.radius,
     }
+}
+
+/// The drive force on one segment, N: [`screw_drive`]'s force at the centre.
+#[allow(clippy::too_many_arguments)]
+pub fn screw_force(
+    params: &DriveParams,
+    terrain: f64,
+    thread_speed: f64,
+    axis: Vector,
+    velocity: Vector,
+    contact: GroundContact,
+    screw: Screw,
+) -> Vector {
+    screw_drive(params, terrain, thread_speed, axis, velocity, contact, screw).force
 }
 
 /// The Janosi–Hanamoto thrust over a contact patch as a fraction of the grip, signed:
@@ -373,5 +427,38 @@ mod tests {
         );
         let left = push(Screw::of(&p, 1, r, L));
         assert!((left.y + right.y).abs() < 1e-5);
+    }
+
+    /// The sideways push acts where the thread meets the ground, one radius below the
+    /// axis: its moment about the axis is the roll reaction torque −h·F_a·lead/2π, opposite
+    /// for the two hands and none for a plain thread.
+    #[test]
+    fn the_reaction_torque_is_the_push_times_the_radius() {
+        let p = DriveParams::default();
+        let r = 0.055;
+        let drive = |screw: Screw| screw_drive(&p, 1.0, 0.4, Vector::X, Vector::ZERO, GroundContact::flat(1e6), screw);
+        let right = drive(Screw::of(&p, 0, r, L));
+        let pull = right.force.x;
+        let expected = -pull * (p.lead / std::f64::consts::TAU) as f32;
+        assert!(pull > 0.0);
+        assert!((right.roll_torque - expected).abs() < 1e-4 * pull, "{} vs {expected}", right.roll_torque);
+        assert!((drive(Screw::of(&p, 1, r, L)).roll_torque + right.roll_torque).abs() < 1e-6);
+        assert_eq!(drive(Screw::plain(L)).roll_torque, 0.0);
+    }
+
+    /// A positive roll speeds up the right-handed screws (whose reaction turns the body
+    /// back) and slows the left-handed ones, within the limit; the chassis's roll adds to a
+    /// right-handed shell's speed over the ground.
+    #[test]
+    fn the_roll_hold_trims_against_the_roll() {
+        let p = DriveParams::default();
+        let trim = roll_hold_trim(&p, 1.0, 0.1, 0.0);
+        assert!((trim - p.roll_hold_gain * 0.1).abs() < 1e-12);
+        assert_eq!(roll_hold_trim(&p, -1.0, 0.1, 0.0), -trim);
+        assert!((roll_hold_trim(&p, 1.0, 0.0, 1.0) - p.roll_hold_damping).abs() < 1e-12);
+        assert_eq!(roll_hold_trim(&p, 1.0, 10.0, 0.0), p.roll_hold_limit);
+        let lead_over_tau = p.lead / std::f64::consts::TAU;
+        assert!((thread_ground_speed(&p, 1.0, 0.3, 2.0) - (0.3 + 2.0 * lead_over_tau)).abs() < 1e-12);
+        assert!((thread_ground_speed(&p, -1.0, 0.3, 2.0) - (0.3 - 2.0 * lead_over_tau)).abs() < 1e-12);
     }
 }

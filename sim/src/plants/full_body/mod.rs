@@ -391,8 +391,16 @@ impl FullBodyPlant {
                     ..contact
                 };
                 let screw = drive::Screw::of(drive_params, i, self.screw_radii[i], self.screw_lengths[i]);
-                let f = drive::screw_force(drive_params, terrain, u, axis, rb.linvel(), grip, screw);
-                rb.add_force(f, true);
+                // The roll hold trims the motor; the chassis's own roll turns the shell too.
+                let (y, z) = (rb.rotation() * Vector::Y, rb.rotation() * Vector::Z);
+                let roll = (y.dot(contact.up) as f64).atan2(z.dot(contact.up) as f64);
+                let roll_rate = rb.angvel().dot(axis) as f64;
+                let top = drive::max_thread_speed(drive_params);
+                let motor = (u + drive::roll_hold_trim(drive_params, screw.hand, roll, roll_rate)).clamp(-top, top);
+                let over_ground = drive::thread_ground_speed(drive_params, screw.hand, motor, roll_rate);
+                let d = drive::screw_drive(drive_params, terrain, over_ground, axis, rb.linvel(), grip, screw);
+                rb.add_force(d.force, true);
+                rb.add_torque(axis * d.roll_torque, true);
             }
         }
         let head_before = *ep.scene.physics.bodies[ep.scene.bodies[0].body].position();

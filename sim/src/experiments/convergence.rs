@@ -218,10 +218,11 @@ mod tests {
         assert_eq!(rows[2].steps_per_second, 100.0);
         // The iterations reach the solver: the same legs drift differently.
         assert_ne!(rows[2].along.to_bits(), rows[3].along.to_bits());
-        // 10 ms substeps roll a straight-driving snake (measured 0.28 rad); 2.5 ms barely
-        // (0.017 rad).
+        // The roll hold keeps the straight snake upright at every setting (measured 0.020 rad
+        // at 10 ms substeps, 0.0057 at 2.5 ms; without the hold and the roll torque the
+        // integration error showed here first, 1.6 rad at 10 ms).
         assert!(
-            rows[0].roll > 5.0 * rows[3].roll && rows[3].roll < 0.1,
+            rows[0].roll < 0.05 && rows[3].roll < 0.05,
             "roll {} at 10 ms substeps, {} at 2.5 ms",
             rows[0].roll,
             rows[3].roll
@@ -252,7 +253,9 @@ mod tests {
             (0, 0),
             "both rows over the same legs"
         );
-        let close = |a: f64, b: f64| (a - b).abs() <= 0.12 * a.abs().max(b.abs());
+        // Within 25 %: measured 0.0264 against 0.0329 m/s with the screws' roll torque
+        // (within 12 % before it; 8 legs leave σ_rate a standard error of about 25 %).
+        let close = |a: f64, b: f64| (a - b).abs() <= 0.25 * a.abs().max(b.abs());
         assert!(
             close(coarse.sigma_rate, fine.sigma_rate),
             "σ_rate {} vs {} m/s",

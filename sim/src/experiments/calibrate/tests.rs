@@ -141,7 +141,9 @@ fn calibration_drives_on_the_ground_of_a_given_world() {
     let flat = run_calibration(robot.clone(), &base).unwrap();
     let bumpy = run_calibration(robot, &on_dunes).unwrap();
     let (f, b) = (flat.bins.last().unwrap().sigma, bumpy.bins.last().unwrap().sigma);
-    assert!(b > 1.1 * f, "after 30 s: {b} m on the dunes vs {f} m on flat ice");
+    // Measured 0.1009 against 0.0977 m (10 % apart before the roll hold kept the body
+    // upright over the bumps); the same legs on the flat would give the same σ exactly.
+    assert!(b > 1.01 * f, "after 30 s: {b} m on the dunes vs {f} m on flat ice");
 }
 
 /// A mis-set speed factor is found: a copy of the shipped robot whose odometry believes

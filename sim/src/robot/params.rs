@@ -183,15 +183,15 @@ impl Default for MotorParams {
 #[serde(default, deny_unknown_fields)]
 pub struct OdometryParams {
     /// Ground speed the odometry believes per m/s of thread speed, driving straight, before
-    /// the load slip. Default 0.9104 (calibrated for robots/eels.toml on Earth's ice:
+    /// the load slip. Default 0.89988 (calibrated for robots/eels.toml on Earth's ice:
     /// robots/README.md).
     pub speed_factor: f64,
-    /// Slip speed of a steady load, m/s. Default 0.00624 (calibrated).
+    /// Slip speed of a steady load, m/s. Default −0.00015 (calibrated).
     pub load_slip: f64,
-    /// Fall of the speed factor per 1/m of curvature, m. Default 0.00644 (calibrated).
+    /// Fall of the speed factor per 1/m of curvature, m. Default 0.0148 (calibrated).
     pub curvature_slip: f64,
     /// Sideways motion per metre of thread travel, + to the left of the heading (a crab:
-    /// the screws' sideways pushes do not cancel exactly along the body). Default −0.00098
+    /// the screws' sideways pushes do not cancel exactly along the body). Default −0.00126
     /// (calibrated).
     pub crab: f64,
     /// Gyro white noise, rad/s/√Hz. Default 0.0003 (≈ 1°/√h, a MEMS gyro).
@@ -227,10 +227,10 @@ impl OdometryParams {
 impl Default for OdometryParams {
     fn default() -> Self {
         Self {
-            speed_factor: 0.9104,
-            load_slip: 0.00624,
-            curvature_slip: 0.00644,
-            crab: -0.00098,
+            speed_factor: 0.89988,
+            load_slip: -0.00015,
+            curvature_slip: 0.0148,
+            crab: -0.00126,
             gyro_noise: 0.0003,
             gyro_bias: 0.0005,
             speed_noise: 0.02,

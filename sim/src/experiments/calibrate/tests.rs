@@ -124,7 +124,7 @@ fn writing_the_model_keeps_comments_and_other_keys() {
 
 /// Calibration on a world's ground: the legs drive from its start over its terrain
 /// (its obstacles gone, its bounds grown so a leg stays on its heightfield), and over
-/// bumps the odometry error grows faster than on flat ice with the same legs.
+/// bumps the odometry over-reads more than on flat ice with the same legs.
 #[test]
 fn calibration_drives_on_the_ground_of_a_given_world() {
     let robot = crate::plants::full_body::tests::eels();
@@ -140,10 +140,12 @@ fn calibration_drives_on_the_ground_of_a_given_world() {
     assert!(w.bounds.min[0] < dunes.bounds.min[0] - 10.0 && w.bounds.max[1] > dunes.bounds.max[1] + 10.0);
     let flat = run_calibration(robot.clone(), &base).unwrap();
     let bumpy = run_calibration(robot, &on_dunes).unwrap();
-    let (f, b) = (flat.bins.last().unwrap().sigma, bumpy.bins.last().unwrap().sigma);
-    // Measured 0.1009 against 0.0977 m (10 % apart before the roll hold kept the body
-    // upright over the bumps); the same legs on the flat would give the same σ exactly.
-    assert!(b > 1.01 * f, "after 30 s: {b} m on the dunes vs {f} m on flat ice");
+    // The planar odometry over-reads on every rise: the legs' mean along-track error at
+    // 30 s is 0.043 m on the dunes against −0.002 m on the flat (measured), where the same
+    // legs on the flat would give the same numbers exactly. (Their σ does not grow: 0.096
+    // against 0.114 m over these 4 legs; 0.00507 against 0.00508 m/s over 40.)
+    let (f, b) = (flat.bins.last().unwrap().mean_along, bumpy.bins.last().unwrap().mean_along);
+    assert!(b > f + 0.02, "along-track bias after 30 s: {b} m on the dunes vs {f} m on flat ice");
 }
 
 /// A mis-set speed factor is found: a copy of the shipped robot whose odometry believes

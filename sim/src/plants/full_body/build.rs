@@ -189,6 +189,8 @@ pub fn build_scene(world: &World, robot: &Robot, place: Pose) -> Scene {
         ground_friction: world.ground_friction,
         ground,
         friction_field: super::noise::GaussianField::zero(),
+        dt: params.dt as f32,
+        gravity: physics.gravity,
     };
     let obstacles = world
         .obstacles

@@ -17,6 +17,11 @@ pub struct TerrainHooks {
     pub ground: ColliderHandle,
     /// The episode's random friction field (multiplies the patch's or the world's).
     pub friction_field: super::noise::GaussianField,
+    /// The physics step, s, and gravity (world frame, m/s²): a screw hull's contacts
+    /// move with the velocity the drive and gravity alone would give the hull by the end
+    /// of the step (see [`is_screw_hull`]).
+    pub dt: f32,
+    pub gravity: Vector,
 }
 
 impl TerrainHooks {
@@ -80,7 +85,13 @@ impl PhysicsHooks for TerrainHooks {
                 let along = axis - n * axis.dot(n);
                 if along.length() > 1e-3 {
                     let along = along.normalize();
-                    let moving = along * rb.linvel().dot(along) * sign;
+                    // The velocity the step's applied force and gravity give the hull, not
+                    // the one it starts the step with: friction would otherwise hold the
+                    // axial velocity at its start-of-step value, resisting the thrust's
+                    // acceleration within each step, and the more so the better the solver
+                    // converges (σ_rate on flat ice rose 40 % from 2 to 32 iterations).
+                    let predicted = rb.linvel() + (rb.user_force() / rb.mass() + self.gravity) * self.dt;
+                    let moving = along * predicted.dot(along) * sign;
                     for c in manifold.solver_contacts.iter_mut() {
                         c.tangent_velocity = moving;
                     }

@@ -275,4 +275,25 @@ mod tests {
             fine.cross
         );
     }
+
+    /// On flat ice the blind drift is the same at 2 and 32 solver iterations: the screw
+    /// hulls' contacts move with the velocity the step's drive gives the hull, so the
+    /// solver's friction does not drag on the acceleration by more the better it converges
+    /// (measured: σ_rate 0.00432 / 0.00425 m/s at 2 / 32 iterations over 40 legs; with the
+    /// start-of-step velocity 0.00433 / 0.00609, and over these 8 legs 0.00308 / 0.00675).
+    #[test]
+    fn on_flat_ice_the_drift_does_not_depend_on_the_solver_iterations() {
+        let robot = crate::plants::full_body::tests::eels();
+        let legs = CalibrationSpec {
+            legs: 8,
+            leg_time: 40.0,
+            ..Default::default()
+        };
+        let rows = run_convergence(&robot, &legs_only(vec![0.02], vec![2, 32], legs), |_| {}).unwrap();
+        let (coarse, fine) = (rows[0].sigma_rate, rows[1].sigma_rate);
+        assert!(
+            (coarse - fine).abs() < 0.08 * fine,
+            "σ_rate {coarse} at 2 iterations vs {fine} m/s at 32"
+        );
+    }
 }

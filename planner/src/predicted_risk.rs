@@ -1,0 +1,274 @@
+//! A plan's collision probability under the planner's error model, computed, not bounded.
+//!
+//! The planner's model (the point mass's `planner` error, `PointMassError::Planner` in
+//! bliss-sim): within one scan interval the position error is s(t)·z with one draw
+//! z ~ N(0, I₂) per interval and s(t) = σ_scan + σ_rate·t the planner's σ. A Move from a to
+//! b, along which the estimate and s both change linearly, puts the true point at
+//! p(λ) + s(λ)·z, λ ∈ [0, 1] (the sign of z does not matter: z and −z are equally likely).
+//! So the Move touches a convex obstacle O exactly when z lies in
+//!
+//!   H = ∪_λ (O − p(λ)) / s(λ) = conv((O − a)/s_a ∪ (O − b)/s_b),
+//!
+//! the union being the convex hull because (−p(λ), 1)/s(λ) runs along a straight segment
+//! for linear p and s > 0 (a projective image of a segment), and the union of the
+//! homothets c + r·O over a straight segment of (c, r) with r > 0 is the hull of its ends.
+//! The interval's collision probability is the Gaussian measure of the union of these
+//! hulls over its Moves and the world's (inflated) obstacles; intervals are independent
+//! (a fresh z after every scan), so the plan's is 1 − Π (1 − P_interval).
+//!
+//! The measure of a union of convex polygons is integrated in polar coordinates: along the
+//! ray at angle θ each polygon is one interval of radius [r₀, r₁] (exact, by clipping the
+//! ray to its edges), the union of those intervals is exact, and a radius r of z is
+//! ≥ r₀ with probability e^(−r₀²/2); the angle is integrated by adaptive Gauss–Kronrod
+//! between the polygons' vertex angles, where the integrand is smooth but for the kinks
+//! where two polygons' boundaries cross. Polygons farther than [`NEGLIGIBLE_RADIUS`] from
+//! the origin carry under 1e-15 and are dropped.
+//!
+//! This is what the union bound of `plan_risk` over-counts: the same z is behind every step
+//! of an interval, so the steps' events overlap, and the bound sums them.
+
+use std::f64::consts::TAU;
+
+use crate::geometry::{ConvexPolygon, Vec2};
+use crate::plan::{Plan, Step};
+use crate::world::World;
+
+/// Radius (in σ units) beyond which a standard 2-D normal has under 1e-15 of its mass
+/// (e^(−r²/2) at r = 8.4 is 2.2e-16).
+pub const NEGLIGIBLE_RADIUS: f64 = 8.4;
+
+/// Smallest σ used for a Move's end, m: a σ of 0 would put its hit set at infinity.
+const SIGMA_FLOOR: f64 = 1e-9;
+
+/// Absolute tolerance of the angular integral per piece (of ∫ f dθ, f ≤ 1).
+const PIECE_TOLERANCE: f64 = 1e-12;
+
+/// A plan's collision probability under the planner's model.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct PredictedRisk {
+    /// Probability that the true path touches an obstacle in each scan interval (the first
+    /// from the plan's start to its first Scan, then one per Scan; a Scan the plan ends
+    /// with leaves an empty last interval).
+    pub per_interval: Vec<f64>,
+    /// Probability that it touches one anywhere: 1 − Π (1 − per_interval).
+    pub total: f64,
+}
+
+/// The collision probability of `plan` in `world` (its inflated obstacles, its planner's
+/// step time and uncertainty model).
+pub fn predicted_risk(world: &World, plan: &Plan) -> PredictedRisk {
+    let cfg = &world.planner;
+    let obstacles = world.inflated_polygons();
+    let mut per_interval = Vec::new();
+    let mut hits: Vec<Vec<Vec2>> = Vec::new();
+    let mut p = plan.start.position;
+    let mut t = plan.start.time_since_scan;
+    for step in &plan.steps {
+        match *step {
+            Step::Scan => {
+                per_interval.push(union_probability(&hits));
+                hits.clear();
+                t = 0.0;
+            }
+            Step::Move { to, .. } => {
+                let t_next = t + cfg.step_time;
+                let (sa, sb) = (cfg.uncertainty.sigma(t), cfg.uncertainty.sigma(t_next));
+                for poly in &obstacles {
+                    let hull = hit_set(poly, p, to, sa, sb);
+                    if distance_from_origin(&hull) < NEGLIGIBLE_RADIUS {
+                        hits.push(hull);
+                    }
+                }
+                p = to;
+                t = t_next;
+            }
+        }
+    }
+    per_interval.push(union_probability(&hits));
+    let clear: f64 = per_interval.iter().map(|q| 1.0 - q).product();
+    PredictedRisk {
+        per_interval,
+        total: (1.0 - clear).clamp(0.0, 1.0),
+    }
+}
+
+/// The set of standard-normal draws z for which the segment from a + s_a·z to b + s_b·z
+/// touches `poly`: the convex hull of (poly − a)/s_a and (poly − b)/s_b, counter-clockwise.
+pub fn hit_set(poly: &ConvexPolygon, a: Vec2, b: Vec2, sigma_a: f64, sigma_b: f64) -> Vec<Vec2> {
+    let (sa, sb) = (sigma_a.max(SIGMA_FLOOR), sigma_b.max(SIGMA_FLOOR));
+    let mut points: Vec<Vec2> = poly
+        .vertices()
+        .iter()
+        .map(|&v| (v - a).scale(1.0 / sa))
+        .chain(poly.vertices().iter().map(|&v| (v - b).scale(1.0 / sb)))
+        .collect();
+    convex_hull(&mut points)
+}
+
+/// Counter-clockwise convex hull (Andrew's monotone chain), collinear points dropped.
+fn convex_hull(points: &mut [Vec2]) -> Vec<Vec2> {
+    points.sort_by(|p, q| p.x.total_cmp(&q.x).then(p.y.total_cmp(&q.y)));
+    let turn = |o: Vec2, a: Vec2, b: Vec2| (a - o).cross(b - o);
+    let mut hull: Vec<Vec2> = Vec::with_capacity(points.len() + 1);
+    for pass in 0..2 {
+        let start = hull.len();
+        let iter: Box<dyn Iterator<Item = &Vec2>> = if pass == 0 {
+            Box::new(points.iter())
+        } else {
+            Box::new(points.iter().rev())
+        };
+        for &p in iter {
+            while hull.len() >= start + 2 && turn(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0 {
+                hull.pop();
+            }
+            hull.push(p);
+        }
+        hull.pop();
+    }
+    hull
+}
+
+/// Distance from the origin to a counter-clockwise convex polygon (0 inside).
+fn distance_from_origin(poly: &[Vec2]) -> f64 {
+    let n = poly.len();
+    if n < 3 {
+        return f64::INFINITY;
+    }
+    let inside = (0..n).all(|i| (poly[(i + 1) % n] - poly[i]).cross(Vec2::ZERO - poly[i]) >= 0.0);
+    if inside {
+        return 0.0;
+    }
+    (0..n)
+        .map(|i| crate::geometry::point_segment_distance(Vec2::ZERO, poly[i], poly[(i + 1) % n]))
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The radii [r₀, r₁] at which the ray from the origin in direction `u` is inside the
+/// counter-clockwise convex polygon `poly` (r₁ may be ∞ only for an unbounded polygon,
+/// never here), or None.
+fn ray_interval(poly: &[Vec2], u: Vec2) -> Option<(f64, f64)> {
+    let n = poly.len();
+    let (mut lo, mut hi) = (0.0f64, f64::INFINITY);
+    for i in 0..n {
+        let (v, w) = (poly[i], poly[(i + 1) % n]);
+        let d = w - v;
+        // Inside is left of each edge: cross(d, x − v) ≥ 0, i.e. c + r·k ≥ 0.
+        let c = d.cross(Vec2::ZERO - v);
+        let k = d.cross(u);
+        if k > 0.0 {
+            lo = lo.max(-c / k);
+        } else if k < 0.0 {
+            hi = hi.min(-c / k);
+        } else if c < 0.0 {
+            return None;
+        }
+        if lo >= hi {
+            return None;
+        }
+    }
+    Some((lo, hi))
+}
+
+/// Probability that a ray's radius r (of a standard 2-D normal draw, P(r ≥ x) = e^(−x²/2))
+/// falls in the union of `intervals` (sorted in place).
+fn radial_mass(intervals: &mut [(f64, f64)]) -> f64 {
+    intervals.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let tail = |r: f64| if r.is_finite() { (-0.5 * r * r).exp() } else { 0.0 };
+    let mut mass = 0.0;
+    let mut current: Option<(f64, f64)> = None;
+    for &(a, b) in intervals.iter() {
+        match current {
+            Some((ca, cb)) if a <= cb => current = Some((ca, cb.max(b))),
+            Some((ca, cb)) => {
+                mass += tail(ca) - tail(cb);
+                current = Some((a, b));
+            }
+            None => current = Some((a, b)),
+        }
+    }
+    if let Some((ca, cb)) = current {
+        mass += tail(ca) - tail(cb);
+    }
+    mass
+}
+
+/// Gaussian measure of the union of counter-clockwise convex polygons.
+pub fn union_probability(polygons: &[Vec<Vec2>]) -> f64 {
+    let polygons: Vec<&Vec<Vec2>> = polygons.iter().filter(|p| p.len() >= 3).collect();
+    if polygons.is_empty() {
+        return 0.0;
+    }
+    let integrand = |theta: f64| {
+        let u = Vec2::new(theta.cos(), theta.sin());
+        let mut intervals: Vec<(f64, f64)> = polygons.iter().filter_map(|p| ray_interval(p, u)).collect();
+        radial_mass(&mut intervals)
+    };
+    let mut breaks: Vec<f64> = polygons
+        .iter()
+        .flat_map(|p| p.iter())
+        .filter(|v| v.norm() > 0.0)
+        .map(|v| v.y.atan2(v.x).rem_euclid(TAU))
+        .collect();
+    breaks.push(0.0);
+    breaks.push(TAU);
+    breaks.sort_by(f64::total_cmp);
+    breaks.dedup_by(|a, b| (*a - *b).abs() < 1e-15);
+    let integral: f64 = breaks
+        .windows(2)
+        .map(|w| adaptive_kronrod(&integrand, w[0], w[1], PIECE_TOLERANCE, 30))
+        .sum();
+    (integral / TAU).clamp(0.0, 1.0)
+}
+
+/// ∫ₐᵇ f by Gauss–Kronrod (7, 15), bisecting until the two rules agree within `tolerance`.
+fn adaptive_kronrod(f: &impl Fn(f64) -> f64, a: f64, b: f64, tolerance: f64, depth: u32) -> f64 {
+    const XK: [f64; 8] = [
+        0.991_455_371_120_812_6,
+        0.949_107_912_342_758_5,
+        0.864_864_423_359_769_1,
+        0.741_531_185_599_394_4,
+        0.586_087_235_467_691_1,
+        0.405_845_151_377_397_2,
+        0.207_784_955_007_898_5,
+        0.0,
+    ];
+    const WK: [f64; 8] = [
+        0.022_935_322_010_529_22,
+        0.063_092_092_629_978_55,
+        0.104_790_010_322_250_2,
+        0.140_653_259_715_525_9,
+        0.169_004_726_639_267_9,
+        0.190_350_578_064_785_4,
+        0.204_432_940_075_298_9,
+        0.209_482_141_084_727_8,
+    ];
+    const WG: [f64; 4] = [
+        0.129_484_966_168_869_7,
+        0.279_705_391_489_276_7,
+        0.381_830_050_505_118_9,
+        0.417_959_183_673_469_4,
+    ];
+    let (mid, half) = (0.5 * (a + b), 0.5 * (b - a));
+    if half <= 0.0 {
+        return 0.0;
+    }
+    let centre = f(mid);
+    let (mut kronrod, mut gauss) = (WK[7] * centre, WG[3] * centre);
+    for i in 0..7 {
+        let x = half * XK[i];
+        let sum = f(mid - x) + f(mid + x);
+        kronrod += WK[i] * sum;
+        if i % 2 == 1 {
+            gauss += WG[i / 2] * sum;
+        }
+    }
+    let (kronrod, gauss) = (kronrod * half, gauss * half);
+    if (kronrod - gauss).abs() <= tolerance || depth == 0 {
+        kronrod
+    } else {
+        adaptive_kronrod(f, a, mid, 0.5 * tolerance, depth - 1) + adaptive_kronrod(f, mid, b, 0.5 * tolerance, depth - 1)
+    }
+}
+
+#[cfg(test)]
+mod tests;

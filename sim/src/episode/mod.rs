@@ -10,7 +10,7 @@ pub use outcome::{BodyOutline, EpisodeEnd, PlanLogEntry, RunOutcome, ScanCorrect
 pub use settings::{EpisodeSettings, RiskBudget, BUDGET_SPENT, MIN_BUDGET_SHARE};
 
 use bliss_planner::recovery::recovery_plan;
-use bliss_planner::{verify_plan, Belief, Plan, PlanStatus, Planner, RiskSearch, RiskSemantics, Step, World};
+use bliss_planner::{predicted_risk, verify_plan, Belief, Plan, PlanStatus, Planner, RiskSearch, RiskSemantics, Step, World};
 use std::borrow::Cow;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -97,6 +97,7 @@ pub fn run_episode_until(
         max_tracking_error: 0.0,
         scan_corrections: Vec::new(),
         risk_spent: 0.0,
+        predicted_risk: 0.0,
         physics: None,
         noise: None,
         plan_log: Vec::new(),
@@ -259,6 +260,9 @@ pub fn run_episode_until(
             break;
         }
         plant.observe_plan(&plan, world);
+        // The plan runs to its first scan (then the episode re-plans): its first interval.
+        let first_interval = predicted_risk(world, &plan).per_interval[0];
+        out.predicted_risk = 1.0 - (1.0 - out.predicted_risk) * (1.0 - first_interval);
         if settings.record_trace {
             out.sent_plans.push(plan.clone());
         }

@@ -2,7 +2,7 @@
 //! per-step trace and the log of every planning call.
 
 use bliss_planner::serde_float;
-use bliss_planner::{plan_risk, Plan, PlanReport, SolveStats, Vec2, World};
+use bliss_planner::{plan_risk, predicted_risk, Plan, PlanReport, SolveStats, Vec2, World};
 use serde::{Deserialize, Serialize};
 
 use crate::episode::refinement::RefineLog;
@@ -91,6 +91,13 @@ pub struct RunOutcome {
     /// δ × obstacles per step (scans included); NaN in records older than that.
     #[serde(with = "serde_float", default = "not_recorded")]
     pub risk_spent: f64,
+    /// The episode's collision probability under the planner's model, computed rather
+    /// than bounded (`bliss_planner::predicted_risk`): every plan is carried out up to its
+    /// first scan, one scan interval with its own error draw, so this is
+    /// 1 − Π (1 − P(the plan's first interval)) over the executed plans (recovery moves
+    /// are not charged). NaN in records older than it.
+    #[serde(with = "serde_float", default = "not_recorded")]
+    pub predicted_risk: f64,
     /// Per scan, the error it corrected: estimate − truth just before the scan, in the
     /// frame of the path (empty in records older than it).
     #[serde(default)]
@@ -198,6 +205,11 @@ pub struct PlanLogEntry {
     /// plan or in records older than it).
     #[serde(with = "serde_float", default = "not_recorded")]
     pub risk: f64,
+    /// The plan's collision probability under the planner's model, computed
+    /// (`predicted_risk`; NaN without a plan or in records older than it). `risk` is the
+    /// union bound on it.
+    #[serde(with = "serde_float", default = "not_recorded")]
+    pub predicted_risk: f64,
     /// Planner calls of the risk search behind this plan (1: no search).
     #[serde(default = "one")]
     pub search_calls: usize,
@@ -230,6 +242,7 @@ impl PlanLogEntry {
             moves: report.plan.as_ref().map_or(0, |p| p.moves()),
             scans: report.plan.as_ref().map_or(0, |p| p.scans()),
             risk: report.plan.as_ref().map_or(f64::NAN, |p| plan_risk(world, p).total),
+            predicted_risk: report.plan.as_ref().map_or(f64::NAN, |p| predicted_risk(world, p).total),
             search_calls: calls,
             risk_scale: scale,
             refine: None,

@@ -304,6 +304,39 @@ fn a_spent_budget_ends_the_episode_without_recovery_moves() {
     assert!(r.recoveries > 0, "per-plan budgets recover: {r:?}");
 }
 
+/// Each episode records its computed collision probability beside the union bound it
+/// spent: every sent plan runs to its first scan, so the episode's is 1 − Π (1 − P(first
+/// interval)) over the sent plans, and each plan-log entry carries its plan's whole
+/// probability. Through the gap the union bound over-counts the steps' shared draw.
+#[test]
+fn episodes_record_the_predicted_collision_probability() {
+    let w = World::from_toml_str(
+        "name='gap'\nstart=[0.0,0.0]\ngoal=[6.0,0.0]\nbounds={min=[-1.0,-3.0],max=[7.0,3.0]}\n\
+         [planner]\nrisk=0.05\nrisk_semantics='episode'\nuncertainty={sigma_scan=0.02,sigma_rate=0.03}\n\
+         [[obstacles]]\nname='south'\nvertices=[[3.0,-3.0],[3.4,-3.0],[3.4,-0.35],[3.0,-0.35]]\n\
+         [[obstacles]]\nname='north'\nvertices=[[3.0,0.35],[3.4,0.35],[3.4,3.0],[3.0,3.0]]\n",
+        "gap",
+    )
+    .unwrap();
+    let settings = EpisodeSettings {
+        risk_search_steps: 3,
+        record_trace: true,
+        ..Default::default()
+    };
+    let r = run_episode(&w, &bliss_planner::MilpPlanner, &mut Exact(w.start), 1, &settings);
+    assert_eq!(r.end, EpisodeEnd::Reached);
+    assert!(!r.sent_plans.is_empty());
+    let clear: f64 = r
+        .sent_plans
+        .iter()
+        .map(|p| 1.0 - bliss_planner::predicted_risk(&w, p).per_interval[0])
+        .product();
+    assert!((r.predicted_risk - (1.0 - clear)).abs() < 1e-12, "{} vs {}", r.predicted_risk, 1.0 - clear);
+    assert!(r.predicted_risk > 1e-4 && r.predicted_risk < r.risk_spent, "predicted {} vs spent {}", r.predicted_risk, r.risk_spent);
+    let first = &r.plan_log[0];
+    assert!(first.predicted_risk > 0.0 && first.predicted_risk <= first.risk, "{} vs {}", first.predicted_risk, first.risk);
+}
+
 /// Episodes use the risk search: on a wall gap that the uniform split can only pass
 /// after a scan, the searched episode is faster, spends at most Δc and logs its calls.
 #[test]

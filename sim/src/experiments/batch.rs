@@ -121,6 +121,7 @@ pub(crate) fn failed_run(seed: u64, message: String) -> RunOutcome {
         max_tracking_error: f64::NAN,
         scan_corrections: Vec::new(),
         risk_spent: f64::NAN,
+        predicted_risk: f64::NAN,
         physics: None,
         noise: None,
         plan_log: Vec::new(),

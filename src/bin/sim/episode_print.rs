@@ -44,6 +44,11 @@ pub fn print_episode(world: &World, r: &RunOutcome) {
             p.moves,
             p.scans
         );
+        reportln!(
+            "    collision probability {:.2e} computed, {:.2e} union bound (planner's model)",
+            p.predicted_risk,
+            p.risk
+        );
         if let Some(f) = &p.refine {
             let radius = f
                 .turning_radius
@@ -70,6 +75,11 @@ pub fn print_episode(world: &World, r: &RunOutcome) {
         } else {
             "no"
         }
+    );
+    reportln!(
+        "risk           {:.2e} computed, {:.2e} union bound spent (planner's model)",
+        r.predicted_risk,
+        r.risk_spent
     );
     reportln!("max drift      {:.3} m", r.max_drift);
     reportln!("min clearance  {:.3} m (true body to obstacles)", r.min_clearance);

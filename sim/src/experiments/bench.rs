@@ -251,6 +251,12 @@ pub struct FirstPlanRow {
     pub stages: Vec<StageRow>,
     /// What the refinement on Clarabel made of the plan (None: no plan with moves).
     pub refine: Option<RefineRow>,
+    /// The plan's collision probability under the planner's model
+    /// (`bliss_planner::predicted_risk`), its union bound (`plan_risk`), and the wall time
+    /// of computing the probability, s (NaN without a plan).
+    pub predicted_risk: f64,
+    pub union_bound: f64,
+    pub predicted_time: f64,
 }
 
 /// The refinement of a first plan (`bliss_planner::refine_plan`), as an episode would run
@@ -350,7 +356,13 @@ pub fn first_plans(
             let w = w.with_planner(cfg).map_err(|e| e.to_string())?;
             let t0 = Instant::now();
             let r = search(&w, &Belief::scanned_at(w.start)).map_err(|e| e.to_string())?;
+            let t1 = Instant::now();
+            let predicted = r.plan.as_ref().map(|p| bliss_planner::predicted_risk(&w, p).total);
+            let predicted_time = predicted.map_or(f64::NAN, |_| t1.elapsed().as_secs_f64());
             let row = FirstPlanRow {
+                predicted_risk: predicted.unwrap_or(f64::NAN),
+                union_bound: r.plan.as_ref().map_or(f64::NAN, |p| bliss_planner::plan_risk(&w, p).total),
+                predicted_time,
                 world: name.clone(),
                 settings: settings.clone(),
                 algorithm: a.to_string(),
@@ -382,7 +394,7 @@ pub fn first_plan_table(rows: &[FirstPlanRow]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<14} {:<10} {:<12} {:>11} {:>8} {:>7} {:>9} {:>5} {:>8} {:>7} {:>8} {:>11} {:>8} {:>15}",
+        "{:<14} {:<10} {:<12} {:>11} {:>8} {:>7} {:>9} {:>5} {:>8} {:>7} {:>8} {:>11} {:>8} {:>15} {:>10} {:>10} {:>6}",
         "world",
         "settings",
         "algorithm",
@@ -396,12 +408,15 @@ pub fn first_plan_table(rows: &[FirstPlanRow]) -> String {
         "pieces",
         "refine",
         "refine s",
-        "margin [m]"
+        "margin [m]",
+        "P computed",
+        "P bound",
+        "P ms"
     );
     for r in rows {
         let _ = writeln!(
             s,
-            "{:<14} {:<10} {:<12} {:>11} {:>8.3} {:>6.2}% {:>9.2} {:>5} {:>8} {:>7} {:>8} {:>11} {:>8} {:>15}",
+            "{:<14} {:<10} {:<12} {:>11} {:>8.3} {:>6.2}% {:>9.2} {:>5} {:>8} {:>7} {:>8} {:>11} {:>8} {:>15} {:>10.2e} {:>10.2e} {:>6.2}",
             r.world,
             r.settings,
             r.algorithm,
@@ -418,7 +433,10 @@ pub fn first_plan_table(rows: &[FirstPlanRow]) -> String {
             r.refine.as_ref().map_or("-".to_string(), |f| format!(
                 "{:.3} → {:.3}",
                 f.margin_before, f.margin_after
-            ))
+            )),
+            r.predicted_risk,
+            r.union_bound,
+            1e3 * r.predicted_time
         );
     }
     let mut algorithms: Vec<&str> = rows.iter().map(|r| r.algorithm.as_str()).collect();

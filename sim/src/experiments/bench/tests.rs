@@ -23,4 +23,8 @@ fn first_plans_report_the_refinement_of_each_plan() {
     assert!(f.margin_after > f.margin_before + 0.05, "{f:?}");
     let table = first_plan_table(&rows);
     assert!(table.contains("refined") && table.contains("1 refinements"), "{table}");
+    // The plan's computed collision probability is reported beside its union bound.
+    let r = &rows[0];
+    assert!(r.predicted_risk > 0.0 && r.predicted_risk < r.union_bound, "{} vs {}", r.predicted_risk, r.union_bound);
+    assert!(table.contains("P computed"), "{table}");
 }

@@ -333,6 +333,40 @@ pub fn point_segment_distance(p: Vec2, a: Vec2, b: Vec2) -> f64 {
     (p - a.lerp(b, s)).norm()
 }
 
+
+/// Andrew's monotone chain over points sorted by (x, y) with duplicates removed: the
+/// hull counter-clockwise, collinear points dropped (an exact turn test: a tolerance here
+/// drops real corners when a point sits a rounding error off a side). One or two points
+/// come back as they are.
+pub fn monotone_chain(sorted: &[Vec2]) -> Vec<Vec2> {
+    if sorted.len() < 3 {
+        return sorted.to_vec();
+    }
+    let turn = |o: Vec2, a: Vec2, b: Vec2| (a - o).cross(b - o);
+    let mut hull: Vec<Vec2> = Vec::with_capacity(2 * sorted.len());
+    for pass in 0..2 {
+        let start = hull.len();
+        let iter: Box<dyn Iterator<Item = &Vec2>> = if pass == 0 {
+            Box::new(sorted.iter())
+        } else {
+            Box::new(sorted.iter().rev())
+        };
+        for &q in iter {
+            while hull.len() >= start + 2 && turn(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0 {
+                hull.pop();
+            }
+            hull.push(q);
+        }
+        hull.pop();
+    }
+    hull
+}
+
+/// Sorts `points` by (x, y), the order [`monotone_chain`] needs.
+pub fn sort_for_hull(points: &mut [Vec2]) {
+    points.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+}
+
 #[cfg(test)]
 mod tests {
 

@@ -105,27 +105,10 @@ pub fn hit_set(poly: &ConvexPolygon, a: Vec2, b: Vec2, sigma_a: f64, sigma_b: f6
     convex_hull(&mut points)
 }
 
-/// Counter-clockwise convex hull (Andrew's monotone chain), collinear points dropped.
+/// Counter-clockwise convex hull, collinear points dropped.
 fn convex_hull(points: &mut [Vec2]) -> Vec<Vec2> {
-    points.sort_by(|p, q| p.x.total_cmp(&q.x).then(p.y.total_cmp(&q.y)));
-    let turn = |o: Vec2, a: Vec2, b: Vec2| (a - o).cross(b - o);
-    let mut hull: Vec<Vec2> = Vec::with_capacity(points.len() + 1);
-    for pass in 0..2 {
-        let start = hull.len();
-        let iter: Box<dyn Iterator<Item = &Vec2>> = if pass == 0 {
-            Box::new(points.iter())
-        } else {
-            Box::new(points.iter().rev())
-        };
-        for &p in iter {
-            while hull.len() >= start + 2 && turn(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0 {
-                hull.pop();
-            }
-            hull.push(p);
-        }
-        hull.pop();
-    }
-    hull
+    crate::geometry::sort_for_hull(points);
+    crate::geometry::monotone_chain(points)
 }
 
 /// Distance from the origin to a counter-clockwise convex polygon (0 inside).

@@ -315,31 +315,12 @@ fn merge_edges(a: &[Vec2], b: &[Vec2]) -> Region {
 /// two points for a point or a segment.
 fn convex_hull(points: &[Vec2]) -> Vec<Vec2> {
     let mut p: Vec<Vec2> = points.to_vec();
-    p.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+    crate::geometry::sort_for_hull(&mut p);
     p.dedup_by(|a, b| close(*a, *b));
-    if p.len() <= 2 {
-        return p;
+    let mut hull = crate::geometry::monotone_chain(&p);
+    if p.len() > 2 {
+        dedup(&mut hull);
     }
-    let turn = |o: Vec2, a: Vec2, b: Vec2| (a - o).cross(b - o);
-    let mut hull: Vec<Vec2> = Vec::with_capacity(2 * p.len());
-    for pass in 0..2 {
-        let start = hull.len();
-        let iter: Box<dyn Iterator<Item = &Vec2>> = if pass == 0 {
-            Box::new(p.iter())
-        } else {
-            Box::new(p.iter().rev())
-        };
-        for &q in iter {
-            // Exact test: a tolerance here drops real corners when the first point sits a
-            // rounding error off a side (a point 2e-16 left of x = −1 made (−1, −1) vanish).
-            while hull.len() >= start + 2 && turn(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0 {
-                hull.pop();
-            }
-            hull.push(q);
-        }
-        hull.pop();
-    }
-    dedup(&mut hull);
     hull
 }
 

@@ -47,29 +47,9 @@ pub fn footprint(robot: &Robot, scene: &Scene) -> Vec<Vec<Vec2>> {
 
 /// Convex hull, counter-clockwise (Andrew's monotone chain).
 pub fn convex_hull(mut points: Vec<Vec2>) -> Vec<Vec2> {
-    points.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+    bliss_planner::geometry::sort_for_hull(&mut points);
     points.dedup_by(|a, b| (*a - *b).norm() < 1e-12);
-    if points.len() < 3 {
-        return points;
-    }
-    let turn = |o: Vec2, a: Vec2, b: Vec2| (a - o).cross(b - o);
-    let mut hull: Vec<Vec2> = Vec::with_capacity(2 * points.len());
-    for pass in 0..2 {
-        let start = hull.len();
-        let iter: Box<dyn Iterator<Item = &Vec2>> = if pass == 0 {
-            Box::new(points.iter())
-        } else {
-            Box::new(points.iter().rev())
-        };
-        for &p in iter {
-            while hull.len() >= start + 2 && turn(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0 {
-                hull.pop();
-            }
-            hull.push(p);
-        }
-        hull.pop();
-    }
-    hull
+    bliss_planner::geometry::monotone_chain(&points)
 }
 
 #[cfg(test)]

@@ -304,20 +304,25 @@ fn a_spent_budget_ends_the_episode_without_recovery_moves() {
     assert!(r.recoveries > 0, "per-plan budgets recover: {r:?}");
 }
 
-/// Each episode records its computed collision probability beside the union bound it
-/// spent: every sent plan runs to its first scan, so the episode's is 1 − Π (1 − P(first
-/// interval)) over the sent plans, and each plan-log entry carries its plan's whole
-/// probability. Through the gap the union bound over-counts the steps' shared draw.
-#[test]
-fn episodes_record_the_predicted_collision_probability() {
-    let w = World::from_toml_str(
+/// A 0.7 m gap between two walls across the way, Δc 0.05 under episode semantics.
+fn gap_world() -> World {
+    World::from_toml_str(
         "name='gap'\nstart=[0.0,0.0]\ngoal=[6.0,0.0]\nbounds={min=[-1.0,-3.0],max=[7.0,3.0]}\n\
          [planner]\nrisk=0.05\nrisk_semantics='episode'\nuncertainty={sigma_scan=0.02,sigma_rate=0.03}\n\
          [[obstacles]]\nname='south'\nvertices=[[3.0,-3.0],[3.4,-3.0],[3.4,-0.35],[3.0,-0.35]]\n\
          [[obstacles]]\nname='north'\nvertices=[[3.0,0.35],[3.4,0.35],[3.4,3.0],[3.0,3.0]]\n",
         "gap",
     )
-    .unwrap();
+    .unwrap()
+}
+
+/// Each episode records its computed collision probability beside the union bound it
+/// spent: every sent plan runs to its first scan, so the episode's is 1 − Π (1 − P(first
+/// interval)) over the sent plans, and each plan-log entry carries its plan's whole
+/// probability. Through the gap the union bound over-counts the steps' shared draw.
+#[test]
+fn episodes_record_the_predicted_collision_probability() {
+    let w = gap_world();
     let settings = EpisodeSettings {
         risk_search_steps: 3,
         record_trace: true,
@@ -341,14 +346,7 @@ fn episodes_record_the_predicted_collision_probability() {
 /// after a scan, the searched episode is faster, spends at most Δc and logs its calls.
 #[test]
 fn episodes_spend_their_budget_where_the_plan_is_tight() {
-    let w = World::from_toml_str(
-        "name='gap'\nstart=[0.0,0.0]\ngoal=[6.0,0.0]\nbounds={min=[-1.0,-3.0],max=[7.0,3.0]}\n\
-         [planner]\nrisk=0.05\nrisk_semantics='episode'\nuncertainty={sigma_scan=0.02,sigma_rate=0.03}\n\
-         [[obstacles]]\nname='south'\nvertices=[[3.0,-3.0],[3.4,-3.0],[3.4,-0.35],[3.0,-0.35]]\n\
-         [[obstacles]]\nname='north'\nvertices=[[3.0,0.35],[3.4,0.35],[3.4,3.0],[3.0,3.0]]\n",
-        "gap",
-    )
-    .unwrap();
+    let w = gap_world();
     let run = |steps: usize| {
         let settings = EpisodeSettings {
             risk_search_steps: steps,

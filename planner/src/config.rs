@@ -30,6 +30,31 @@ impl std::fmt::Display for RiskSemantics {
     }
 }
 
+/// Under `episode` semantics, which measure of a plan's collision risk is held to Δc.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum RiskMeasure {
+    /// The plan's collision probability under the planner's error model
+    /// (`predicted_risk`: joint over its steps, obstacles and scan intervals, computed by
+    /// exact Gaussian integration). The risk search spends Δc up to it, and an episode's
+    /// carried budget is charged each executed interval's probability.
+    #[default]
+    Probability,
+    /// Boole's bound over (step, obstacle) pairs (`plan_risk`): Σ Φ(−κ*) per pair. Sound
+    /// but 5–14× the probability on the paper's maps, because one error draw is behind
+    /// every step of a scan interval.
+    UnionBound,
+}
+
+impl std::fmt::Display for RiskMeasure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            RiskMeasure::Probability => "probability",
+            RiskMeasure::UnionBound => "union-bound",
+        })
+    }
+}
+
 /// Position uncertainty while moving blind: the standard deviation per axis grows linearly
 /// with the time since the last scan, σ(t) = `sigma_scan` + `sigma_rate`·t (the paper's
 /// Σ = Σ_ω t² plus a post-scan floor). Isotropic.
@@ -216,6 +241,9 @@ pub struct PlannerConfig {
     pub risk: f64,
     /// How Δc is split over obstacles and steps. Default `per-step` (the paper).
     pub risk_semantics: RiskSemantics,
+    /// Under `episode` semantics, the measure of a plan's risk held to Δc. Default
+    /// `probability` (per-step semantics ignores it).
+    pub risk_measure: RiskMeasure,
     /// Number of MILP steps N. Default: automatic, `horizon_factor` × (shortest inflated
     /// grid path / step length) + `horizon_slack` steps, so detours and scans fit.
     pub horizon: Option<usize>,
@@ -253,6 +281,7 @@ impl Default for PlannerConfig {
         Self {
             risk: 0.1,
             risk_semantics: RiskSemantics::PerStep,
+            risk_measure: RiskMeasure::Probability,
             horizon: None,
             horizon_factor: 1.5,
             horizon_slack: 6,

@@ -1,19 +1,22 @@
 //! Spending an episode's Δc where the plan needs it.
 //!
 //! Under `episode` semantics a planner splits Δc uniformly, δ = Δc / (obstacles × horizon),
-//! so every step keeps κσ from every obstacle. A plan's true risk (`plan_risk`: the union
-//! bound over its steps and obstacles) is usually far below Δc, because most steps are far
-//! from most obstacles. The search re-plans with every (step, obstacle) pair at a larger
-//! δ = s × the uniform one (a per-step call with tolerance obstacles × δ) and keeps the
-//! fastest plan whose true risk is still at most Δc: the risk the far steps do not use goes
-//! to the tight ones. It is a one-parameter form of iterative risk allocation (Ono &
-//! Williams, 2008): a bisection on log s from the uniform split up to δ = Δc (one pair may
-//! take it all; per-step tolerance below 0.9), a fixed number of calls (no clock), and
-//! every accepted plan passes the verifier's episode rule, so the guarantee is the uniform
-//! split's. The uniform plan itself (s = 1) is always a candidate, and a faster plan
-//! replaces it only when its execution time is lower.
+//! so every step keeps κσ from every obstacle. A plan's risk is usually far below Δc: most
+//! steps are far from most obstacles, and the steps of one scan interval share one error
+//! draw, so their events overlap. The search re-plans with every (step, obstacle) pair at a
+//! larger δ = s × the uniform one (a per-step call with tolerance obstacles × δ) and keeps
+//! the fastest plan whose risk, in the world's measure, is still at most Δc: its collision
+//! probability (`predicted_risk`, the default) or the union bound over its steps and
+//! obstacles (`plan_risk`). The risk the far steps do not use goes to the tight ones. It is
+//! a one-parameter form of iterative risk allocation (Ono & Williams, 2008): a bisection on
+//! log s from the uniform split up to per-step tolerance 0.9 (under the union bound, up to
+//! δ = Δc: one pair may take it all), a fixed number of calls (no clock), and every
+//! accepted plan passes the verifier's episode rule in that measure. The uniform plan
+//! itself (s = 1) is always a candidate, and a faster plan replaces it only when its
+//! execution time is lower. When the uniform plan's probability is above Δc (the pointwise
+//! κσ rule does not bound a Move's swept probability) the bisection runs below s = 1.
 
-use crate::config::RiskSemantics;
+use crate::config::{RiskMeasure, RiskSemantics};
 use crate::error::PlannerError;
 use crate::plan::{Belief, Plan, PlanReport};
 use crate::planner::{planning_horizon, Planner};
@@ -25,6 +28,11 @@ use crate::world::World;
 /// below 1).
 const MAX_SEARCH_RISK: f64 = 0.9;
 
+/// When the uniform split's plan is above Δc in the world's measure (its probability: the
+/// pointwise κσ rule does not bound a Move's swept probability), the search shrinks every
+/// pair's δ down to the uniform one over this.
+const MAX_SHRINK: f64 = 16.0;
+
 /// Settings of the episode risk search.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RiskSearch {
@@ -33,12 +41,14 @@ pub struct RiskSearch {
 }
 
 impl Default for RiskSearch {
-    /// 3 calls after the uniform one: s to within a factor top^(1/8), top = min(obstacles ×
-    /// horizon, 0.9 × horizon / Δc). On the paper maps (point mass, Δc 0.05) 3 and 4 calls
-    /// gave the same execution times (scans decide them), 4 at about 1.25× the planning
-    /// time of 3.
+    /// 4 calls after the uniform one: s to within a factor top^(1/16), top the ceiling over
+    /// the uniform δ (0.9 × horizon / Δc held to the probability). On the paper maps (point
+    /// mass with the planner's errors, Δc 0.05, 200 episodes each) 3 calls left narrow's
+    /// and standard's scan-saving plans unfound on many re-plans (ET 150 and 131 s against
+    /// 147 and 128 s with 4), and 5 or 6 calls gave the same plans as 4 at up to 2× its
+    /// planning time.
     fn default() -> Self {
-        Self { steps: 3 }
+        Self { steps: 4 }
     }
 }
 
@@ -97,22 +107,39 @@ impl RiskSearch {
         if self.steps == 0 || cfg.risk_semantics != RiskSemantics::Episode || obstacles == 0 || at_goal {
             return Ok(best);
         }
-        // δ per (step, obstacle) pair: from the uniform split up to Δc itself (one pair may
-        // take the whole budget), with the per-step tolerance obstacles × δ below 1.
-        let pairs = obstacles as f64;
-        let uniform_delta = cfg.risk / (pairs * planning_horizon(world, belief).max(1) as f64);
-        let top = cfg.risk.min(MAX_SEARCH_RISK / pairs) / uniform_delta;
-        if top <= 1.0 {
-            return Ok(best);
-        }
-        let mut wall = best.report.stats.wall_time;
+        // A plan is accepted when it passes the verifier's episode rule in the world's
+        // measure (the uniform split always meets the union bound).
+        let accepted = |r: &PlanReport| {
+            r.status.has_plan() && r.plan.as_ref().is_some_and(|p| verify_plan(world, p).is_valid())
+        };
         let time_of = |r: &PlanReport| {
             r.plan
                 .as_ref()
                 .filter(|_| r.status.has_plan())
                 .map_or(f64::INFINITY, |p| p.execution_time(cfg))
         };
-        let (mut lo, mut hi) = (0.0f64, top.ln());
+        let mut best_accepted = accepted(&best.report);
+        // δ per (step, obstacle) pair: from the uniform split up to what the measure allows
+        // one pair (the union bound: Δc itself; the probability: any δ whose plan it
+        // accepts), with the per-step tolerance obstacles × δ below 1.
+        let pairs = obstacles as f64;
+        let uniform_delta = cfg.risk / (pairs * planning_horizon(world, belief).max(1) as f64);
+        let ceiling = match cfg.risk_measure {
+            RiskMeasure::UnionBound => cfg.risk.min(MAX_SEARCH_RISK / pairs),
+            RiskMeasure::Probability => MAX_SEARCH_RISK / pairs,
+        };
+        let top = ceiling / uniform_delta;
+        // Bisection on log s with lo accepted and hi not: upwards from the uniform split when
+        // it is accepted, downwards (to 1 / MAX_SHRINK) when its probability is above Δc.
+        let (mut lo, mut hi) = if best_accepted {
+            if top <= 1.0 {
+                return Ok(best);
+            }
+            (0.0f64, top.ln())
+        } else {
+            (-MAX_SHRINK.ln(), 0.0f64)
+        };
+        let mut wall = best.report.stats.wall_time;
         for _ in 0..self.steps {
             let mid = 0.5 * (lo + hi);
             let scale = mid.exp();
@@ -130,13 +157,13 @@ impl RiskSearch {
                 continue;
             };
             wall += r.stats.wall_time;
-            let certified = r.status.has_plan() && r.plan.as_ref().is_some_and(|p| verify_plan(world, p).is_valid());
-            if certified {
+            if accepted(&r) {
                 lo = mid;
-                if time_of(&r) < time_of(&best.report) - 1e-9 {
+                if !best_accepted || time_of(&r) < time_of(&best.report) - 1e-9 {
                     best.report = r;
                     best.scale = scale;
                     best.kappa = kappa;
+                    best_accepted = true;
                 }
             } else {
                 hi = mid;
@@ -152,6 +179,7 @@ mod tests {
     use super::*;
     use crate::milp::MilpPlanner;
     use crate::plan_risk::plan_risk;
+    use crate::predicted_risk::predicted_risk;
 
     /// A wall with a gap on the way to the goal: the uniform split keeps every step κσ from
     /// both wall halves (and a far block), which the blind robot cannot do through the gap.
@@ -172,7 +200,7 @@ mod tests {
 
     #[test]
     fn the_search_keeps_the_episode_risk_and_plans_faster_than_the_uniform_split() {
-        let w = gap_world("episode", 0.05);
+        let w = gap_world("episode", 0.05).with_risk_measure(RiskMeasure::UnionBound);
         let b = Belief::scanned_at(w.start);
         let uniform = RiskSearch { steps: 0 }.plan(&MilpPlanner, &w, &b, None).unwrap();
         let searched = RiskSearch::default().plan(&MilpPlanner, &w, &b, None).unwrap();
@@ -181,7 +209,7 @@ mod tests {
             searched.report.plan.clone().unwrap(),
         );
         let cfg = &w.planner;
-        assert_eq!(searched.calls, 4);
+        assert_eq!(searched.calls, 1 + RiskSearch::default().steps);
         assert!(searched.scale > 1.0, "{searched:?}");
         assert!(
             s.execution_time(cfg) < u.execution_time(cfg) - 1e-9,
@@ -218,14 +246,56 @@ mod tests {
         );
     }
 
+    /// A 0.9 m gap 6 m from the start, where σ has grown to 0.2 m: held to the plan's
+    /// probability, the search passes it blind (P 3.3e-2 of Δc 0.05, one scan: 109 s); held
+    /// to the union bound (6.2e-2 for that plan, the steps in the gap counted apiece), it
+    /// scans before the gap (209 s, P 1e-5).
+    #[test]
+    fn the_probability_search_spends_more_than_the_union_bound_search() {
+        let w = World::from_toml_str(
+            "name='far-gap'\nstart=[0.0,0.0]\ngoal=[9.0,0.0]\nbounds={min=[-1.0,-3.0],max=[10.0,3.0]}\n\
+             [planner]\nrisk=0.05\nrisk_semantics='episode'\nuncertainty={sigma_scan=0.02,sigma_rate=0.03}\n\
+             [[obstacles]]\nname='south'\nvertices=[[6.0,-3.0],[6.4,-3.0],[6.4,-0.45],[6.0,-0.45]]\n\
+             [[obstacles]]\nname='north'\nvertices=[[6.0,0.45],[6.4,0.45],[6.4,3.0],[6.0,3.0]]\n",
+            "far-gap",
+        )
+        .unwrap();
+        let b = Belief::scanned_at(w.start);
+        let search = RiskSearch::default();
+        let by_bound = search.plan(&MilpPlanner, &w.with_risk_measure(RiskMeasure::UnionBound), &b, None).unwrap();
+        let by_probability = search.plan(&MilpPlanner, &w, &b, None).unwrap();
+        let (pb, pp) = (
+            by_bound.report.plan.clone().unwrap(),
+            by_probability.report.plan.clone().unwrap(),
+        );
+        let (spent_bound, spent_probability) = (predicted_risk(&w, &pb).total, predicted_risk(&w, &pp).total);
+        let (tb, tp) = (pb.execution_time(&w.planner), pp.execution_time(&w.planner));
+        eprintln!(
+            "union-bound search: s {:.3}, P {spent_bound:.4e}, ET {tb}; probability search: s {:.3}, P {spent_probability:.4e}, ET {tp}",
+            by_bound.scale, by_probability.scale,
+        );
+        assert!(spent_probability <= 0.05 * (1.0 + 1e-12));
+        assert!(verify_plan(&w, &pp).is_valid());
+        assert!(
+            spent_probability > 0.5 * 0.05 && spent_probability > 100.0 * spent_bound,
+            "probability search spends {spent_probability:.3e}, union-bound search {spent_bound:.3e}"
+        );
+        assert!(tp < tb - 50.0, "probability search {tp} s, union-bound search {tb} s");
+        // The bound's own rule rejects the blind pass.
+        assert!(!verify_plan(&w.with_risk_measure(RiskMeasure::UnionBound), &pp).is_valid());
+    }
+
     proptest::proptest! {
         #![proptest_config(proptest::prelude::ProptestConfig::with_cases(16))]
-        /// On random wall gaps the searched plan never takes more than Δc (the verifier's
-        /// episode rule and `plan_risk`) and is never slower than the uniform split's.
+        /// On random wall gaps the searched plan never takes more than Δc in either measure
+        /// (the verifier's episode rule and `plan_risk` or `predicted_risk` itself) and is
+        /// never slower than the uniform split's.
         #[test]
         fn the_searched_plan_is_within_budget_and_no_slower(
             half_gap in 0.15f64..0.6, wall_x in 1.5f64..4.0, risk in 0.01f64..0.3, rate in 0.01f64..0.08,
+            union_bound in proptest::bool::ANY,
         ) {
+            let measure = if union_bound { RiskMeasure::UnionBound } else { RiskMeasure::Probability };
             let w = World::from_toml_str(
                 &format!(
                     "name='gap'\nstart=[0.0,0.0]\ngoal=[6.0,0.0]\nbounds={{min=[-1.0,-3.0],max=[7.0,3.0]}}\n\
@@ -237,13 +307,17 @@ mod tests {
                 ),
                 "gap",
             )
-            .unwrap();
+            .unwrap()
+            .with_risk_measure(measure);
             let b = Belief::scanned_at(w.start);
             let uniform = RiskSearch { steps: 0 }.plan(&MilpPlanner, &w, &b, None).unwrap().report;
             let searched = RiskSearch::default().plan(&MilpPlanner, &w, &b, None).unwrap().report;
             let time = |r: &PlanReport| r.plan.as_ref().filter(|_| r.status.has_plan()).map(|p| p.execution_time(&w.planner));
             if let Some(p) = searched.plan.as_ref().filter(|_| searched.status.has_plan()) {
-                let risk_taken = plan_risk(&w, p).total;
+                let risk_taken = match measure {
+                    RiskMeasure::UnionBound => plan_risk(&w, p).total,
+                    RiskMeasure::Probability => predicted_risk(&w, p).total,
+                };
                 proptest::prop_assert!(risk_taken <= risk * (1.0 + 1e-12), "takes {} of Δc {}", risk_taken, risk);
                 proptest::prop_assert!(verify_plan(&w, p).is_valid());
             }

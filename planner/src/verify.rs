@@ -14,10 +14,11 @@
 
 use serde::Serialize;
 
-use crate::config::RiskSemantics;
+use crate::config::{RiskMeasure, RiskSemantics};
 use crate::geometry::{ConvexPolygon, Vec2};
 use crate::plan::{Plan, Step};
 use crate::plan_risk::{plan_risk, PlanRisk};
+use crate::predicted_risk::{predicted_risk, PredictedRisk};
 use crate::risk::RiskAllocation;
 use crate::world::World;
 
@@ -51,10 +52,12 @@ pub enum Violation {
         obstacle: String,
         margin: f64,
     },
-    /// Episode semantics: the plan's total risk (`plan_risk`) is above Δc.
+    /// Episode semantics: the plan's total risk in the world's measure (its collision
+    /// probability, or the union bound of `plan_risk`) is above Δc.
     EpisodeRisk {
         risk: f64,
         budget: f64,
+        measure: RiskMeasure,
     },
     LongerThanHorizon {
         steps: usize,
@@ -92,8 +95,8 @@ impl std::fmt::Display for Violation {
                 "step {step}: chance constraint on obstacle '{obstacle}' violated by {:.4} m",
                 -margin
             ),
-            Violation::EpisodeRisk { risk, budget } => {
-                write!(f, "the plan's collision risk {risk:.3e} is above its Δc {budget:.3e}")
+            Violation::EpisodeRisk { risk, budget, measure } => {
+                write!(f, "the plan's collision risk ({measure}) {risk:.3e} is above its Δc {budget:.3e}")
             }
             Violation::LongerThanHorizon { steps, horizon } => {
                 write!(f, "{steps} steps exceed the horizon {horizon}")
@@ -119,6 +122,9 @@ pub struct Verification {
     pub kappa: f64,
     /// The plan's risk under the planner's model, step by step (`plan_risk`).
     pub risk: PlanRisk,
+    /// Its collision probability (`predicted_risk`), computed when the world holds episode
+    /// risk to it (episode semantics, `probability` measure); None otherwise.
+    pub predicted: Option<PredictedRisk>,
 }
 
 impl Verification {
@@ -174,9 +180,11 @@ pub fn segment_margin(poly: &ConvexPolygon, a: Vec2, b: Vec2, sigma_a: f64, sigm
 
 /// Verifies `plan` against `world` (its obstacles, inflation, bounds, speed, goal set and
 /// risk). Per-step semantics: every segment and obstacle at δ = Δc / obstacles. Episode
-/// semantics: the plan's total risk (the union bound over its steps and obstacles,
-/// `plan_risk`) at most Δc, however it is spread; a plan within the uniform split
-/// δ = Δc / (obstacles × horizon) always is.
+/// semantics: the plan's total risk at most Δc, however it is spread, in the world's
+/// measure: its collision probability (`predicted_risk`) or the union bound over its steps
+/// and obstacles (`plan_risk`). A plan within the uniform split δ = Δc / (obstacles ×
+/// horizon) meets the union bound; its probability is almost always far below it, but the
+/// pointwise κσ rule does not bound a Move's swept probability, so it is checked too.
 pub fn verify_plan(world: &World, plan: &Plan) -> Verification {
     let cfg = &world.planner;
     let model = cfg.uncertainty;
@@ -236,11 +244,17 @@ pub fn verify_plan(world: &World, plan: &Plan) -> Verification {
         }
     }
     let risk = plan_risk(world, plan);
-    if cfg.risk_semantics == RiskSemantics::Episode && risk.total > cfg.risk * (1.0 + 1e-12) {
-        violations.push(Violation::EpisodeRisk {
-            risk: risk.total,
-            budget: cfg.risk,
-        });
+    let predicted = (cfg.risk_semantics == RiskSemantics::Episode && cfg.risk_measure == RiskMeasure::Probability)
+        .then(|| predicted_risk(world, plan));
+    if cfg.risk_semantics == RiskSemantics::Episode {
+        let total = predicted.as_ref().map_or(risk.total, |p| p.total);
+        if total > cfg.risk * (1.0 + 1e-12) {
+            violations.push(Violation::EpisodeRisk {
+                risk: total,
+                budget: cfg.risk,
+                measure: cfg.risk_measure,
+            });
+        }
     }
     let l1_distance = (p - world.goal).l1();
     let sigma = model.sigma(t);
@@ -252,6 +266,7 @@ pub fn verify_plan(world: &World, plan: &Plan) -> Verification {
         min_margin,
         kappa: alloc.kappa,
         risk,
+        predicted,
     }
 }
 

@@ -8,7 +8,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::{PlannerConfig, RiskSemantics};
+use crate::config::{PlannerConfig, RiskMeasure, RiskSemantics};
 use crate::error::{WorldError, WorldErrorKind};
 use crate::geometry::{ConvexPolygon, Vec2};
 use crate::terrain::{Terrain, TerrainSpec};
@@ -266,6 +266,14 @@ impl World {
         w.spec.planner.risk_semantics = semantics;
         w.planner.risk_semantics = semantics;
         Ok(w)
+    }
+
+    /// The same world with its episode risk held to `measure`.
+    pub fn with_risk_measure(&self, measure: RiskMeasure) -> World {
+        let mut w = self.clone();
+        w.spec.planner.risk_measure = measure;
+        w.planner.risk_measure = measure;
+        w
     }
 
     /// The spec this world was built from (for writing it back out).

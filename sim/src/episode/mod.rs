@@ -10,12 +10,24 @@ pub use outcome::{BodyOutline, EpisodeEnd, PlanLogEntry, RunOutcome, ScanCorrect
 pub use settings::{EpisodeSettings, RiskBudget, BUDGET_SPENT, MIN_BUDGET_SHARE};
 
 use bliss_planner::recovery::recovery_plan;
-use bliss_planner::{predicted_risk, verify_plan, Belief, Plan, PlanStatus, Planner, RiskSearch, RiskSemantics, Step, World};
+use bliss_planner::{
+    predicted_risk, verify_plan, Belief, Plan, PlanStatus, Planner, RiskMeasure, RiskSearch, RiskSemantics, Step, World,
+};
 use std::borrow::Cow;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::episode::refinement::{refine_for, settings_for};
 use crate::plants::{Collision, Plant, PlantError};
+
+/// What a carried budget of Δc `risk` has left after `spent`: in the probability measure
+/// the next plan's P with 1 − (1 − spent)(1 − P) = Δc (its scan intervals have their own
+/// error draws), in the union bound Δc − spent.
+pub fn budget_left(risk: f64, spent: f64, measure: RiskMeasure) -> f64 {
+    match measure {
+        RiskMeasure::Probability => 1.0 - (1.0 - risk) / (1.0 - spent),
+        RiskMeasure::UnionBound => risk - spent,
+    }
+}
 
 /// The world a planning call sees: `world` itself, or under carried `episode` budgets the
 /// same world with Δc set to what the executed steps left; and whether that budget is
@@ -26,7 +38,7 @@ fn budget_world<'w>(world: &'w World, budget: RiskBudget, spent: f64) -> Result<
         return Ok((Cow::Borrowed(world), false));
     }
     let floor = cfg.risk * MIN_BUDGET_SHARE;
-    let left = cfg.risk - spent;
+    let left = budget_left(cfg.risk, spent, cfg.risk_measure);
     let w = world.with_risk(left.max(floor)).map_err(|e| e.to_string())?;
     Ok((Cow::Owned(w), left <= floor))
 }
@@ -98,6 +110,7 @@ pub fn run_episode_until(
         scan_corrections: Vec::new(),
         risk_spent: 0.0,
         predicted_risk: 0.0,
+        predicted_hazard: 0.0,
         physics: None,
         noise: None,
         plan_log: Vec::new(),
@@ -261,8 +274,18 @@ pub fn run_episode_until(
         }
         plant.observe_plan(&plan, world);
         // The plan runs to its first scan (then the episode re-plans): its first interval.
-        let first_interval = predicted_risk(world, &plan).per_interval[0];
+        let first_interval = match &check.predicted {
+            Some(p) => p.per_interval[0],
+            None => predicted_risk(world, &plan).per_interval[0],
+        };
         out.predicted_risk = 1.0 - (1.0 - out.predicted_risk) * (1.0 - first_interval);
+        out.predicted_hazard += first_interval;
+        // Held to the probability, the budget is charged the interval's as it starts.
+        let charge_probability =
+            cfg.risk_semantics == RiskSemantics::Episode && cfg.risk_measure == RiskMeasure::Probability;
+        if charge_probability {
+            out.risk_spent = out.predicted_risk;
+        }
         if settings.record_trace {
             out.sent_plans.push(plan.clone());
         }
@@ -290,7 +313,9 @@ pub fn run_episode_until(
                     };
                     time += cfg.step_time;
                     t_blind += cfg.step_time;
-                    out.risk_spent += step_risk;
+                    if !charge_probability {
+                        out.risk_spent += step_risk;
+                    }
                     out.moves += 1;
                     out.max_tracking_error = out.max_tracking_error.max(r.tracking_error);
                     out.execution_time += cfg.step_time;
@@ -310,7 +335,9 @@ pub fn run_episode_until(
                         }
                     };
                     time += cfg.scan_time;
-                    out.risk_spent += step_risk;
+                    if !charge_probability {
+                        out.risk_spent += step_risk;
+                    }
                     out.scans += 1;
                     out.execution_time += cfg.scan_time;
                     belief = Belief::scanned_at(scan.measured);

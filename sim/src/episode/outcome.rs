@@ -83,9 +83,11 @@ pub struct RunOutcome {
     /// in records older than it.
     #[serde(with = "serde_float", default = "not_recorded")]
     pub max_tracking_error: f64,
-    /// The union bound on the episode's collision probability under the planner's model:
-    /// the sum over the executed planned steps of their risk under their plan's model
-    /// (`bliss_planner::plan_risk`; recovery moves are not charged). Under `episode`
+    /// The risk the episode's budget was charged, in the world's measure. Under `episode`
+    /// semantics with the `probability` measure it is `predicted_risk` (each executed
+    /// plan's first interval, charged as it starts). Otherwise it is the union bound: the
+    /// sum over the executed planned steps of their risk under their plan's model
+    /// (`bliss_planner::plan_risk`). Recovery moves are not charged. Under `episode`
     /// semantics with carried budgets it is at most Δc; under per-step semantics each
     /// step is held to Δc on its own. Records written before the risk search charged
     /// δ × obstacles per step (scans included); NaN in records older than that.
@@ -98,6 +100,14 @@ pub struct RunOutcome {
     /// are not charged). NaN in records older than it.
     #[serde(with = "serde_float", default = "not_recorded")]
     pub predicted_risk: f64,
+    /// Σ P(the plan's first interval) over the executed plans: the sum of the hazards of
+    /// the intervals the episode ran. Its mean over episodes that stop at their first
+    /// collision is their collision rate under the planner's model, exactly (each
+    /// interval's P is conditional on the history before it, so the count of collisions
+    /// minus this sum is a martingale); `predicted_risk` is within P² of it. NaN in records
+    /// older than it.
+    #[serde(with = "serde_float", default = "not_recorded")]
+    pub predicted_hazard: f64,
     /// Per scan, the error it corrected: estimate − truth just before the scan, in the
     /// frame of the path (empty in records older than it).
     #[serde(default)]

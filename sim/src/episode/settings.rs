@@ -27,7 +27,7 @@ pub struct EpisodeSettings {
     pub risk_budget: RiskBudget,
     /// Under `episode` semantics, the calls of the risk search after the uniform one
     /// (`bliss_planner::RiskSearch`): each plan spends its Δc where its steps are tight
-    /// instead of splitting it evenly. 0: the uniform split only. Default 3.
+    /// instead of splitting it evenly. 0: the uniform split only. Default 4.
     #[serde(default = "default_risk_search_steps")]
     pub risk_search_steps: usize,
     /// Refine every plan before it is sent (`bliss_planner::refine_plan`: exact speed,

@@ -1,5 +1,5 @@
 use super::*;
-use bliss_planner::{plan_risk, Plan, PlanReport, PlannerError, RefineStatus, SolveStats, Vec2};
+use bliss_planner::{plan_risk, predicted_risk, Plan, PlanReport, PlannerError, RefineStatus, SolveStats, Vec2};
 
 use crate::episode::refinement::RefineMode;
 use crate::plants::{Collision, MoveResult, ScanResult};
@@ -153,9 +153,9 @@ impl Plant for Exact {
 
 /// Start and goal at (0.1, 0); `obstacles` blocks to the east, the nearest 0.4 m away,
 /// so a robot standing at the goal takes a risk that grows with its blind time.
-fn budget_world(risk: f64, semantics: &str, obstacles: usize) -> World {
+fn budget_world(risk: f64, semantics: &str, measure: RiskMeasure, obstacles: usize) -> World {
     let mut text = format!(
-        "name='t'\nstart=[0.1,0.0]\ngoal=[0.1,0.0]\nbounds={{min=[-1.0,-1.0],max=[20.0,20.0]}}\n[planner]\nrisk={risk}\nrisk_semantics='{semantics}'\n"
+        "name='t'\nstart=[0.1,0.0]\ngoal=[0.1,0.0]\nbounds={{min=[-1.0,-1.0],max=[20.0,20.0]}}\n[planner]\nrisk={risk}\nrisk_semantics='{semantics}'\nrisk_measure='{measure}'\n"
     );
     for i in 0..obstacles {
         let x = 0.5 + 0.3 * i as f64;
@@ -170,32 +170,37 @@ fn budget_world(risk: f64, semantics: &str, obstacles: usize) -> World {
 
 proptest::proptest! {
     #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
-    /// Under episode semantics with carried budgets, call i sees Δc minus what the
-    /// executed steps of calls 0..i spent (each its risk under its plan's model,
-    /// `plan_risk`), a plan over what is left is rejected, and the episode never spends
-    /// more than Δc. With per-plan budgets every call sees the whole Δc; per-step
+    /// Under episode semantics with carried budgets, call i sees what the executed steps
+    /// of calls 0..i left of Δc (in the union bound Δc minus each step's risk under its
+    /// plan's model, `plan_risk`; in the probability measure the P with
+    /// 1 − (1 − spent)(1 − P) = Δc, each plan charged its first interval's
+    /// `predicted_risk`), a plan over what is left is rejected, and the episode never
+    /// spends more than Δc. With per-plan budgets every call sees the whole Δc; per-step
     /// semantics are not touched.
     #[test]
     fn the_episode_budget_carries_what_executed_steps_spent(
         script in proptest::collection::vec((0usize..12, 0usize..30), 1..6),
         risk in 0.01f64..0.5,
         obstacles in 0usize..4,
+        union_bound in proptest::bool::ANY,
     ) {
+        let measure = if union_bound { RiskMeasure::UnionBound } else { RiskMeasure::Probability };
         let moves: Vec<usize> = script.iter().map(|s| s.0).collect();
         // A plan's horizon holds its steps (moves + the scan) and maybe more.
         let horizons: Vec<usize> = script.iter().map(|s| s.0 + 1 + s.1).collect();
         for (semantics, budget) in [("episode", RiskBudget::Carried), ("episode", RiskBudget::PerPlan), ("per-step", RiskBudget::Carried)] {
-            let w = budget_world(risk, semantics, obstacles);
+            let w = budget_world(risk, semantics, measure, obstacles);
             let planner = Scripted { moves: moves.clone(), horizons: horizons.clone(), seen: Default::default() };
             // The scripted planner ignores Δc: no search, one call per plan.
             let settings = EpisodeSettings { risk_budget: budget, risk_search_steps: 0, ..Default::default() };
             let r = run_episode(&w, &planner, &mut Exact(Vec2::new(0.1, 0.0)), 1, &settings);
             let carried = semantics == "episode" && budget == RiskBudget::Carried;
+            let by_probability = semantics == "episode" && measure == RiskMeasure::Probability;
             let seen = planner.seen.lock().unwrap().clone();
             let mut spent = 0.0;
             let mut ended = None;
             for (i, (call_risk, plan)) in seen.iter().enumerate() {
-                let left = risk - spent;
+                let left = if by_probability { 1.0 - (1.0 - risk) / (1.0 - spent) } else { risk - spent };
                 let expected = if carried { left.max(risk * MIN_BUDGET_SHARE) } else { risk };
                 proptest::prop_assert!((call_risk - expected).abs() <= 1e-12, "call {}: Δc {} expected {}", i, call_risk, expected);
                 if i >= moves.len() {
@@ -212,7 +217,11 @@ proptest::proptest! {
                     ended = Some(EpisodeEnd::PlanRejected { violations: check.violations.iter().map(|v| v.to_string()).collect() });
                     break;
                 }
-                spent += plan_risk(&w, plan).total;
+                if by_probability {
+                    spent = 1.0 - (1.0 - spent) * (1.0 - predicted_risk(&w, plan).per_interval[0]);
+                } else {
+                    spent += plan_risk(&w, plan).total;
+                }
             }
             match ended {
                 Some(end) => {
@@ -278,7 +287,7 @@ fn a_spent_budget_ends_the_episode_without_recovery_moves() {
     let w = World::from_toml_str(
         &format!(
             "name='t'\nstart=[0.0,0.0]\ngoal=[0.0,0.0]\nbounds={{min=[-1.0,-1.0],max=[2.0,1.0]}}\n\
-             [planner]\nrisk=0.1\nrisk_semantics='episode'\n\
+             [planner]\nrisk=0.1\nrisk_semantics='episode'\nrisk_measure='union-bound'\n\
              [[obstacles]]\nname='wall'\nvertices=[[{wall},-1.0],[1.5,-1.0],[1.5,1.0],[{wall},1.0]]\n"
         ),
         "t",
@@ -304,16 +313,18 @@ fn a_spent_budget_ends_the_episode_without_recovery_moves() {
     assert!(r.recoveries > 0, "per-plan budgets recover: {r:?}");
 }
 
-/// A 0.7 m gap between two walls across the way, Δc 0.05 under episode semantics.
-fn gap_world() -> World {
-    World::from_toml_str(
+/// A 0.7 m gap between two walls across the way, Δc 0.05 under episode semantics held to
+/// `measure`.
+fn gap_world(measure: RiskMeasure) -> World {
+    let w = World::from_toml_str(
         "name='gap'\nstart=[0.0,0.0]\ngoal=[6.0,0.0]\nbounds={min=[-1.0,-3.0],max=[7.0,3.0]}\n\
          [planner]\nrisk=0.05\nrisk_semantics='episode'\nuncertainty={sigma_scan=0.02,sigma_rate=0.03}\n\
          [[obstacles]]\nname='south'\nvertices=[[3.0,-3.0],[3.4,-3.0],[3.4,-0.35],[3.0,-0.35]]\n\
          [[obstacles]]\nname='north'\nvertices=[[3.0,0.35],[3.4,0.35],[3.4,3.0],[3.0,3.0]]\n",
         "gap",
     )
-    .unwrap()
+    .unwrap();
+    w.with_risk_measure(measure)
 }
 
 /// Each episode records its computed collision probability beside the union bound it
@@ -322,7 +333,7 @@ fn gap_world() -> World {
 /// probability. Through the gap the union bound over-counts the steps' shared draw.
 #[test]
 fn episodes_record_the_predicted_collision_probability() {
-    let w = gap_world();
+    let w = gap_world(RiskMeasure::UnionBound);
     let settings = EpisodeSettings {
         risk_search_steps: 3,
         record_trace: true,
@@ -340,13 +351,19 @@ fn episodes_record_the_predicted_collision_probability() {
     assert!(r.predicted_risk > 1e-4 && r.predicted_risk < r.risk_spent, "predicted {} vs spent {}", r.predicted_risk, r.risk_spent);
     let first = &r.plan_log[0];
     assert!(first.predicted_risk > 0.0 && first.predicted_risk <= first.risk, "{} vs {}", first.predicted_risk, first.risk);
+    // Held to the probability, the budget is charged exactly that, and stays within Δc.
+    let w = gap_world(RiskMeasure::Probability);
+    let r = run_episode(&w, &bliss_planner::MilpPlanner, &mut Exact(w.start), 1, &settings);
+    assert_eq!(r.end, EpisodeEnd::Reached);
+    assert!(r.predicted_risk > 1e-4 && r.predicted_risk <= 0.05, "{}", r.predicted_risk);
+    assert_eq!(r.risk_spent, r.predicted_risk);
 }
 
 /// Episodes use the risk search: on a wall gap that the uniform split can only pass
 /// after a scan, the searched episode is faster, spends at most Δc and logs its calls.
 #[test]
 fn episodes_spend_their_budget_where_the_plan_is_tight() {
-    let w = gap_world();
+    let w = gap_world(RiskMeasure::UnionBound);
     let run = |steps: usize| {
         let settings = EpisodeSettings {
             risk_search_steps: steps,

@@ -122,6 +122,7 @@ pub(crate) fn failed_run(seed: u64, message: String) -> RunOutcome {
         scan_corrections: Vec::new(),
         risk_spent: f64::NAN,
         predicted_risk: f64::NAN,
+        predicted_hazard: f64::NAN,
         physics: None,
         noise: None,
         plan_log: Vec::new(),

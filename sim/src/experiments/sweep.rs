@@ -5,7 +5,7 @@
 
 use std::sync::Arc;
 
-use bliss_planner::{MilpPlanner, RiskSemantics, World, WorldError};
+use bliss_planner::{MilpPlanner, RiskMeasure, RiskSemantics, World, WorldError};
 use indicatif::ProgressBar;
 use serde::Serialize;
 
@@ -45,6 +45,9 @@ impl SweepPlant {
 pub struct SweepSpec {
     pub risks: Vec<f64>,
     pub semantics: Vec<RiskSemantics>,
+    /// Under episode semantics, each of these measures gets its own cells (per-step
+    /// semantics ignores the measure: one cell). Empty: the worlds' own.
+    pub measures: Vec<RiskMeasure>,
     pub plants: Vec<SweepPlant>,
     /// Episodes per cell.
     pub runs: usize,
@@ -55,7 +58,17 @@ pub struct SweepSpec {
 impl SweepSpec {
     /// Number of episodes the sweep runs over `worlds` worlds.
     pub fn episodes(&self, worlds: usize) -> u64 {
-        (self.risks.len() * self.semantics.len() * self.plants.len() * self.runs * worlds) as u64
+        let splits: usize = self.semantics.iter().map(|&s| self.measures_of(s).len()).sum();
+        (self.risks.len() * splits * self.plants.len() * self.runs * worlds) as u64
+    }
+
+    /// The measures `semantics` gets cells for (None: the world's own).
+    fn measures_of(&self, semantics: RiskSemantics) -> Vec<Option<RiskMeasure>> {
+        if semantics == RiskSemantics::PerStep || self.measures.is_empty() {
+            vec![None]
+        } else {
+            self.measures.iter().copied().map(Some).collect()
+        }
     }
 }
 
@@ -66,22 +79,27 @@ pub struct SweepCell {
     pub plant: SweepPlant,
 }
 
-/// The sweep's cells in order: worlds, then semantics, then Δc, then plants.
+/// The sweep's cells in order: worlds, then semantics, then measures, then Δc, then plants.
 pub fn sweep_cells(worlds: &[World], robot: &Robot, spec: &SweepSpec) -> Result<Vec<SweepCell>, WorldError> {
     let mut cells = Vec::new();
     for world in worlds {
         let base = robot.planner_config(&world.planner);
         for &semantics in &spec.semantics {
-            for &risk in &spec.risks {
-                let mut cfg = base.clone();
-                cfg.risk = risk;
-                cfg.risk_semantics = semantics;
-                let cell = world.with_planner(cfg)?;
-                for &plant in &spec.plants {
-                    cells.push(SweepCell {
-                        world: cell.clone(),
-                        plant,
-                    });
+            for measure in spec.measures_of(semantics) {
+                for &risk in &spec.risks {
+                    let mut cfg = base.clone();
+                    cfg.risk = risk;
+                    cfg.risk_semantics = semantics;
+                    if let Some(m) = measure {
+                        cfg.risk_measure = m;
+                    }
+                    let cell = world.with_planner(cfg)?;
+                    for &plant in &spec.plants {
+                        cells.push(SweepCell {
+                            world: cell.clone(),
+                            plant,
+                        });
+                    }
                 }
             }
         }

@@ -1,6 +1,6 @@
 //! Statistics over a batch: the paper's Table II columns (SR, ET, CT) and more.
 
-use bliss_planner::{PlannerConfig, RefineStatus};
+use bliss_planner::{PlannerConfig, RefineStatus, RiskSemantics};
 use serde::{Deserialize, Serialize};
 
 use crate::episode::{EpisodeEnd, RunOutcome};
@@ -55,6 +55,26 @@ impl std::fmt::Display for MeanSd {
     }
 }
 
+fn nan() -> f64 {
+    f64::NAN
+}
+
+/// Whether a run says something about collisions: it ran to an end, or collided on the
+/// way (the runs the collision rate is over).
+fn judged(r: &RunOutcome) -> bool {
+    matches!(r.end, EpisodeEnd::Reached | EpisodeEnd::Collided) || !r.collisions.is_empty()
+}
+
+/// The planner model's collision rate over the judged runs: the mean of their
+/// `predicted_hazard` (NaN when there are none or one was not recorded).
+fn predicted_rate(runs: &[RunOutcome]) -> f64 {
+    let hazards: Vec<f64> = runs.iter().filter(|r| judged(r)).map(|r| r.predicted_hazard).collect();
+    if hazards.is_empty() {
+        return f64::NAN;
+    }
+    hazards.iter().sum::<f64>() / hazards.len() as f64
+}
+
 /// One row of the results table: a planner on a world with a plant.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
@@ -65,6 +85,10 @@ pub struct Summary {
     pub risk: f64,
     /// How Δc was split (`per-step` or `episode`).
     pub risk_semantics: String,
+    /// Under `episode` semantics, the measure held to Δc (`probability` or `union-bound`);
+    /// empty under per-step semantics and in records older than it.
+    #[serde(default)]
+    pub risk_measure: String,
     pub runs: usize,
     /// Success rate: reached the goal without collision, %.
     #[serde(deserialize_with = "nan_as_null")]
@@ -74,6 +98,12 @@ pub struct Summary {
     /// Collision rate over the runs that ran to an end (reached or collided) or collided
     /// on the way, with its 95 % Wilson interval.
     pub collision_rate: Proportion,
+    /// The collision rate the planner's model predicts for the same runs: the mean over
+    /// them of each episode's `predicted_hazard` (the sum of its executed intervals'
+    /// collision probabilities), as a fraction; NaN without such runs or in records older
+    /// than it.
+    #[serde(default = "nan", deserialize_with = "nan_as_null")]
+    pub predicted_rate: f64,
     /// Runs whose planner returned no plan, or whose plan was rejected, or that errored.
     pub failed_runs: usize,
     /// Execution time over successful runs, s.
@@ -113,17 +143,17 @@ impl Summary {
             .count();
         let collided = runs.iter().filter(|r| !r.collisions.is_empty()).count();
         let refinements = || runs.iter().flat_map(|r| &r.plan_log).filter_map(|e| e.refine.as_ref());
-        // Runs that say something about collisions: ran to an end, or collided on the way.
-        let judged = runs
-            .iter()
-            .filter(|r| matches!(r.end, EpisodeEnd::Reached | EpisodeEnd::Collided) || !r.collisions.is_empty())
-            .count();
+        let judged = runs.iter().filter(|r| judged(r)).count();
         Self {
             world: world.into(),
             planner: planner.into(),
             plant: plant.into(),
             risk: cfg.risk,
             risk_semantics: cfg.risk_semantics.to_string(),
+            risk_measure: match cfg.risk_semantics {
+                RiskSemantics::Episode => cfg.risk_measure.to_string(),
+                RiskSemantics::PerStep => String::new(),
+            },
             runs: runs.len(),
             success_rate: if runs.is_empty() {
                 f64::NAN
@@ -132,6 +162,7 @@ impl Summary {
             },
             collided_runs: collided,
             collision_rate: Proportion::new(collided, judged, 0.95),
+            predicted_rate: predicted_rate(runs),
             failed_runs: failed,
             execution_time: MeanSd::of(ok.iter().map(|r| r.execution_time)),
             compute_time: MeanSd::of(ok.iter().map(|r| r.compute_time)),

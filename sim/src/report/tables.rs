@@ -47,12 +47,31 @@ pub fn table(rows: &[Summary]) -> String {
     s
 }
 
-/// The evaluation table: collision rate with its 95 % Wilson interval, then SR, ET, CT.
+/// The row's semantics with its measure: `per-step`, `episode` (held to the probability)
+/// or `episode-ub` (held to the union bound).
+fn semantics_label(r: &Summary) -> String {
+    match r.risk_measure.as_str() {
+        "union-bound" => format!("{}-ub", r.risk_semantics),
+        _ => r.risk_semantics.clone(),
+    }
+}
+
+/// A fraction as a percentage with 2 significant decimals, or "-" when not recorded.
+fn percent(p: f64) -> String {
+    if p.is_nan() {
+        "-".to_string()
+    } else {
+        format!("{:.2}", 100.0 * p)
+    }
+}
+
+/// The evaluation table: collision rate with its 95 % Wilson interval, the rate the
+/// planner's model predicts, then SR, ET, CT.
 pub fn eval_table(rows: &[Summary]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<12} {:<10} {:<10} {:<8} {:>5} {:>4} {:>20} {:>6} {:>4} {:>18} {:>16} {:>12} {:>12} {:>4} {:>6} {:>12} {:>12} {:>5}",
+        "{:<12} {:<10} {:<10} {:<10} {:>5} {:>4} {:>20} {:>7} {:>6} {:>4} {:>18} {:>16} {:>12} {:>12} {:>4} {:>6} {:>12} {:>12} {:>5}",
         "world",
         "planner",
         "plant",
@@ -60,6 +79,7 @@ pub fn eval_table(rows: &[Summary]) -> String {
         "Δc",
         "runs",
         "collision % [95% CI]",
+        "pred %",
         "SR %",
         "fail",
         "ET [s]",
@@ -75,14 +95,15 @@ pub fn eval_table(rows: &[Summary]) -> String {
     for r in rows {
         let _ = writeln!(
             s,
-            "{:<12} {:<10} {:<10} {:<8} {:>5} {:>4} {:>20} {:>6.1} {:>4} {:>18.2} {:>16.3} {:>12.2} {:>12.2} {:>4} {:>6} {:>12.3} {:>12.3} {:>5}",
+            "{:<12} {:<10} {:<10} {:<10} {:>5} {:>4} {:>20} {:>7} {:>6.1} {:>4} {:>18.2} {:>16.3} {:>12.2} {:>12.2} {:>4} {:>6} {:>12.3} {:>12.3} {:>5}",
             r.world,
             r.planner,
             r.plant,
-            r.risk_semantics,
+            semantics_label(r),
             r.risk,
             r.runs,
             r.collision_rate.to_string(),
+            percent(r.predicted_rate),
             r.success_rate,
             r.failed_runs,
             r.execution_time,
@@ -102,16 +123,17 @@ pub fn eval_table(rows: &[Summary]) -> String {
 /// CSV of the summaries (one line per row, a header first).
 pub fn summaries_csv(rows: &[Summary]) -> String {
     let mut s = String::from(
-        "world,planner,plant,risk_semantics,risk,runs,success_rate,collided_runs,collision_rate,collision_lo95,collision_hi95,failed_runs,et_mean,et_sd,ct_mean,ct_sd,scans_mean,drift_mean,recovered_runs,refine,clearance_mean,clearance_sd,tracking_error_mean,tracking_error_sd,untrackable_plans\n",
+        "world,planner,plant,risk_semantics,risk_measure,risk,runs,success_rate,collided_runs,collision_rate,collision_lo95,collision_hi95,predicted_rate,failed_runs,et_mean,et_sd,ct_mean,ct_sd,scans_mean,drift_mean,recovered_runs,refine,clearance_mean,clearance_sd,tracking_error_mean,tracking_error_sd,untrackable_plans\n",
     );
     for r in rows {
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.world,
             r.planner,
             r.plant,
             r.risk_semantics,
+            r.risk_measure,
             r.risk,
             r.runs,
             r.success_rate,
@@ -119,6 +141,7 @@ pub fn summaries_csv(rows: &[Summary]) -> String {
             r.collision_rate.rate,
             r.collision_rate.lower,
             r.collision_rate.upper,
+            r.predicted_rate,
             r.failed_runs,
             r.execution_time.mean,
             r.execution_time.sd,

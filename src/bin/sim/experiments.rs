@@ -80,6 +80,7 @@ pub fn sweep_command(a: SweepArgs) -> Result<()> {
     let spec = SweepSpec {
         risks: a.risks.clone(),
         semantics: a.semantics.clone(),
+        measures: a.measures.clone(),
         plants: a
             .plants
             .iter()
@@ -104,6 +105,7 @@ pub fn sweep_command(a: SweepArgs) -> Result<()> {
             "robot": robot_digest(&robot),
             "risks": spec.risks,
             "semantics": spec.semantics,
+            "measures": spec.measures,
             "plants": spec.plants,
             "seed": spec.seed,
             "episode": settings,

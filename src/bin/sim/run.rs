@@ -43,6 +43,9 @@ fn load_world(path: &Path, a: &RunArgs) -> Result<World> {
     if let Some(s) = a.risk_semantics {
         cfg.risk_semantics = s;
     }
+    if let Some(m) = a.risk_measure {
+        cfg.risk_measure = m;
+    }
     if a.horizon.is_some() {
         cfg.horizon = a.horizon;
     }

@@ -1,7 +1,7 @@
 //! Arguments of the experiment and benchmark commands: sweep, calibrate, tune, bench,
 //! physics-bench, physics-convergence, stability.
 
-use bliss_planner::{MilpAlgorithm, RiskSemantics};
+use bliss_planner::{MilpAlgorithm, RiskMeasure, RiskSemantics};
 use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
@@ -27,6 +27,11 @@ pub struct SweepArgs {
     /// Risk semantics, comma-separated (per-step,episode).
     #[arg(long, value_delimiter = ',', value_parser = parse_semantics, default_value = "per-step,episode")]
     pub semantics: Vec<RiskSemantics>,
+    /// Under episode semantics, the measures held to Δc, each in its own cells,
+    /// comma-separated (probability,union-bound). Default: the worlds' own (probability
+    /// unless a world file says otherwise).
+    #[arg(long, value_delimiter = ',', value_parser = parse_measure)]
+    pub measures: Vec<RiskMeasure>,
     /// Episodes per cell.
     #[arg(long, default_value_t = 20)]
     pub runs: usize,

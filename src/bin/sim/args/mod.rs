@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use bliss_planner::{MilpAlgorithm, RiskSemantics};
+use bliss_planner::{MilpAlgorithm, RiskMeasure, RiskSemantics};
 use bliss_sim::{PointMassError, RefineMode, RiskBudget};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
@@ -181,6 +181,11 @@ pub struct RunArgs {
     /// How Δc is split: per-step (paper: Δc/N_obstacles at every step) or episode (Boole over obstacles × steps).
     #[arg(long, value_parser = parse_semantics)]
     pub risk_semantics: Option<RiskSemantics>,
+    /// Under episode semantics, what is held to Δc: probability (the plan's collision
+    /// probability under the planner's error model) or union-bound (Boole over steps ×
+    /// obstacles). Default: the world file's (probability unless it says otherwise).
+    #[arg(long, value_parser = parse_measure)]
+    pub risk_measure: Option<RiskMeasure>,
     #[command(flatten)]
     pub episode: EpisodeArgs,
     /// MILP horizon N in steps (default: automatic from the shortest path).
@@ -250,8 +255,8 @@ pub struct EpisodeArgs {
     pub risk_budget: RiskBudget,
     /// Under episode semantics, planner calls of the risk search after the uniform split:
     /// each plan is re-planned with every (step, obstacle) pair at a larger risk δ (a
-    /// bisection) and the fastest plan whose own total risk (union bound over its steps
-    /// and obstacles) is still within its budget is kept. 0 plans with the uniform split
+    /// bisection) and the fastest plan whose own risk (in the world's measure: its
+    /// collision probability, or the union bound) is still within its budget is kept. 0 plans with the uniform split
     /// δ = Δc / (obstacles × horizon) only.
     #[arg(long, default_value_t = bliss_planner::RiskSearch::default().steps)]
     pub risk_search_steps: usize,
@@ -342,6 +347,14 @@ pub struct MergeArgs {
     pub out: PathBuf,
     #[command(flatten)]
     pub gate: GateArgs,
+}
+
+fn parse_measure(s: &str) -> Result<RiskMeasure, String> {
+    match s {
+        "probability" => Ok(RiskMeasure::Probability),
+        "union-bound" => Ok(RiskMeasure::UnionBound),
+        _ => Err(format!("'{s}' is not one of: probability, union-bound")),
+    }
 }
 
 fn parse_semantics(s: &str) -> Result<RiskSemantics, String> {

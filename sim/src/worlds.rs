@@ -8,9 +8,12 @@ use bliss_planner::{World, WorldError};
 
 /// (name, TOML text) of every shipped world, by name.
 pub const BUNDLED_WORLDS: &[(&str, &str)] = &[
+    ("clutter", include_str!("../../worlds/clutter.toml")),
+    ("corridor", include_str!("../../worlds/corridor.toml")),
     ("dunes", include_str!("../../worlds/dunes.toml")),
     ("enceladus", include_str!("../../worlds/enceladus.toml")),
     ("entrapped", include_str!("../../worlds/entrapped.toml")),
+    ("gap", include_str!("../../worlds/gap.toml")),
     ("narrow", include_str!("../../worlds/narrow.toml")),
     ("random-01", include_str!("../../worlds/random-01.toml")),
     ("random-02", include_str!("../../worlds/random-02.toml")),

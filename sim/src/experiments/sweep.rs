@@ -49,6 +49,8 @@ pub struct SweepSpec {
     /// semantics ignores the measure: one cell). Empty: the worlds' own.
     pub measures: Vec<RiskMeasure>,
     pub plants: Vec<SweepPlant>,
+    /// The point mass's error model and scale (its cells only). Default: the paper's.
+    pub point_mass: PointMassParams,
     /// Episodes per cell.
     pub runs: usize,
     /// Batch seed, the same for every cell.
@@ -108,11 +110,11 @@ pub fn sweep_cells(worlds: &[World], robot: &Robot, spec: &SweepSpec) -> Result<
 }
 
 /// A plant factory for `plant` (the full body is `robot`).
-pub fn plant_maker(plant: SweepPlant, robot: Arc<Robot>) -> impl Fn() -> Box<dyn Plant> + Sync {
+pub fn plant_maker(plant: SweepPlant, robot: Arc<Robot>, point_mass: PointMassParams) -> impl Fn() -> Box<dyn Plant> + Sync {
     move || -> Box<dyn Plant> {
         match plant {
             SweepPlant::FullBody => Box::new(FullBodyPlant::new(robot.clone())),
-            SweepPlant::PointMass => Box::new(PointMassPlant::new(PointMassParams::default())),
+            SweepPlant::PointMass => Box::new(PointMassPlant::new(point_mass)),
         }
     }
 }
@@ -156,7 +158,10 @@ pub fn run_sweep(
     on_cell: impl Fn(&Summary) + Sync,
 ) -> Result<Vec<Summary>, WorldError> {
     let cells = sweep_cells(worlds, &robot, spec)?;
-    let makers: Vec<_> = cells.iter().map(|c| plant_maker(c.plant, robot.clone())).collect();
+    let makers: Vec<_> = cells
+        .iter()
+        .map(|c| plant_maker(c.plant, robot.clone(), spec.point_mass))
+        .collect();
     let jobs = sweep_jobs(&cells, &makers, spec.seed);
     let episodes: Vec<(usize, usize)> = (0..cells.len())
         .flat_map(|c| (0..spec.runs).map(move |r| (c, r)))

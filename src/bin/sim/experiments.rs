@@ -89,11 +89,18 @@ pub fn sweep_command(a: SweepArgs) -> Result<()> {
                 PlantKind::FullBody => SweepPlant::FullBody,
             })
             .collect(),
+        point_mass: bliss_sim::plants::point_mass::PointMassParams {
+            error: a.point_mass_error,
+            ..Default::default()
+        },
         runs: a.runs,
         seed: a.seed,
     };
     let cells = sweep_cells(&worlds, &robot, &spec)?;
-    let makers: Vec<_> = cells.iter().map(|c| plant_maker(c.plant, robot.clone())).collect();
+    let makers: Vec<_> = cells
+        .iter()
+        .map(|c| plant_maker(c.plant, robot.clone(), spec.point_mass))
+        .collect();
     let jobs = sweep_jobs(&cells, &makers, spec.seed);
     let settings = a.episode.settings();
     let header = Header {
@@ -106,6 +113,7 @@ pub fn sweep_command(a: SweepArgs) -> Result<()> {
             "risks": spec.risks,
             "semantics": spec.semantics,
             "measures": spec.measures,
+            "point_mass_error": spec.point_mass.error,
             "plants": spec.plants,
             "seed": spec.seed,
             "episode": settings,
@@ -367,7 +375,7 @@ fn tune_grid(a: &TuneArgs, worlds: &[World], robot: Arc<Robot>, spec: &TuneSpec)
             cells.push(tune_cell(w, &robot, spec, risk)?);
         }
     }
-    let make = plant_maker(SweepPlant::FullBody, robot.clone());
+    let make = plant_maker(SweepPlant::FullBody, robot.clone(), Default::default());
     let jobs: Vec<Cell> = cells
         .iter()
         .map(|c| Cell {

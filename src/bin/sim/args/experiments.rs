@@ -32,6 +32,10 @@ pub struct SweepArgs {
     /// unless a world file says otherwise).
     #[arg(long, value_delimiter = ',', value_parser = parse_measure)]
     pub measures: Vec<RiskMeasure>,
+    /// The point mass's error model: independent (the paper's) or planner (one draw per
+    /// scan interval: exactly the planner's N(0, σ(t)²)).
+    #[arg(long, value_enum, default_value_t = bliss_sim::PointMassError::Independent)]
+    pub point_mass_error: bliss_sim::PointMassError,
     /// Episodes per cell.
     #[arg(long, default_value_t = 20)]
     pub runs: usize,

@@ -3,6 +3,7 @@
 
 pub mod episode_plot;
 pub mod plots;
+pub mod reliability;
 pub mod stats;
 pub mod summary;
 pub mod tables;

@@ -82,6 +82,17 @@ fn distinct<'a>(rows: &'a [Summary], key: impl Fn(&'a Summary) -> &'a str) -> Ve
     v
 }
 
+/// The distinct semantics labels, in order of first appearance.
+fn distinct_labels(labels: &[String]) -> Vec<&str> {
+    let mut v: Vec<&str> = Vec::new();
+    for l in labels {
+        if !v.contains(&l.as_str()) {
+            v.push(l);
+        }
+    }
+    v
+}
+
 fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, rows: &[Summary], q: Quantity) -> Result<(), String> {
     let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
     root.fill(&WHITE).map_err(e)?;
@@ -91,7 +102,8 @@ fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, rows: &[Summary], q: Q
     );
     let root = root.titled(&title, ("sans-serif", 22)).map_err(e)?;
     let worlds = distinct(rows, |r| r.world.as_str());
-    let semantics = distinct(rows, |r| r.risk_semantics.as_str());
+    let labels: Vec<String> = rows.iter().map(|r| r.semantics_label()).collect();
+    let semantics = distinct_labels(&labels);
     let plants = distinct(rows, |r| r.plant.as_str());
     let panels = root.split_evenly((worlds.len(), semantics.len()));
     let risks: Vec<f64> = rows.iter().map(|r| r.risk).collect();
@@ -102,7 +114,7 @@ fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, rows: &[Summary], q: Q
             let area = &panels[wi * semantics.len() + si];
             let cell: Vec<&Summary> = rows
                 .iter()
-                .filter(|r| r.world == *world && r.risk_semantics == *sem)
+                .filter(|r| r.world == *world && r.semantics_label() == *sem)
                 .collect();
             let values: Vec<(f64, f64, f64)> = cell.iter().map(|r| q.value(r)).filter(|v| v.0.is_finite()).collect();
             let mut y_hi = values.iter().map(|v| v.2).fold(0.0, f64::max);
@@ -179,7 +191,8 @@ pub fn sweep_plots(rows: &[Summary], dir: &Path) -> Result<Vec<PathBuf>, PlotErr
         message: e.to_string(),
     })?;
     let worlds = distinct(rows, |r| r.world.as_str()).len().max(1) as u32;
-    let semantics = distinct(rows, |r| r.risk_semantics.as_str()).len().max(1) as u32;
+    let labels: Vec<String> = rows.iter().map(|r| r.semantics_label()).collect();
+    let semantics = distinct_labels(&labels).len().max(1) as u32;
     let size = (520 * semantics + 40, 360 * worlds + 60);
     let mut written = Vec::new();
     for q in Quantity::ALL {

@@ -134,6 +134,15 @@ pub struct Summary {
 }
 
 impl Summary {
+    /// The row's semantics with its measure: `per-step`, `episode` (held to the
+    /// probability) or `episode-ub` (held to the union bound).
+    pub fn semantics_label(&self) -> String {
+        match self.risk_measure.as_str() {
+            "union-bound" => format!("{}-ub", self.risk_semantics),
+            _ => self.risk_semantics.clone(),
+        }
+    }
+
     /// Summarises `runs` of `planner` on `world` with `plant`, planned with `cfg`.
     pub fn new(world: &str, planner: &str, plant: &str, cfg: &PlannerConfig, runs: &[RunOutcome]) -> Self {
         let ok: Vec<&RunOutcome> = runs.iter().filter(|r| r.success).collect();

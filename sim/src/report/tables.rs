@@ -47,15 +47,6 @@ pub fn table(rows: &[Summary]) -> String {
     s
 }
 
-/// The row's semantics with its measure: `per-step`, `episode` (held to the probability)
-/// or `episode-ub` (held to the union bound).
-fn semantics_label(r: &Summary) -> String {
-    match r.risk_measure.as_str() {
-        "union-bound" => format!("{}-ub", r.risk_semantics),
-        _ => r.risk_semantics.clone(),
-    }
-}
-
 /// A fraction as a percentage with 2 significant decimals, or "-" when not recorded.
 fn percent(p: f64) -> String {
     if p.is_nan() {
@@ -99,7 +90,7 @@ pub fn eval_table(rows: &[Summary]) -> String {
             r.world,
             r.planner,
             r.plant,
-            semantics_label(r),
+            r.semantics_label(),
             r.risk,
             r.runs,
             r.collision_rate.to_string(),

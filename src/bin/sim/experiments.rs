@@ -18,6 +18,7 @@ use bliss_sim::experiments::tune::{
     episodes_needed, sorted_candidates, tune_cell, tune_risk, tune_with, TuneResult, TuneSpec,
 };
 use bliss_sim::report::plots::sweep_plots;
+use bliss_sim::report::reliability::{reliability_bins, reliability_plot, reliability_table, DEFAULT_BIN_EDGES};
 use bliss_sim::report::tables::{eval_table, summaries_csv};
 use bliss_sim::robot::Robot;
 use bliss_sim::{Cell, RunOutcome};
@@ -64,7 +65,10 @@ pub fn sweep_command(a: SweepArgs) -> Result<()> {
         let rows: Vec<bliss_sim::Summary> =
             serde_json::from_str(&text).with_context(|| format!("{}: not a sweep.json", path.display()))?;
         report!("{}", eval_table(&rows));
-        let plots = sweep_plots(&rows, &a.out)?;
+        let bins = reliability_bins(&rows, &DEFAULT_BIN_EDGES);
+        report!("{}", reliability_table(&bins));
+        let mut plots = sweep_plots(&rows, &a.out)?;
+        plots.extend(reliability_plot(&rows, &bins, &a.out)?);
         reportln!("wrote {} plots in {}", plots.len(), a.out.display());
         return Ok(());
     }
@@ -190,11 +194,17 @@ pub fn write_sweep_outputs(rows: &[bliss_sim::Summary], out: &Path) -> Result<()
     let json = out.join("sweep.json");
     std::fs::write(&json, serde_json::to_string_pretty(rows)?)
         .with_context(|| format!("cannot write {}", json.display()))?;
-    let plots = sweep_plots(rows, out)?;
+    let mut plots = sweep_plots(rows, out)?;
+    let bins = reliability_bins(rows, &DEFAULT_BIN_EDGES);
+    let reliability = out.join("reliability.txt");
+    std::fs::write(&reliability, reliability_table(&bins))
+        .with_context(|| format!("cannot write {}", reliability.display()))?;
+    plots.extend(reliability_plot(rows, &bins, out)?);
     reportln!(
-        "wrote {}, {} and {} plots in {}",
+        "wrote {}, {}, {} and {} plots in {}",
         csv.display(),
         json.display(),
+        reliability.display(),
         plots.len(),
         out.display()
     );
@@ -474,20 +484,23 @@ pub fn print_tune(results: &[TuneResult], json: Option<&Path>) -> Result<()> {
             spec.semantics,
             spec.runs
         );
-        reportln!("     Δc  collisions % [95% CI]  upper bound %  meets");
+        reportln!("     Δc  collisions % [95% CI]  pred %  upper bound %  meets            ET [s]");
         for p in &r.points {
             reportln!(
-                "{:>7} {:>22} {:>14.1}  {}",
+                "{:>7} {:>22} {:>7.2} {:>14.1}  {:<5} {:>17.1}",
                 p.risk,
                 p.summary.collision_rate.to_string(),
+                100.0 * p.summary.predicted_rate,
                 100.0 * p.upper_bound,
-                if p.meets_target { "yes" } else { "no" }
+                if p.meets_target { "yes" } else { "no" },
+                p.summary.execution_time
             );
         }
         match r.chosen {
             Some(c) => reportln!(
-                "=> use Δc = {c} on {} (largest candidate that meets the target)",
-                r.world
+                "=> use Δc = {c} on {} (the least ET among the candidates that meet the target; the largest that meets it is {})",
+                r.world,
+                r.largest_meeting.expect("a choice implies a largest")
             ),
             None => reportln!(
                 "=> no candidate meets the target on {} with {} runs",

@@ -159,6 +159,12 @@ fn sweep_writes_table_csv_json_and_plots() {
         let png = std::fs::read(dir.join(format!("{stem}.png"))).unwrap();
         assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{stem}.png is a PNG");
     }
+    // The reliability diagram: a table of predicted-rate bins and its plot.
+    let table = std::fs::read_to_string(dir.join("reliability.txt")).unwrap();
+    assert!(table.starts_with("predicted bin") && table.lines().count() >= 2, "{table}");
+    let svg = std::fs::read_to_string(dir.join("reliability.svg")).unwrap();
+    assert!(svg.contains("<svg") && svg.contains("predicted"), "reliability.svg");
+    assert_eq!(&std::fs::read(dir.join("reliability.png")).unwrap()[..8], b"\x89PNG\r\n\x1a\n");
 }
 
 #[test]

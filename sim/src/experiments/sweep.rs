@@ -51,6 +51,11 @@ pub struct SweepSpec {
     pub plants: Vec<SweepPlant>,
     /// The point mass's error model and scale (its cells only). Default: the paper's.
     pub point_mass: PointMassParams,
+    /// The point mass's cells plan with the world's own settings (the paper's: its speed,
+    /// step time, σ model, no body inflation) instead of the robot's. Default false: both
+    /// plants run the same plans. The point has no size, so under the robot's inflation
+    /// it collides less often than the plans' probability (over inflated obstacles) says.
+    pub point_mass_world_settings: bool,
     /// Episodes per cell.
     pub runs: usize,
     /// Batch seed, the same for every cell.
@@ -75,7 +80,7 @@ impl SweepSpec {
 }
 
 /// One cell of a sweep: a world with the cell's Δc and semantics (planned with the robot's
-/// settings), run on one plant.
+/// settings, or the world's own for the point mass when asked), run on one plant.
 pub struct SweepCell {
     pub world: World,
     pub plant: SweepPlant,
@@ -85,20 +90,20 @@ pub struct SweepCell {
 pub fn sweep_cells(worlds: &[World], robot: &Robot, spec: &SweepSpec) -> Result<Vec<SweepCell>, WorldError> {
     let mut cells = Vec::new();
     for world in worlds {
-        let base = robot.planner_config(&world.planner);
+        let robot_base = robot.planner_config(&world.planner);
         for &semantics in &spec.semantics {
             for measure in spec.measures_of(semantics) {
                 for &risk in &spec.risks {
-                    let mut cfg = base.clone();
-                    cfg.risk = risk;
-                    cfg.risk_semantics = semantics;
-                    if let Some(m) = measure {
-                        cfg.risk_measure = m;
-                    }
-                    let cell = world.with_planner(cfg)?;
                     for &plant in &spec.plants {
+                        let own = plant == SweepPlant::PointMass && spec.point_mass_world_settings;
+                        let mut cfg = if own { world.planner.clone() } else { robot_base.clone() };
+                        cfg.risk = risk;
+                        cfg.risk_semantics = semantics;
+                        if let Some(m) = measure {
+                            cfg.risk_measure = m;
+                        }
                         cells.push(SweepCell {
-                            world: cell.clone(),
+                            world: world.with_planner(cfg)?,
                             plant,
                         });
                     }

@@ -97,6 +97,7 @@ pub fn sweep_command(a: SweepArgs) -> Result<()> {
             error: a.point_mass_error,
             ..Default::default()
         },
+        point_mass_world_settings: a.point_mass_world_settings,
         runs: a.runs,
         seed: a.seed,
     };
@@ -118,6 +119,7 @@ pub fn sweep_command(a: SweepArgs) -> Result<()> {
             "semantics": spec.semantics,
             "measures": spec.measures,
             "point_mass_error": spec.point_mass.error,
+            "point_mass_world_settings": spec.point_mass_world_settings,
             "plants": spec.plants,
             "seed": spec.seed,
             "episode": settings,

@@ -14,6 +14,7 @@ use bliss_sim::episode::recording::McapLog;
 use bliss_sim::experiments::results::{CellInfo, Header, ResultsFile, FORMAT};
 use bliss_sim::report::episode_plot::episode_plot;
 use bliss_sim::report::stats::Proportion;
+use bliss_sim::report::reliability::Verdict;
 use bliss_sim::report::tables::{clearance_histogram, eval_table, runs_csv, summaries_csv, table, RUNS_CSV_HEADER};
 use bliss_sim::robot::Robot;
 use bliss_sim::{
@@ -427,8 +428,11 @@ fn check_gate_args(g: &GateArgs) -> Result<()> {
     Ok(())
 }
 
-/// Fails when a row's collision rate is significantly above its target: the one-sided
-/// lower confidence bound of the rate exceeds the target (by default the row's Δc).
+/// Fails when a row's collision rate is significantly above its target (the one-sided
+/// lower confidence bound of the rate exceeds the target, by default the row's Δc), or
+/// when it disagrees with the rate the planner's model predicts for the same episodes:
+/// significantly above it (the model is optimistic), or below a prediction of at least 5 %
+/// by more than 4× (far too cautious), each judged on the rate's 95 % interval.
 fn gate(summaries: &[Summary], g: &GateArgs) -> Result<()> {
     let mut failed = Vec::new();
     for s in summaries {
@@ -449,15 +453,27 @@ fn gate(summaries: &[Summary], g: &GateArgs) -> Result<()> {
             100.0 * target
         );
         if lower > target {
-            failed.push(s.world.clone());
+            failed.push(format!("{} (significantly above the target)", s.world));
+        }
+        if s.predicted_rate.is_finite() && p.trials > 0 {
+            let v = bliss_sim::report::reliability::verdict(p, s.predicted_rate);
+            let bad = matches!(v, Verdict::Optimistic | Verdict::TooCautious);
+            reportln!(
+                "gate {}: {} / {} / {}: observed {} % against the predicted {:.2} %: {v}",
+                if bad { "FAIL" } else { "pass" },
+                s.world,
+                s.planner,
+                s.plant,
+                p,
+                100.0 * s.predicted_rate
+            );
+            if bad {
+                failed.push(format!("{} (the prediction is {v})", s.world));
+            }
         }
     }
     if !failed.is_empty() {
-        return Err(crate::CheckFailed(format!(
-            "collision-rate gate failed on {}: significantly above the target",
-            failed.join(", ")
-        ))
-        .into());
+        return Err(crate::CheckFailed(format!("collision-rate gate failed on {}", failed.join(", "))).into());
     }
     Ok(())
 }

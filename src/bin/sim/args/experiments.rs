@@ -36,6 +36,10 @@ pub struct SweepArgs {
     /// scan interval: exactly the planner's N(0, σ(t)²)).
     #[arg(long, value_enum, default_value_t = bliss_sim::PointMassError::Independent)]
     pub point_mass_error: bliss_sim::PointMassError,
+    /// The point mass plans with each world's own settings (the paper's: speed, step time,
+    /// σ model, no inflation) instead of the robot's.
+    #[arg(long)]
+    pub point_mass_world_settings: bool,
     /// Episodes per cell.
     #[arg(long, default_value_t = 20)]
     pub runs: usize,

@@ -175,17 +175,67 @@ fn radial_mass(intervals: &mut [(f64, f64)]) -> f64 {
     mass
 }
 
+/// The arc of directions from the origin that meet a counter-clockwise convex polygon:
+/// (centre angle, half-width), or None when the origin is inside or on it (every
+/// direction).
+fn angular_span(poly: &[Vec2]) -> Option<(f64, f64)> {
+    if distance_from_origin(poly) <= 0.0 {
+        return None;
+    }
+    let centroid = poly.iter().fold(Vec2::ZERO, |acc, &v| acc + v).scale(1.0 / poly.len() as f64);
+    let centre = centroid.y.atan2(centroid.x);
+    let offsets = poly.iter().map(|v| {
+        let d = v.y.atan2(v.x) - centre;
+        (d + std::f64::consts::PI).rem_euclid(TAU) - std::f64::consts::PI
+    });
+    let (lo, hi) = offsets.fold((0.0f64, 0.0f64), |(lo, hi), d| (lo.min(d), hi.max(d)));
+    let mid = centre + 0.5 * (lo + hi);
+    Some((mid, 0.5 * (hi - lo)))
+}
+
+/// Whether direction `theta` lies in the arc `span` (or `span` is every direction).
+fn in_span(span: Option<(f64, f64)>, theta: f64) -> bool {
+    span.is_none_or(|(mid, half)| {
+        let d = (theta - mid + std::f64::consts::PI).rem_euclid(TAU) - std::f64::consts::PI;
+        d.abs() <= half
+    })
+}
+
 /// Gaussian measure of the union of counter-clockwise convex polygons.
+///
+/// The angle is cut at every vertex's direction, so on each piece a polygon's arc of
+/// directions either covers the piece or misses it: each piece integrates only the
+/// polygons whose arc holds its middle (the others' rays are empty there), which is exact
+/// and keeps the cost near the polygons' overlap rather than their number squared.
 pub fn union_probability(polygons: &[Vec<Vec2>]) -> f64 {
     let polygons: Vec<&Vec<Vec2>> = polygons.iter().filter(|p| p.len() >= 3).collect();
     if polygons.is_empty() {
         return 0.0;
     }
-    let integrand = |theta: f64| {
-        let u = Vec2::new(theta.cos(), theta.sin());
-        let mut intervals: Vec<(f64, f64)> = polygons.iter().filter_map(|p| ray_interval(p, u)).collect();
-        radial_mass(&mut intervals)
-    };
+    let spans: Vec<Option<(f64, f64)>> = polygons.iter().map(|p| angular_span(p)).collect();
+    let breaks = vertex_directions(&polygons);
+    let integral: f64 = breaks
+        .windows(2)
+        .map(|w| {
+            let middle = 0.5 * (w[0] + w[1]);
+            let here: Vec<&Vec<Vec2>> = polygons
+                .iter()
+                .zip(&spans)
+                .filter(|(_, &span)| in_span(span, middle))
+                .map(|(p, _)| *p)
+                .collect();
+            if here.is_empty() {
+                0.0
+            } else {
+                adaptive_kronrod(&|theta| ray_mass(&here, theta), w[0], w[1], PIECE_TOLERANCE, 30)
+            }
+        })
+        .sum();
+    (integral / TAU).clamp(0.0, 1.0)
+}
+
+/// The directions of every polygon vertex in [0, 2π], with 0 and 2π, sorted and deduplicated.
+fn vertex_directions(polygons: &[&Vec<Vec2>]) -> Vec<f64> {
     let mut breaks: Vec<f64> = polygons
         .iter()
         .flat_map(|p| p.iter())
@@ -196,9 +246,27 @@ pub fn union_probability(polygons: &[Vec<Vec2>]) -> f64 {
     breaks.push(TAU);
     breaks.sort_by(f64::total_cmp);
     breaks.dedup_by(|a, b| (*a - *b).abs() < 1e-15);
-    let integral: f64 = breaks
+    breaks
+}
+
+/// The probability mass along the ray at angle `theta` inside the union of `polygons`.
+fn ray_mass(polygons: &[&Vec<Vec2>], theta: f64) -> f64 {
+    let u = Vec2::new(theta.cos(), theta.sin());
+    let mut intervals: Vec<(f64, f64)> = polygons.iter().filter_map(|p| ray_interval(p, u)).collect();
+    radial_mass(&mut intervals)
+}
+
+/// The union's measure integrating every polygon on every piece (no arc filter): the
+/// reference the filtered integral is tested against.
+#[cfg(test)]
+pub(crate) fn union_probability_unfiltered(polygons: &[Vec<Vec2>]) -> f64 {
+    let polygons: Vec<&Vec<Vec2>> = polygons.iter().filter(|p| p.len() >= 3).collect();
+    if polygons.is_empty() {
+        return 0.0;
+    }
+    let integral: f64 = vertex_directions(&polygons)
         .windows(2)
-        .map(|w| adaptive_kronrod(&integrand, w[0], w[1], PIECE_TOLERANCE, 30))
+        .map(|w| adaptive_kronrod(&|theta| ray_mass(&polygons, theta), w[0], w[1], PIECE_TOLERANCE, 30))
         .sum();
     (integral / TAU).clamp(0.0, 1.0)
 }

@@ -148,3 +148,48 @@ fn the_probability_matches_sampling_of_the_planner_model() {
     }
     assert!(compared >= 25, "only {compared} non-trivial cases");
 }
+
+/// The arc filter is exact: on seeded random sets of 1–40 convex polygons (hit sets of
+/// random Moves past random quadrilaterals, so they overlap as a plan's do, some holding
+/// the origin), integrating only the polygons whose arc holds each piece gives the measure
+/// of integrating every polygon everywhere, within 1e-10, on at least 150 cases with a
+/// probability above 1e-6.
+#[test]
+fn the_arc_filter_changes_no_probability() {
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let mut compared = 0;
+    for case in 0..200 {
+        let obstacles: Vec<ConvexPolygon> = (0..rng.gen_range(1..=4))
+            .map(|_| {
+                let (cx, cy) = (rng.gen_range(-1.5..1.5), rng.gen_range(-1.5..1.5));
+                let r = rng.gen_range(0.2..0.6);
+                let phase: f64 = rng.gen_range(0.0..1.5);
+                let vs: Vec<Vec2> = (0..4)
+                    .map(|k| {
+                        let a = phase + k as f64 * std::f64::consts::FRAC_PI_2 + rng.gen_range(-0.3..0.3);
+                        Vec2::new(cx + r * a.cos(), cy + r * a.sin())
+                    })
+                    .collect();
+                ConvexPolygon::new(&vs).expect("a convex quadrilateral")
+            })
+            .collect();
+        let (sigma_scan, sigma_rate) = (rng.gen_range(0.02..0.1), rng.gen_range(0.05..0.5));
+        let mut hits = Vec::new();
+        let mut p = Vec2::new(rng.gen_range(-2.0..2.0), rng.gen_range(-2.0..2.0));
+        let mut t = 0.0;
+        for _ in 0..rng.gen_range(1..=10) {
+            let q = p + Vec2::new(rng.gen_range(-0.6..0.6), rng.gen_range(-0.6..0.6));
+            for o in &obstacles {
+                hits.push(hit_set(o, p, q, sigma_scan + sigma_rate * t, sigma_scan + sigma_rate * (t + 0.5)));
+            }
+            p = q;
+            t += 0.5;
+        }
+        let (filtered, every) = (union_probability(&hits), union_probability_unfiltered(&hits));
+        assert!((filtered - every).abs() <= 1e-10, "case {case}: filtered {filtered}, unfiltered {every}");
+        if every > 1e-6 {
+            compared += 1;
+        }
+    }
+    assert!(compared >= 150, "only {compared} cases with a probability above 1e-6");
+}

@@ -400,5 +400,10 @@ fn a_sharded_tune_merges_into_the_sequential_bisection_result() {
     );
     let choice = |t: &str| t.lines().find(|l| l.starts_with("=>")).map(String::from);
     assert_eq!(choice(&sequential), choice(&merged));
-    assert!(choice(&merged).is_some_and(|c| c.contains("Δc = 0.2")), "{merged}");
+    // Every candidate meets the loose target at the same ET: the least-ET choice is the
+    // smallest, and the largest that meets it is reported beside it.
+    assert!(
+        choice(&merged).is_some_and(|c| c.contains("Δc = 0.02") && c.contains("largest that meets it is 0.2")),
+        "{merged}"
+    );
 }

@@ -113,9 +113,10 @@ pub struct RunOutcome {
     #[serde(default)]
     pub scan_corrections: Vec<ScanCorrection>,
     /// The episode's random inputs: its seed and, per source, the standard normals drawn
-    /// and their sum of squares (full-body plant only).
+    /// (the first few by value, the rest summed) and their sum of squares; enough for an
+    /// importance weight (`crate::plants::noise`). Plants that list their draws only.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub noise: Option<crate::plants::full_body::noise::NoiseRecord>,
+    pub noise: Option<crate::plants::noise::NoiseRecord>,
     /// Physics speed (full-body plant only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub physics: Option<PhysicsStats>,

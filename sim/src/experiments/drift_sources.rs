@@ -76,11 +76,11 @@ pub fn drift_ablation(
     };
     let (all_on, unstable) = run(&[])?;
     let mut rows = vec![row("none".into(), &all_on, &all_on, unstable)];
-    for s in NoiseSource::ALL {
+    for s in NoiseSource::FULL_BODY {
         let (stats, unstable) = run(&[s])?;
         rows.push(row(s.label().into(), &stats, &all_on, unstable));
     }
-    let (stats, unstable) = run(&NoiseSource::ALL)?;
+    let (stats, unstable) = run(&NoiseSource::FULL_BODY)?;
     rows.push(row(
         "all random inputs (physics and paths left)".into(),
         &stats,
@@ -129,7 +129,7 @@ mod tests {
             ..Default::default()
         };
         let rows = drift_ablation(&robot, &spec, &[20.0]).unwrap();
-        assert_eq!(rows.len(), NoiseSource::ALL.len() + 2);
+        assert_eq!(rows.len(), NoiseSource::FULL_BODY.len() + 2);
         let (all_on, all_off) = (rows[0].spread[0], rows.last().unwrap().spread[0]);
         assert!(all_off < all_on, "all sources off {all_off} m vs on {all_on} m");
         let gyro_bias = rows.iter().find(|r| r.off == "gyro bias").unwrap();

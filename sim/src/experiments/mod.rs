@@ -8,6 +8,7 @@ pub mod bench;
 pub mod calibrate;
 pub mod convergence;
 pub mod drift_sources;
+pub mod importance;
 pub mod physics_bench;
 pub mod plan_cache;
 pub mod results;

@@ -2,6 +2,7 @@
 //! Point-mass and full-body plants implement it; the episode loop only sees this.
 
 pub mod full_body;
+pub mod noise;
 pub mod point_mass;
 
 use bliss_planner::serde_float;
@@ -128,8 +129,16 @@ pub trait Plant {
     }
     /// The random inputs drawn so far this episode, per source (None for plants that do
     /// not list theirs).
-    fn noise(&self) -> Option<crate::plants::full_body::noise::NoiseRecord> {
+    fn noise(&self) -> Option<noise::NoiseRecord> {
         None
+    }
+    /// Draws the random inputs of the episodes that follow from `tilt` (its mixture of
+    /// the nominal and a shifted distribution, [`noise::NoiseTilt`]) and lists them in
+    /// [`Plant::noise`]. Returns false, and changes nothing, for a plant that cannot (its
+    /// draws are not all named standard normals) or when the tilt shifts a source the
+    /// plant does not have.
+    fn set_noise_tilt(&mut self, _tilt: &noise::NoiseTilt) -> bool {
+        false
     }
 
     /// Physics speed so far this episode (None for plants without physics).

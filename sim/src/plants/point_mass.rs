@@ -18,11 +18,12 @@
 //! inflated).
 
 use bliss_planner::{ConvexPolygon, UncertaintyModel, Vec2, World};
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal};
+use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
+use crate::plants::noise::{NoiseRecord, NoiseSource, NoiseTilt, SourceRecord};
 use crate::plants::{Collision, MoveResult, Plant, PlantError, ScanResult};
 
 /// Noise settings of the point-mass plant.
@@ -65,6 +66,13 @@ pub struct PointMassPlant {
     model: UncertaintyModel,
     obstacles: Vec<(String, ConvexPolygon)>,
     rng: ChaCha8Rng,
+    /// The importance-sampling tilt set for the episodes (`Plant::set_noise_tilt`), and
+    /// the one this episode draws from (the tilt or, for its defensive share, none).
+    tilt: NoiseTilt,
+    episode_tilt: NoiseTilt,
+    seed: u64,
+    /// What this episode drew, per source of [`NoiseSource::POINT_MASS`].
+    draws: Vec<SourceRecord>,
     truth: Vec2,
     estimate: Vec2,
     drift: Vec2,
@@ -80,6 +88,10 @@ impl PointMassPlant {
             model: UncertaintyModel::default(),
             obstacles: Vec::new(),
             rng: ChaCha8Rng::seed_from_u64(0),
+            tilt: NoiseTilt::none(),
+            episode_tilt: NoiseTilt::none(),
+            seed: 0,
+            draws: Vec::new(),
             truth: Vec2::ZERO,
             estimate: Vec2::ZERO,
             drift: Vec2::ZERO,
@@ -88,16 +100,28 @@ impl PointMassPlant {
         }
     }
 
-    fn gaussian2(&mut self, sigma: f64) -> Vec2 {
+    /// σ·(x, y) with x, y the source's next two draws (nothing drawn when σ is 0).
+    fn gaussian2(&mut self, source: NoiseSource, sigma: f64) -> Vec2 {
         if sigma <= 0.0 {
             return Vec2::ZERO;
         }
-        let n = Normal::new(0.0, sigma).expect("σ > 0");
-        Vec2::new(n.sample(&mut self.rng), n.sample(&mut self.rng))
+        let x = self.normal(source);
+        let y = self.normal(source);
+        Vec2::new(sigma * x, sigma * y)
+    }
+
+    /// The source's next draw: a standard normal plus the episode's tilt for it.
+    fn normal(&mut self, source: NoiseSource) -> f64 {
+        let z: f64 = self.rng.sample(StandardNormal);
+        let i = NoiseSource::POINT_MASS
+            .iter()
+            .position(|&s| s == source)
+            .expect("a point-mass source");
+        self.draws[i].take(z, self.episode_tilt.of(source))
     }
 
     fn draw_drift(&mut self) {
-        self.drift = self.gaussian2(self.params.noise_scale * self.model.sigma_rate);
+        self.drift = self.gaussian2(NoiseSource::PointDrift, self.params.noise_scale * self.model.sigma_rate);
     }
 
     /// After a scan (or at the start): the drift velocity, and the error of the fix
@@ -105,12 +129,12 @@ impl PointMassPlant {
     fn draw_scan_error(&mut self) -> Vec2 {
         match self.params.error {
             PointMassError::Independent => {
-                let fix_error = self.gaussian2(self.model.sigma_scan);
+                let fix_error = self.gaussian2(NoiseSource::PointFix, self.model.sigma_scan);
                 self.draw_drift();
                 fix_error
             }
             PointMassError::Planner => {
-                let z = self.gaussian2(1.0);
+                let z = self.gaussian2(NoiseSource::PointDrift, 1.0);
                 self.drift = z.scale(self.params.noise_scale * self.model.sigma_rate);
                 z.scale(-self.model.sigma_scan)
             }
@@ -135,6 +159,12 @@ impl Plant for PointMassPlant {
             .map(|o| (o.name.clone(), o.polygon.clone()))
             .collect();
         self.rng = ChaCha8Rng::seed_from_u64(seed);
+        self.seed = seed;
+        self.episode_tilt = self.tilt.for_episode(seed);
+        self.draws = NoiseSource::POINT_MASS
+            .iter()
+            .map(|&s| SourceRecord::empty(s, true))
+            .collect();
         self.time = 0.0;
         self.estimate = world.start;
         self.truth = world.start;
@@ -151,7 +181,7 @@ impl Plant for PointMassPlant {
 
     fn execute_move(&mut self, to: Vec2, duration: f64) -> Result<MoveResult, PlantError> {
         let commanded = to - self.estimate;
-        let white = self.gaussian2(self.params.white_noise * duration.sqrt());
+        let white = self.gaussian2(NoiseSource::PointWhite, self.params.white_noise * duration.sqrt());
         let from = self.truth;
         self.truth = from + commanded + self.drift.scale(duration) + white;
         self.estimate = to;
@@ -206,6 +236,22 @@ impl Plant for PointMassPlant {
 
     fn truth(&self) -> Vec2 {
         self.truth
+    }
+
+    fn noise(&self) -> Option<NoiseRecord> {
+        Some(NoiseRecord {
+            seed: self.seed,
+            sources: self.draws.clone(),
+        })
+    }
+
+    fn set_noise_tilt(&mut self, tilt: &NoiseTilt) -> bool {
+        let own = |s: NoiseSource| NoiseSource::POINT_MASS.contains(&s);
+        if tilt.validate().is_err() || !tilt.sources.iter().all(|(s, t)| own(*s) || t.is_zero()) {
+            return false;
+        }
+        self.tilt = tilt.clone();
+        true
     }
 }
 

@@ -274,7 +274,7 @@ pub fn calibrate_command(a: CalibrateArgs) -> Result<()> {
         };
         eprintln!(
             "drift ablation: {} more calibration runs",
-            bliss_sim::plants::full_body::noise::NoiseSource::ALL.len() + 2
+            bliss_sim::plants::full_body::noise::NoiseSource::FULL_BODY.len() + 2
         );
         let rows = bliss_sim::experiments::drift_sources::drift_ablation(&robot, &spec, &times)?;
         report!(

@@ -6,6 +6,7 @@ mod args;
 mod driver;
 mod episode_print;
 mod experiments;
+mod importance_cmd;
 mod physics_cmds;
 mod run;
 
@@ -95,6 +96,15 @@ fn main() {
         Some(Command::Sweep(a)) => experiments::sweep_command(a),
         Some(Command::Calibrate(a)) => experiments::calibrate_command(a),
         Some(Command::Tune(a)) => experiments::tune_command(a),
+        Some(Command::Eval(e)) if e.estimator.estimator == args::Estimator::Is => {
+            if e.gate.gate {
+                Err(anyhow::anyhow!(
+                    "--gate judges plain Monte Carlo rates; it does not take --estimator is"
+                ))
+            } else {
+                run::run_command(e.run, run::Mode::Importance(e.estimator))
+            }
+        }
         Some(Command::Eval(e)) => run::run_command(e.run, run::Mode::Eval(e.gate)),
         Some(Command::Merge(m)) => run::merge_command(m),
         None => run::run_command(cli.run, run::Mode::Table),

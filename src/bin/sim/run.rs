@@ -22,7 +22,7 @@ use bliss_sim::{
     PointMassPlant, RunOutcome, Summary,
 };
 
-use crate::args::{GateArgs, MergeArgs, PlantKind, RunArgs};
+use crate::args::{EstimatorArgs, GateArgs, MergeArgs, PlantKind, RunArgs};
 use crate::driver::{drive, interrupted_error, parse_shard};
 use crate::planner_of;
 
@@ -32,6 +32,8 @@ pub enum Mode {
     Table,
     /// The evaluation table, throughput, and the gate if asked for.
     Eval(GateArgs),
+    /// Importance-sampling estimates of the collision probability (`eval --estimator is`).
+    Importance(EstimatorArgs),
 }
 
 /// Loads a world and applies the command-line overrides.
@@ -195,6 +197,9 @@ pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
         PlantKind::FullBody => "full-body",
         PlantKind::PointMass => "point-mass",
     };
+    if let Mode::Importance(e) = &mode {
+        return crate::importance_cmd::run(&a, e, &worlds, &make_plant, &settings);
+    }
     // A sharded, streamed or resumed run is a batch, even of one episode.
     let batch_flags = a.batch.shard.is_some() || a.batch.stream.is_some() || a.batch.resume.is_some();
     let single = !batch_flags && worlds.len() == 1 && a.planner.len() == 1 && a.runs == 1;
@@ -372,7 +377,7 @@ pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
             }
         }
         Mode::Table => report!("{}", table(&summaries)),
-        Mode::Eval(_) => {
+        Mode::Eval(_) | Mode::Importance(_) => {
             report!("{}", eval_table(&summaries));
             report!("{}", clearance_histogram(&all_runs));
             reportln!(

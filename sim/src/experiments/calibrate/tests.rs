@@ -65,7 +65,7 @@ fn line_fit_recovers_a_line_and_keeps_the_intercept_non_negative() {
 fn on_earth_the_random_inputs_carry_the_drift_and_at_low_gravity_the_physics() {
     use crate::plants::full_body::noise::NoiseSource;
     let robot = crate::plants::full_body::tests::eels();
-    let (all, quiet) = (NoiseMask::ALL_ON, NoiseMask::without(&NoiseSource::ALL));
+    let (all, quiet) = (NoiseMask::ALL_ON, NoiseMask::without(&NoiseSource::FULL_BODY));
     let along_at_end = |noise: NoiseMask, gravity: f64| {
         let spec = CalibrationSpec {
             legs: 6,

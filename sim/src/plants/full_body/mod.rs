@@ -79,6 +79,8 @@ pub struct FullBodyPlant {
     collision_distance: f64,
     /// The random inputs switched on (all, but in an ablation).
     noise_mask: noise::NoiseMask,
+    /// The importance-sampling tilt of the random inputs (none by default).
+    noise_tilt: noise::NoiseTilt,
     /// What the screws were asked and what the head really covered since the last
     /// [`FullBodyPlant::take_drive_tally`] (the slip calibration's data).
     tally: DriveTally,
@@ -227,6 +229,7 @@ impl FullBodyPlant {
             log: None,
             collision_distance: 0.0,
             noise_mask: noise::NoiseMask::ALL_ON,
+            noise_tilt: noise::NoiseTilt::none(),
             tally: DriveTally::default(),
         }
     }

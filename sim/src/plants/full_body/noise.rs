@@ -21,113 +21,41 @@ use bliss_planner::Vec2;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
-use serde::{Deserialize, Serialize};
 
-/// A named random input of the full-body episode.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum NoiseSource {
-    /// The drive efficiency's per-episode factor.
-    EfficiencyFactor,
-    /// The ground's traction field.
-    GroundTraction,
-    /// The ground's friction field.
-    GroundFriction,
-    /// The gyro's bias, drawn once per episode.
-    GyroBias,
-    /// The gyro's white noise, every step.
-    GyroNoise,
-    /// The screw-rate readings' noise, every step and screw.
-    SpeedNoise,
-    /// The scan fix's error, every scan.
-    ScanFix,
+pub use crate::plants::noise::{NoiseMask, NoiseRecord, NoiseSource, NoiseTilt, SourceRecord, SourceTilt};
+
+/// The ChaCha stream of a source (0 is left unused).
+fn stream_of(source: NoiseSource) -> u64 {
+    source.index() as u64 + 1
 }
 
-impl NoiseSource {
-    pub const ALL: [NoiseSource; 7] = [
-        Self::EfficiencyFactor,
-        Self::GroundTraction,
-        Self::GroundFriction,
-        Self::GyroBias,
-        Self::GyroNoise,
-        Self::SpeedNoise,
-        Self::ScanFix,
-    ];
-
-    pub fn label(self) -> &'static str {
-        match self {
-            Self::EfficiencyFactor => "efficiency factor",
-            Self::GroundTraction => "ground traction field",
-            Self::GroundFriction => "ground friction field",
-            Self::GyroBias => "gyro bias",
-            Self::GyroNoise => "gyro noise",
-            Self::SpeedNoise => "speed noise",
-            Self::ScanFix => "scan fix",
-        }
-    }
-
-    fn index(self) -> usize {
-        Self::ALL.iter().position(|&s| s == self).expect("listed")
-    }
-
-    /// The ChaCha stream of this source (0 is left unused).
-    fn stream(self) -> u64 {
-        self.index() as u64 + 1
-    }
-}
-
-/// Which sources are on (all, unless an ablation switches some off).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-pub struct NoiseMask {
-    off: u8,
-}
-
-impl NoiseMask {
-    /// Every source on.
-    pub const ALL_ON: NoiseMask = NoiseMask { off: 0 };
-
-    /// These sources off, the rest on.
-    pub fn without(sources: &[NoiseSource]) -> NoiseMask {
-        NoiseMask {
-            off: sources.iter().fold(0, |m, s| m | (1 << s.index())),
-        }
-    }
-
-    pub fn is_on(self, source: NoiseSource) -> bool {
-        self.off & (1 << source.index()) == 0
-    }
-}
-
-/// One source's stream of standard normal draws.
+/// One source's stream of standard normal draws, shifted by the episode's tilt.
 #[derive(Debug, Clone)]
 struct Stream {
     rng: ChaCha8Rng,
-    on: bool,
-    draws: u64,
-    sum_squares: f64,
+    tilt: SourceTilt,
+    record: SourceRecord,
 }
 
 impl Stream {
-    fn new(seed: u64, source: NoiseSource, on: bool) -> Stream {
+    fn new(seed: u64, source: NoiseSource, on: bool, tilt: &NoiseTilt) -> Stream {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        rng.set_stream(source.stream());
+        rng.set_stream(stream_of(source));
         Stream {
             rng,
-            on,
-            draws: 0,
-            sum_squares: 0.0,
+            tilt: tilt.of(source).clone(),
+            record: SourceRecord::empty(source, on),
         }
     }
 
-    /// A standard normal draw (0 when the source is off; the stream is not advanced then).
+    /// A standard normal draw plus the tilt's mean for it (0 when the source is off; the
+    /// stream is not advanced then).
     fn normal(&mut self) -> f64 {
-        if !self.on {
+        if !self.record.on {
             return 0.0;
         }
         let z: f64 = self.rng.sample(StandardNormal);
-        self.draws += 1;
-        self.sum_squares += z * z;
-        z
+        self.record.take(z, &self.tilt)
     }
 
     fn uniform(&mut self) -> f64 {
@@ -159,7 +87,7 @@ impl GaussianField {
     }
 
     fn draw(stream: &mut Stream, sigma: f64, correlation_length: f64) -> GaussianField {
-        if !stream.on || sigma == 0.0 {
+        if !stream.record.on || sigma == 0.0 {
             return GaussianField::zero();
         }
         let modes = (0..FIELD_MODES)
@@ -228,9 +156,10 @@ pub struct NoiseLevels {
 }
 
 impl EpisodeNoise {
-    /// Draws the episode's per-episode inputs and opens its per-step streams.
-    pub fn new(seed: u64, levels: NoiseLevels, mask: NoiseMask) -> EpisodeNoise {
-        let stream = |s: NoiseSource| Stream::new(seed, s, mask.is_on(s));
+    /// Draws the episode's per-episode inputs and opens its per-step streams; every draw
+    /// of a tiltable source is shifted by `tilt` (which the caller has validated).
+    pub fn new(seed: u64, levels: NoiseLevels, mask: NoiseMask, tilt: &NoiseTilt) -> EpisodeNoise {
+        let stream = |s: NoiseSource| Stream::new(seed, s, mask.is_on(s), tilt);
         let mut efficiency = stream(NoiseSource::EfficiencyFactor);
         let mut bias = stream(NoiseSource::GyroBias);
         let mut traction = stream(NoiseSource::GroundTraction);
@@ -274,11 +203,11 @@ impl EpisodeNoise {
         let mut sources: Vec<SourceRecord> = self
             .per_episode
             .iter()
-            .map(|(s, st)| SourceRecord::of(*s, st))
+            .map(|(_, st)| st.record.clone())
             .chain([
-                SourceRecord::of(NoiseSource::GyroNoise, &self.gyro),
-                SourceRecord::of(NoiseSource::SpeedNoise, &self.speed),
-                SourceRecord::of(NoiseSource::ScanFix, &self.scan),
+                self.gyro.record.clone(),
+                self.speed.record.clone(),
+                self.scan.record.clone(),
             ])
             .collect();
         sources.sort_by_key(|r| r.source.index());
@@ -287,37 +216,6 @@ impl EpisodeNoise {
             sources,
         }
     }
-}
-
-/// One source's draws in an episode.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct SourceRecord {
-    pub source: NoiseSource,
-    pub on: bool,
-    /// Standard normal draws taken.
-    pub draws: u64,
-    /// Their sum of squares (the log density of all of them is −½ of it − draws · ln √(2π)).
-    #[serde(with = "bliss_planner::serde_float")]
-    pub sum_squares: f64,
-}
-
-impl SourceRecord {
-    fn of(source: NoiseSource, s: &Stream) -> SourceRecord {
-        SourceRecord {
-            source,
-            on: s.on,
-            draws: s.draws,
-            sum_squares: s.sum_squares,
-        }
-    }
-}
-
-/// The random inputs of an episode: its seed (from which every draw replays) and, per
-/// source, how many standard normals it drew and their sum of squares.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct NoiseRecord {
-    pub seed: u64,
-    pub sources: Vec<SourceRecord>,
 }
 
 #[cfg(test)]
@@ -334,9 +232,9 @@ mod tests {
 
     #[test]
     fn the_same_seed_draws_the_same_ground_and_another_seed_another() {
-        let a = EpisodeNoise::new(7, levels(), NoiseMask::ALL_ON);
-        let b = EpisodeNoise::new(7, levels(), NoiseMask::ALL_ON);
-        let c = EpisodeNoise::new(8, levels(), NoiseMask::ALL_ON);
+        let a = EpisodeNoise::new(7, levels(), NoiseMask::ALL_ON, &NoiseTilt::none());
+        let b = EpisodeNoise::new(7, levels(), NoiseMask::ALL_ON, &NoiseTilt::none());
+        let c = EpisodeNoise::new(8, levels(), NoiseMask::ALL_ON, &NoiseTilt::none());
         let points: Vec<Vec2> = (0..20).map(|i| Vec2::new(0.7 * i as f64, 0.3 * i as f64)).collect();
         let at = |n: &EpisodeNoise| points.iter().map(|&p| n.traction.factor(p)).collect::<Vec<_>>();
         assert_eq!(at(&a), at(&b));
@@ -357,7 +255,7 @@ mod tests {
         let (p, q1, q3) = (Vec2::new(2.0, 1.0), Vec2::new(3.0, 1.0), Vec2::new(2.0, 4.0));
         let mut sums = [0.0f64; 4];
         for seed in 0..n {
-            let e = EpisodeNoise::new(seed, levels(), NoiseMask::ALL_ON);
+            let e = EpisodeNoise::new(seed, levels(), NoiseMask::ALL_ON, &NoiseTilt::none());
             let (a, b, c) = (e.traction.value(p), e.traction.value(q1), e.traction.value(q3));
             sums[0] += a * a;
             sums[1] += a * b;
@@ -377,8 +275,8 @@ mod tests {
     /// Switching a source off zeroes it and leaves every other source's draws unchanged.
     #[test]
     fn a_source_switched_off_leaves_the_others_as_they_were() {
-        let mut all = EpisodeNoise::new(3, levels(), NoiseMask::ALL_ON);
-        let mut no_bias = EpisodeNoise::new(3, levels(), NoiseMask::without(&[NoiseSource::GyroBias]));
+        let mut all = EpisodeNoise::new(3, levels(), NoiseMask::ALL_ON, &NoiseTilt::none());
+        let mut no_bias = EpisodeNoise::new(3, levels(), NoiseMask::without(&[NoiseSource::GyroBias]), &NoiseTilt::none());
         assert_eq!(no_bias.gyro_bias, 0.0);
         assert_ne!(all.gyro_bias, 0.0);
         assert_eq!(all.efficiency_factor, no_bias.efficiency_factor);
@@ -389,7 +287,7 @@ mod tests {
             assert_eq!(all.speed_noise(), no_bias.speed_noise());
         }
         assert_eq!(all.scan_fix(), no_bias.scan_fix());
-        let flat = EpisodeNoise::new(3, levels(), NoiseMask::without(&[NoiseSource::GroundTraction]));
+        let flat = EpisodeNoise::new(3, levels(), NoiseMask::without(&[NoiseSource::GroundTraction]), &NoiseTilt::none());
         assert_eq!(flat.traction.factor(p), 1.0);
         let record = all.record();
         let speed = record
@@ -399,7 +297,7 @@ mod tests {
             .unwrap();
         assert_eq!(speed.draws, 10);
         assert!(speed.sum_squares > 0.0);
-        assert_eq!(record.sources.len(), NoiseSource::ALL.len());
+        assert_eq!(record.sources.len(), NoiseSource::FULL_BODY.len());
         let off = no_bias.record();
         assert!(
             !off.sources

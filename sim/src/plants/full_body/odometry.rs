@@ -91,6 +91,7 @@ mod tests {
                 ground: Default::default(),
             },
             NoiseMask::ALL_ON,
+            &super::super::noise::NoiseTilt::none(),
         )
     }
 

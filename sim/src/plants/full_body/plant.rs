@@ -32,6 +32,7 @@ impl Plant for FullBodyPlant {
                 ground: world.terrain.random,
             },
             self.noise_mask,
+            &self.noise_tilt.for_episode(seed),
         );
         let mut scene = build_scene(world, &robot, place);
         scene.hooks.friction_field = noise.friction.clone();
@@ -228,5 +229,14 @@ impl Plant for FullBodyPlant {
 
     fn physics_stats(&self) -> Option<PhysicsStats> {
         Some(self.stats)
+    }
+
+    fn set_noise_tilt(&mut self, tilt: &noise::NoiseTilt) -> bool {
+        let own = |s: noise::NoiseSource| noise::NoiseSource::FULL_BODY.contains(&s);
+        if tilt.validate().is_err() || !tilt.sources.iter().all(|(s, t)| own(*s) || t.is_zero()) {
+            return false;
+        }
+        self.noise_tilt = tilt.clone();
+        true
     }
 }

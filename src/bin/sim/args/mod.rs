@@ -73,6 +73,52 @@ pub struct EvalArgs {
     pub run: RunArgs,
     #[command(flatten)]
     pub gate: GateArgs,
+    #[command(flatten)]
+    pub estimator: EstimatorArgs,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Estimator {
+    /// Plain Monte Carlo over --runs episodes (Wilson interval).
+    Mc,
+    /// Importance sampling: cross-entropy stages tilt the episodes' random inputs towards
+    /// collisions, then a weighted estimate with its 95 % interval (for rates of 10⁻³–10⁻²).
+    Is,
+}
+
+#[derive(Debug, Clone, Args)]
+pub struct EstimatorArgs {
+    /// How the collision probability is estimated.
+    #[arg(long, value_enum, default_value_t = Estimator::Mc)]
+    pub estimator: Estimator,
+    /// With --estimator is: episodes per cross-entropy stage.
+    #[arg(long, default_value_t = bliss_sim::experiments::importance::ImportanceSettings::default().stage_runs)]
+    pub is_stage_runs: usize,
+    /// With --estimator is: most cross-entropy stages.
+    #[arg(long, default_value_t = bliss_sim::experiments::importance::ImportanceSettings::default().max_stages)]
+    pub is_stages: usize,
+    /// With --estimator is: episodes of the estimating stage.
+    #[arg(long, default_value_t = bliss_sim::experiments::importance::ImportanceSettings::default().final_runs)]
+    pub is_final_runs: usize,
+    /// With --estimator is: share of episodes drawn nominal (every weight ≤ 1/share).
+    #[arg(long, default_value_t = bliss_sim::experiments::importance::ImportanceSettings::default().defensive)]
+    pub is_defensive: f64,
+    /// With --estimator is: share of a stage kept as its elite.
+    #[arg(long, default_value_t = bliss_sim::experiments::importance::ImportanceSettings::default().elite_fraction)]
+    pub is_elite: f64,
+}
+
+impl EstimatorArgs {
+    pub fn settings(&self) -> bliss_sim::experiments::importance::ImportanceSettings {
+        bliss_sim::experiments::importance::ImportanceSettings {
+            stage_runs: self.is_stage_runs,
+            max_stages: self.is_stages,
+            final_runs: self.is_final_runs,
+            defensive: self.is_defensive,
+            elite_fraction: self.is_elite,
+            ..Default::default()
+        }
+    }
 }
 
 #[derive(Debug, Clone, Args)]

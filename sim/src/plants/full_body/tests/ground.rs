@@ -460,7 +460,7 @@ fn each_seed_draws_its_own_ground_and_the_same_seed_the_same() {
 fn a_flat_heightfield_drives_like_the_half_space() {
     use crate::plants::full_body::noise::{NoiseMask, NoiseSource};
     let run = |terrain: &str| {
-        let mut plant = FullBodyPlant::new(eels()).with_noise(NoiseMask::without(&NoiseSource::ALL));
+        let mut plant = FullBodyPlant::new(eels()).with_noise(NoiseMask::without(&NoiseSource::FULL_BODY));
         plant.reset(&world_on_ground(terrain), 2).unwrap();
         let v = plant.robot().params.controller.cruise_speed;
         for k in 1..=6 {

@@ -1,0 +1,93 @@
+use super::*;
+use crate::plants::noise::SourceRecord;
+
+fn sample(score: f64, bias: f64) -> Sample {
+    let mut r = SourceRecord::empty(NoiseSource::GyroBias, true);
+    r.take(bias, &SourceTilt::NONE);
+    Sample {
+        collided: score <= 0.0,
+        judged: true,
+        score,
+        hazard: 0.0,
+        record: Some(NoiseRecord {
+            seed: 0,
+            sources: vec![r],
+        }),
+    }
+}
+
+/// The elite is the smallest-score fraction, or every collision once that many collide.
+#[test]
+fn the_elite_is_the_closest_fraction_or_the_collisions() {
+    let samples: Vec<Sample> = (0..20).map(|i| sample(0.1 * i as f64 + 0.05, 0.0)).collect();
+    let (level, elite) = elite_of(&samples, 0.1);
+    assert_eq!(elite.len(), 2);
+    assert!((level - 0.15).abs() < 1e-12, "{level}");
+    let mut hit: Vec<Sample> = (0..20).map(|i| sample(0.1 * i as f64 + 0.05, 0.0)).collect();
+    for s in hit.iter_mut().take(5) {
+        s.score = -0.01;
+        s.collided = true;
+    }
+    let (level, elite) = elite_of(&hit, 0.1);
+    assert!(level <= 0.0);
+    assert_eq!(elite.len(), 5, "every collision is elite");
+}
+
+/// The new mean is the elite's weighted mean of the draw, blended with the old mean.
+#[test]
+fn the_update_moves_each_mean_to_the_elites_weighted_mean() {
+    let elite = [sample(0.0, 2.0), sample(0.0, 1.0)];
+    let weighted: Vec<(&Sample, f64)> = vec![(&elite[0], 1.0), (&elite[1], 3.0)];
+    let settings = ImportanceSettings {
+        smoothing: 0.5,
+        ..Default::default()
+    };
+    let old = NoiseTilt {
+        sources: vec![(
+            NoiseSource::GyroBias,
+            SourceTilt {
+                first: vec![1.0],
+                rest: 0.0,
+            },
+        )],
+        defensive: 0.2,
+    };
+    let new = updated(&old, &weighted, &settings);
+    // Weighted mean (2·1 + 1·3)/4 = 1.25, blended half with 1.0.
+    let m = new.of(NoiseSource::GyroBias).mean(0);
+    assert!((m - 1.125).abs() < 1e-12, "{m}");
+    assert_eq!(new.defensive, 0.2);
+    let clipped = updated(
+        &NoiseTilt::none(),
+        &[(&sample(0.0, 100.0), 1.0)],
+        &ImportanceSettings { smoothing: 1.0, ..Default::default() },
+    );
+    assert_eq!(clipped.of(NoiseSource::GyroBias).mean(0), 4.0);
+}
+
+/// With every weight 1 the estimate is the plain rate and its standard error the
+/// binomial one.
+#[test]
+fn untilted_the_estimate_is_the_plain_rate() {
+    let samples: Vec<Sample> = (0..100).map(|i| sample(if i < 10 { -0.1 } else { 1.0 }, 0.0)).collect();
+    let e = estimate_from(&samples, &NoiseTilt::none(), 100, Vec::new());
+    assert!((e.probability - 0.1).abs() < 1e-12);
+    let binomial = (0.1f64 * 0.9 / 99.0).sqrt();
+    assert!((e.std_error - binomial).abs() < 1e-9, "{} vs {binomial}", e.std_error);
+    assert!((e.effective_sample_size - 100.0).abs() < 1e-9);
+    assert_eq!(e.hits, 10);
+}
+
+#[test]
+fn bad_settings_are_refused() {
+    for s in [
+        ImportanceSettings { stage_runs: 5, ..Default::default() },
+        ImportanceSettings { elite_fraction: 0.0, ..Default::default() },
+        ImportanceSettings { defensive: 0.0, ..Default::default() },
+        ImportanceSettings { smoothing: 1.5, ..Default::default() },
+        ImportanceSettings { max_shift: f64::NAN, ..Default::default() },
+    ] {
+        assert!(s.validate().is_err(), "{s:?}");
+    }
+    assert!(ImportanceSettings::default().validate().is_ok());
+}

@@ -16,7 +16,7 @@ fn robot() -> Arc<Robot> {
 
 fn world_for(name: &str, robot: &Robot) -> World {
     let w = World::load(common::world_path(name)).unwrap();
-    let cfg = robot.planner_config(&w.planner);
+    let cfg = robot.planner_config_for(&w);
     w.with_planner(cfg).unwrap()
 }
 

@@ -76,6 +76,23 @@ impl Default for UncertaintyModel {
     }
 }
 
+/// σ_rate by ground, m/s: `base` off every patch, `patches[i]` on the world's terrain
+/// patch i (the first listed patch that holds a point decides, as for friction).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GroundRates {
+    pub base: f64,
+    #[serde(default)]
+    pub patches: Vec<f64>,
+}
+
+impl GroundRates {
+    /// The largest rate.
+    pub fn largest(&self) -> f64 {
+        self.patches.iter().fold(self.base, |a, &b| a.max(b))
+    }
+}
+
 impl UncertaintyModel {
     /// σ after `t` seconds of blind motion.
     pub fn sigma(&self, t: f64) -> f64 {
@@ -266,8 +283,14 @@ pub struct PlannerConfig {
     /// Obstacles are grown by this before planning (body half-width + tracking allowance),
     /// m. Default 0 (the paper's point mass).
     pub inflation: f64,
-    /// Uncertainty growth model.
+    /// Uncertainty growth model. With `ground_rates` its σ_rate must be at least the
+    /// largest of them: the MILP, which does not know its path in advance, uses it.
     pub uncertainty: UncertaintyModel,
+    /// σ_rate by the ground under the robot (the base ground's and each terrain patch's):
+    /// the plan's collision probability then grows σ by the ground each Move crosses.
+    /// Default none (`uncertainty.sigma_rate` everywhere).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ground_rates: Option<GroundRates>,
     /// MILP solver settings.
     pub solver: SolverSettings,
     /// Two-stage baseline settings.
@@ -293,6 +316,7 @@ impl Default for PlannerConfig {
             goal_sigma: 0.1,
             inflation: 0.0,
             uncertainty: UncertaintyModel::default(),
+            ground_rates: None,
             solver: SolverSettings::default(),
             two_stage: TwoStageSettings::default(),
             pomdp: PomdpSettings::default(),
@@ -334,6 +358,24 @@ impl PlannerConfig {
         let u = self.uncertainty;
         range("uncertainty.sigma_scan", u.sigma_scan, u.sigma_scan >= 0.0, ">= 0 m")?;
         range("uncertainty.sigma_rate", u.sigma_rate, u.sigma_rate >= 0.0, ">= 0 m/s")?;
+        if let Some(g) = &self.ground_rates {
+            for (i, &r) in [g.base].iter().chain(&g.patches).enumerate() {
+                if !(r.is_finite() && r >= 0.0) {
+                    return Err(ConfigError::OutOfRange {
+                        field: if i == 0 { "ground_rates.base" } else { "ground_rates.patches" },
+                        value: r,
+                        expected: ">= 0 m/s",
+                    });
+                }
+            }
+            if g.largest() > u.sigma_rate * (1.0 + 1e-12) {
+                return Err(ConfigError::Inconsistent(format!(
+                    "a ground's σ_rate ({}) exceeds uncertainty.sigma_rate ({}), which the MILP uses on every ground: it must be the largest",
+                    g.largest(),
+                    u.sigma_rate
+                )));
+            }
+        }
         if u.sigma_scan > self.goal_sigma {
             return Err(ConfigError::Inconsistent(format!(
                 "uncertainty.sigma_scan ({}) exceeds goal_sigma ({}): no scan can ever satisfy the goal set",

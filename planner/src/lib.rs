@@ -34,7 +34,7 @@ pub mod verify;
 pub mod warm_start;
 pub mod world;
 
-pub use config::{MilpAlgorithm, PlannerConfig, PomdpSettings, RiskMeasure, RiskSemantics, SolverSettings, UncertaintyModel};
+pub use config::{GroundRates, MilpAlgorithm, PlannerConfig, PomdpSettings, RiskMeasure, RiskSemantics, SolverSettings, UncertaintyModel};
 pub use error::{ConfigError, PlannerError, WorldError, WorldErrorKind};
 pub use geometry::{ConvexPolygon, Vec2};
 pub use milp::MilpPlanner;

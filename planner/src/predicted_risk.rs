@@ -24,6 +24,11 @@
 //! where two polygons' boundaries cross. Polygons farther than [`NEGLIGIBLE_RADIUS`] from
 //! the origin carry under 1e-15 and are dropped.
 //!
+//! With `ground_rates` (σ_rate by ground) s grows within each Move at the rate of the ground
+//! at the Move's midpoint, so s is still linear along every Move and the hull above is
+//! still exact; the plan's start has the uncertainty model's σ for its time since the scan
+//! (its σ_rate is the largest of the grounds', so that is conservative).
+//!
 //! This is what the union bound of `plan_risk` over-counts: the same z is behind every step
 //! of an interval, so the steps' events overlap, and the bound sums them.
 
@@ -63,16 +68,21 @@ pub fn predicted_risk(world: &World, plan: &Plan) -> PredictedRisk {
     let mut hits: Vec<Vec<Vec2>> = Vec::new();
     let mut p = plan.start.position;
     let mut t = plan.start.time_since_scan;
+    let mut sigma = cfg.uncertainty.sigma(t);
     for step in &plan.steps {
         match *step {
             Step::Scan => {
                 per_interval.push(union_probability(&hits));
                 hits.clear();
                 t = 0.0;
+                sigma = cfg.uncertainty.sigma_scan;
             }
             Step::Move { to, .. } => {
                 let t_next = t + cfg.step_time;
-                let (sa, sb) = (cfg.uncertainty.sigma(t), cfg.uncertainty.sigma(t_next));
+                let (sa, sb) = match cfg.ground_rates {
+                    None => (cfg.uncertainty.sigma(t), cfg.uncertainty.sigma(t_next)),
+                    Some(_) => (sigma, sigma + world.sigma_rate_at((p + to).scale(0.5)) * cfg.step_time),
+                };
                 for poly in &obstacles {
                     let hull = hit_set(poly, p, to, sa, sb);
                     if distance_from_origin(&hull) < NEGLIGIBLE_RADIUS {
@@ -81,6 +91,7 @@ pub fn predicted_risk(world: &World, plan: &Plan) -> PredictedRisk {
                 }
                 p = to;
                 t = t_next;
+                sigma = sb;
             }
         }
     }

@@ -178,6 +178,15 @@ impl World {
             return Err(err(WorldErrorKind::Gravity(gravity)));
         }
         let terrain = Terrain::from_spec(&spec.terrain, ground_friction, b.min.into(), b.max.into()).map_err(err)?;
+        if let Some(g) = &spec.planner.ground_rates {
+            if g.patches.len() != terrain.patches.len() {
+                return Err(err(WorldErrorKind::Config(crate::error::ConfigError::Inconsistent(format!(
+                    "planner.ground_rates has {} patch rates for {} terrain patches",
+                    g.patches.len(),
+                    terrain.patches.len()
+                )))));
+            }
+        }
 
         let mut obstacles = Vec::with_capacity(spec.obstacles.len());
         for (i, o) in spec.obstacles.iter().enumerate() {
@@ -235,6 +244,20 @@ impl World {
             planner: spec.planner.clone(),
             spec,
         })
+    }
+
+    /// σ_rate of the ground at `p`, m/s: the planner's `ground_rates` there, or its
+    /// uncertainty model's rate without them.
+    pub fn sigma_rate_at(&self, p: Vec2) -> f64 {
+        match &self.planner.ground_rates {
+            Some(g) => self
+                .terrain
+                .patches
+                .iter()
+                .position(|patch| patch.polygon.contains(p, 0.0))
+                .map_or(g.base, |i| g.patches[i]),
+            None => self.planner.uncertainty.sigma_rate,
+        }
     }
 
     /// The same world with other planner settings (re-validated).

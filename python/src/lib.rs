@@ -180,7 +180,7 @@ fn setup(world: &World, plant: &str, robot: Option<&str>, robot_planner: bool, r
         .transpose()?;
     if let Some(r) = robot.as_ref().filter(|_| full_body || robot_planner) {
         world = world
-            .with_planner(r.planner_config(&world.planner))
+            .with_planner(r.planner_config_for(&world))
             .map_err(world_error)?;
     }
     Ok(Setup {

@@ -193,3 +193,59 @@ fn the_arc_filter_changes_no_probability() {
     }
     assert!(compared >= 150, "only {compared} cases with a probability above 1e-6");
 }
+
+/// σ by ground: the planner's model sampled with σ growing at each Move's midpoint ground
+/// rate (a slow base ground, a fast patch over x > 0), against the computed probability;
+/// with every rate equal to the model's it is the model's probability exactly; and the
+/// patch changes it.
+#[test]
+fn sigma_grown_by_the_ground_matches_sampling_and_reduces_to_the_plain_model() {
+    let wall = vec![[0.6, -0.3], [2.0, -0.3], [2.0, -0.1], [0.6, -0.1]];
+    let mut world = world_with(&[wall], 0.03, 0.2);
+    let text = world.to_toml() + "\n[[terrain.patches]]\nname = 'fast'\nvertices = [[0.0, -5.0], [5.0, -5.0], [5.0, 5.0], [0.0, 5.0]]\nfriction = 0.1\n";
+    world = World::from_toml_str(&text, "t").expect("world with a patch");
+    world.planner.uncertainty.sigma_scan = 0.03;
+    world.planner.uncertainty.sigma_rate = 0.2;
+    let plan = plan_of(
+        Vec2::new(-1.0, 0.0),
+        (1..=8).map(|i| mv(-1.0 + 0.35 * i as f64, 0.0)).collect(),
+    );
+    let plain = predicted_risk(&world, &plan).total;
+    let mut same = world.clone();
+    same.planner.ground_rates = Some(crate::config::GroundRates { base: 0.2, patches: vec![0.2] });
+    assert!((predicted_risk(&same, &plan).total - plain).abs() < 1e-12);
+
+    let (slow, fast) = (0.02, 0.2);
+    let mut by_ground = world.clone();
+    by_ground.planner.ground_rates = Some(crate::config::GroundRates { base: slow, patches: vec![fast] });
+    let computed = predicted_risk(&by_ground, &plan).total;
+    let mut all_slow = world.clone();
+    all_slow.planner.ground_rates = Some(crate::config::GroundRates { base: slow, patches: vec![slow] });
+    let slower = predicted_risk(&all_slow, &plan).total;
+    // The ground matters (either way: a thin wall is hit less often under a larger σ).
+    assert!((computed - slower).abs() > 0.05 && (computed - plain).abs() > 0.05, "{slower}, {computed}, {plain}");
+
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let draws = 40_000;
+    let obstacles = by_ground.inflated_polygons();
+    let rate_at = |p: Vec2| if p.x >= 0.0 { fast } else { slow };
+    let mut hits = 0usize;
+    for _ in 0..draws {
+        let z = Vec2::new(StandardNormal.sample(&mut rng), StandardNormal.sample(&mut rng));
+        let (mut p, mut s) = (plan.start.position, 0.03);
+        let mut hit = false;
+        for step in &plan.steps {
+            if let Step::Move { to, .. } = *step {
+                let s_next = s + rate_at((p + to).scale(0.5)) * by_ground.planner.step_time;
+                hit |= obstacles.iter().any(|o| o.distance_to_segment(p + z.scale(s), to + z.scale(s_next)) <= 0.0);
+                p = to;
+                s = s_next;
+            }
+        }
+        hits += hit as usize;
+    }
+    let sampled = hits as f64 / draws as f64;
+    let se = (computed * (1.0 - computed) / draws as f64).sqrt();
+    assert!(computed > 0.01, "a case worth checking: {computed}");
+    assert!((computed - sampled).abs() <= 4.5 * se, "computed {computed}, sampled {sampled} (se {se})");
+}

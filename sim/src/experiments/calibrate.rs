@@ -321,6 +321,7 @@ fn drive_leg(robot: &Arc<Robot>, seed: u64, spec: &CalibrationSpec) -> Result<Le
     Ok(Leg { samples: out, windows })
 }
 
+pub mod grounds;
 pub mod slip;
 
 /// One leg's samples: (time since scan, along error, cross error).
@@ -497,6 +498,44 @@ pub fn write_odometry_model(path: &Path, model: &slip::SlipModel) -> Result<(), 
         t["curvature_slip"] = written(model.curvature_slip);
         t["crab"] = written(model.crab);
     })
+}
+
+/// Writes a `[ground_drift]` table into the robot parameter file (replacing one that is
+/// there), keeping the rest of the file as it is; values to five decimals.
+pub fn write_ground_drift(path: &Path, table: &crate::robot::ground_drift::GroundDrift) -> Result<(), RobotError> {
+    let err = |kind| RobotError {
+        path: path.display().to_string(),
+        kind,
+    };
+    let round = |v: f64| (v * 1e5).round() / 1e5;
+    let mut rounded = table.clone();
+    for g in &mut rounded.grounds {
+        *g = crate::robot::ground_drift::GroundCalibration {
+            speed_factor: round(g.speed_factor),
+            load_slip: round(g.load_slip),
+            curvature_slip: round(g.curvature_slip),
+            crab: round(g.crab),
+            sigma_rate: round(g.sigma_rate),
+        };
+    }
+    #[derive(Serialize)]
+    struct Wrapper<'a> {
+        ground_drift: &'a crate::robot::ground_drift::GroundDrift,
+    }
+    let text = toml::to_string(&Wrapper { ground_drift: &rounded }).map_err(|e| err(RobotErrorKind::Toml(e.to_string())))?;
+    let old = std::fs::read_to_string(path).map_err(|e| err(RobotErrorKind::Io(e.to_string())))?;
+    let mut doc: toml_edit::DocumentMut = old
+        .parse()
+        .map_err(|e: toml_edit::TomlError| err(RobotErrorKind::Toml(e.to_string())))?;
+    doc.remove("ground_drift");
+    // The table goes at the end, in one piece (an edit in place would scatter its
+    // `[[ground_drift.grounds]]` entries between the other tables).
+    let kept = doc.to_string();
+    let out = format!(
+        "{}\n# Drift by ground, written by `sim calibrate --grounds --write` (robots/README.md).\n{text}",
+        kept.trim_end()
+    );
+    std::fs::write(path, out).map_err(|e| err(RobotErrorKind::Io(e.to_string())))
 }
 
 /// The calibration as a text table.

@@ -86,7 +86,7 @@ pub fn run_convergence(
             let steps = probe_steps(&r)?;
             let roll = probe_roll(&r, &spec.legs)?;
             let episodes = spec.world.as_ref().map(|w| {
-                let cfg = r.planner_config(&w.planner);
+                let cfg = r.planner_config_for(w);
                 let w = w.with_planner(cfg).expect("robot settings validated");
                 let rc = r.clone();
                 let make = move || -> Box<dyn Plant> { Box::new(FullBodyPlant::new(rc.clone())) };

@@ -90,7 +90,7 @@ pub struct SweepCell {
 pub fn sweep_cells(worlds: &[World], robot: &Robot, spec: &SweepSpec) -> Result<Vec<SweepCell>, WorldError> {
     let mut cells = Vec::new();
     for world in worlds {
-        let robot_base = robot.planner_config(&world.planner);
+        let robot_base = robot.planner_config_for(world);
         for &semantics in &spec.semantics {
             for measure in spec.measures_of(semantics) {
                 for &risk in &spec.risks {

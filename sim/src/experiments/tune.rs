@@ -86,7 +86,7 @@ pub fn sorted_candidates(spec: &TuneSpec) -> Vec<f64> {
 /// The world a tune evaluates at `risk`: planned with the robot's settings, Δc and the
 /// spec's semantics.
 pub fn tune_cell(world: &World, robot: &Robot, spec: &TuneSpec, risk: f64) -> Result<World, WorldError> {
-    let mut cfg = robot.planner_config(&world.planner);
+    let mut cfg = robot.planner_config_for(world);
     cfg.risk = risk;
     cfg.risk_semantics = spec.semantics;
     world.with_planner(cfg)

@@ -1,6 +1,7 @@
 //! A robot: its URDF model and its parameter file, loaded and validated together.
 
 pub mod error;
+pub mod ground_drift;
 pub mod model;
 pub mod params;
 mod urdf;
@@ -206,7 +207,62 @@ impl Robot {
         cfg.inflation = base.inflation + self.body_radius() + self.params.controller.tracking_margin;
         cfg.uncertainty.sigma_scan = self.params.planner.sigma_scan;
         cfg.uncertainty.sigma_rate = self.params.planner.sigma_rate;
+        // A world file's σ by ground belongs to its own σ model, which the robot's replaces
+        // (the robot's own by ground comes from its `[ground_drift]`: `planner_config_for`).
+        cfg.ground_rates = None;
         cfg
+    }
+
+    /// [`Robot::planner_config`] on `world`'s ground: with a `[ground_drift]` table, σ
+    /// grows at each ground's calibrated rate (`GroundRates`: the base ground's and each
+    /// terrain patch's, at the world's gravity), and the MILP's σ_rate is the largest of
+    /// them.
+    pub fn planner_config_for(&self, world: &bliss_planner::World) -> PlannerConfig {
+        let mut cfg = self.planner_config(&world.planner);
+        if let Some(rates) = self.ground_rates(world) {
+            cfg.uncertainty.sigma_rate = rates.largest();
+            // One rate everywhere: the plain model says the same.
+            if rates.patches.iter().any(|&r| r != rates.base) {
+                cfg.ground_rates = Some(rates);
+            }
+        }
+        cfg
+    }
+
+    /// σ_rate on `world`'s base ground and on each of its terrain patches (None without a
+    /// `[ground_drift]` table).
+    pub fn ground_rates(&self, world: &bliss_planner::World) -> Option<bliss_planner::GroundRates> {
+        let table = self.params.ground_drift.as_ref()?;
+        let g = world.gravity;
+        Some(bliss_planner::GroundRates {
+            base: table.at(world.ground_friction, 1.0, g).sigma_rate,
+            patches: world
+                .terrain
+                .patches
+                .iter()
+                .map(|p| table.at(p.friction, p.traction, g).sigma_rate)
+                .collect(),
+        })
+    }
+
+    /// The odometry's parameters on `world`'s base ground (index 0) and on each terrain
+    /// patch (index i + 1): the ground's slip model from `[ground_drift]`, or the robot's
+    /// own everywhere without one.
+    pub fn odometry_by_ground(&self, world: &bliss_planner::World) -> Vec<params::OdometryParams> {
+        let own = &self.params.odometry;
+        let Some(table) = &self.params.ground_drift else {
+            return vec![own.clone(); world.terrain.patches.len() + 1];
+        };
+        let g = world.gravity;
+        std::iter::once(table.at(world.ground_friction, 1.0, g).odometry(own))
+            .chain(
+                world
+                    .terrain
+                    .patches
+                    .iter()
+                    .map(|p| table.at(p.friction, p.traction, g).odometry(own)),
+            )
+            .collect()
     }
 }
 

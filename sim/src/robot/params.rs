@@ -29,6 +29,10 @@ pub struct RobotParams {
     pub controller: ControllerParams,
     pub planner: PlannerModel,
     pub physics: PhysicsParams,
+    /// The odometry's slip model and the planner's σ_rate by ground (`sim calibrate
+    /// --grounds`). Default none: `odometry` and `planner` on every ground.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ground_drift: Option<crate::robot::ground_drift::GroundDrift>,
 }
 
 impl Default for RobotParams {
@@ -45,6 +49,7 @@ impl Default for RobotParams {
             controller: ControllerParams::default(),
             planner: PlannerModel::default(),
             physics: PhysicsParams::default(),
+            ground_drift: None,
         }
     }
 }
@@ -218,9 +223,13 @@ impl OdometryParams {
         (v + self.load_slip) / self.factor_at(kappa)
     }
 
-    /// speed_factor − curvature_slip·|κ|, kept at least a tenth of the straight factor.
+    /// speed_factor − curvature_slip·|κ|, kept at least a tenth of the straight factor and
+    /// at most 1 (or the straight factor, if above it): a negative curvature slip (a fit on
+    /// slippery ground where turns slip less) must not let a tight turn read more ground
+    /// than the threads move.
     fn factor_at(&self, kappa: f64) -> f64 {
-        (self.speed_factor - self.curvature_slip * kappa.abs()).max(0.1 * self.speed_factor)
+        (self.speed_factor - self.curvature_slip * kappa.abs())
+            .clamp(0.1 * self.speed_factor, self.speed_factor.max(1.0))
     }
 }
 
@@ -380,6 +389,9 @@ impl RobotParams {
                     reason,
                 })
             }
+        }
+        if let Some(g) = &self.ground_drift {
+            g.validate()?;
         }
         let pos = "must be > 0";
         let nonneg = "must be >= 0";

@@ -262,3 +262,57 @@ fn the_robot_readme_states_the_spreads_the_code_draws() {
         assert!(readme.contains(&row), "robots/README.md should have `{row}`");
     }
 }
+
+/// A robot with a `[ground_drift]` table plans the snowfield with σ by ground (each
+/// patch's interpolated rate, the MILP at the largest) and drives each patch with its slip
+/// model; on ground of its own calibration it plans and drives as without the table.
+#[test]
+fn a_ground_table_reaches_the_planner_and_the_odometry() {
+    use crate::robot::ground_drift::{GroundCalibration, GroundDrift};
+    let robot = Robot::load(robots_dir().join("eels.toml")).unwrap();
+    let own = &robot.params.odometry;
+    let entry = |speed_factor: f64, sigma_rate: f64| GroundCalibration {
+        speed_factor,
+        load_slip: own.load_slip,
+        curvature_slip: own.curvature_slip,
+        crab: own.crab,
+        sigma_rate,
+    };
+    // Friction 0.1 / 0.5 × traction 0.8 / 1.0 at Earth's gravity; the (0.1, 1.0) entry is
+    // the robot's own.
+    let mut params = robot.params.clone();
+    params.ground_drift = Some(GroundDrift {
+        frictions: vec![0.1, 0.5],
+        tractions: vec![0.8, 1.0],
+        gravities: vec![9.81],
+        grounds: vec![
+            entry(0.7, 0.012),
+            entry(own.speed_factor, robot.params.planner.sigma_rate),
+            entry(0.75, 0.010),
+            entry(0.85, 0.004),
+        ],
+    });
+    let with_table = robot.with_params(params).unwrap();
+    let world = |name: &str| {
+        let (_, text) = crate::worlds::bundled_world_text(name).unwrap();
+        bliss_planner::World::from_toml_str(text, name).unwrap()
+    };
+    let snowfield = world("snowfield");
+    let cfg = with_table.planner_config_for(&snowfield);
+    let rates = cfg.ground_rates.clone().expect("patches of other rates");
+    // Base: ice (0.1, traction 1) = the robot's own; soft snow (0.15, 0.8): an eighth of the
+    // way from (0.1, 0.8) to (0.5, 0.8); regolith (0.5, 1.2): clamped to (0.5, 1.0).
+    assert_eq!(rates.base, robot.params.planner.sigma_rate);
+    assert!((rates.patches[0] - (0.012 + 0.125 * (0.010 - 0.012))).abs() < 1e-12, "{rates:?}");
+    assert!((rates.patches[1] - 0.004).abs() < 1e-12, "{rates:?}");
+    assert_eq!(cfg.uncertainty.sigma_rate, rates.largest());
+    snowfield.with_planner(cfg).unwrap();
+    let odometry = with_table.odometry_by_ground(&snowfield);
+    assert_eq!(odometry.len(), 3);
+    assert_eq!(odometry[0], *own);
+    assert!((odometry[1].speed_factor - (0.7 + 0.125 * 0.05)).abs() < 1e-12);
+    // The robot's own ground: the same planner settings as without the table.
+    let standard = world("standard");
+    assert_eq!(with_table.planner_config_for(&standard), robot.planner_config_for(&standard));
+    assert_eq!(with_table.odometry_by_ground(&standard), vec![own.clone()]);
+}

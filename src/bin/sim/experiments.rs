@@ -223,6 +223,9 @@ pub fn calibrate_command(a: CalibrateArgs) -> Result<()> {
     }
     set_jobs(a.jobs)?;
     let robot = Arc::new(Robot::load_or_bundled(a.robot.as_deref())?);
+    if a.grounds {
+        return calibrate_grounds_command(&a, &robot);
+    }
     // The ground is validated like a world file's.
     bliss_sim::experiments::calibrate::open_ground(a.gravity, a.ground_friction)
         .map_err(|e| anyhow::anyhow!("--gravity {} / --ground-friction {}: {e}", a.gravity, a.ground_friction))?;
@@ -513,6 +516,75 @@ pub fn print_tune(results: &[TuneResult], json: Option<&Path>) -> Result<()> {
     }
     if let Some(p) = json {
         crate::output::write_output(p, &serde_json::to_string_pretty(results)?)?;
+    }
+    Ok(())
+}
+
+/// `sim calibrate --grounds`.
+fn calibrate_grounds_command(a: &CalibrateArgs, robot: &Arc<Robot>) -> Result<()> {
+    use bliss_sim::experiments::calibrate::grounds::{calibrate_grounds, GroundGrid};
+    let grid = GroundGrid {
+        frictions: a.frictions.clone(),
+        tractions: a.tractions.clone(),
+        gravities: a.gravities.clone(),
+    };
+    let spec = CalibrationSpec {
+        legs: a.legs,
+        leg_time: a.leg_time,
+        turn_sigma: a.turn_sigma,
+        seed: a.seed,
+        ..Default::default()
+    };
+    // The axes are checked as the robot file's would be, before any leg is driven.
+    bliss_sim::robot::ground_drift::GroundDrift {
+        frictions: grid.frictions.clone(),
+        tractions: grid.tractions.clone(),
+        gravities: grid.gravities.clone(),
+        grounds: Vec::new(),
+    }
+    .validate()
+    .or_else(|e| match e {
+        bliss_sim::robot::error::RobotErrorKind::Param { field: "ground_drift.grounds", .. } => Ok(()),
+        other => Err(other),
+    })?;
+    let n = grid.frictions.len() * grid.tractions.len() * grid.gravities.len();
+    eprintln!(
+        "calibrating {} on {n} grounds: {} blind legs of {} s each (the robot's own ground keeps its values)",
+        robot.name, spec.legs, spec.leg_time
+    );
+    let fit = a.fit;
+    let rate = move |c: &bliss_sim::experiments::calibrate::Calibration| match fit {
+        CalibrationFit::Envelope => c.envelope_sigma_rate,
+        CalibrationFit::Tail => c.tail_sigma_rate,
+        CalibrationFit::Rms => c.sigma_rate,
+    };
+    let header = format!(
+        "{:>8} {:>8} {:>7} {:>12} {:>10} {:>14} {:>9} {:>12}  {}\n",
+        "friction", "traction", "g", "speed factor", "load slip", "curvature slip", "crab", "σ_rate m/s", "source"
+    );
+    report!("{header}");
+    let (table, results) = calibrate_grounds(robot, &spec, &grid, &rate, &mut |r| {
+        let e = &r.entry;
+        let source = if r.own {
+            "the robot file's own".to_string()
+        } else {
+            let unbiased = r.calibration.as_ref().and_then(|c| c.slip.as_ref()).is_some_and(|s| s.unbiased);
+            format!("fitted{}", if unbiased { "" } else { " (legs still biased)" })
+        };
+        report!(
+            "{:>8} {:>8} {:>7} {:>12.5} {:>10.5} {:>14.5} {:>9.5} {:>12.5}  {}\n",
+            r.friction, r.traction, r.gravity, e.speed_factor, e.load_slip, e.curvature_slip, e.crab, e.sigma_rate, source
+        );
+    })?;
+    if let Some(p) = &a.json {
+        crate::output::write_output(p, &serde_json::to_string_pretty(&results)?)?;
+    }
+    if a.write {
+        let Some(file) = a.robot.as_deref() else {
+            unreachable!("--write without --robot was refused above");
+        };
+        bliss_sim::experiments::calibrate::write_ground_drift(file, &table)?;
+        reportln!("wrote the table into [ground_drift] of {}", file.display());
     }
     Ok(())
 }

@@ -95,7 +95,7 @@ pub fn stability_command(a: StabilityArgs) -> Result<()> {
         .iter()
         .map(|p| {
             let w = crate::load_world(p)?;
-            let mut cfg = robot.planner_config(&w.planner);
+            let mut cfg = robot.planner_config_for(&w);
             cfg.solver.time_limit = a.time_limit;
             w.with_planner(cfg)
                 .with_context(|| format!("{} with robot {}", p.display(), robot.name))

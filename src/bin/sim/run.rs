@@ -148,7 +148,7 @@ pub fn run_command(a: RunArgs, mode: Mode) -> Result<()> {
     let mut worlds: Vec<World> = a.worlds.iter().map(|p| load_world(p, &a)).collect::<Result<_>>()?;
     if let Some(robot) = &planning_robot {
         for w in &mut worlds {
-            let cfg = robot.planner_config(&w.planner);
+            let cfg = robot.planner_config_for(w);
             *w = w
                 .with_planner(cfg)
                 .with_context(|| format!("world '{}' with robot '{}'", w.name, robot.name))?;

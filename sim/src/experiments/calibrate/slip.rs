@@ -289,6 +289,13 @@ pub fn calibrate_odometry(
 fn with_model(robot: &Robot, model: SlipModel) -> Result<Arc<Robot>, ConvergenceError> {
     let mut params = robot.params.clone();
     model.apply(&mut params.odometry);
+    // On a ground where the drive cannot reach the cruise speed (the fitted factor puts
+    // the top speed below it: low gravity, soft ground), the legs drive at 90 % of the top
+    // speed the fitted model believes instead.
+    let top = params.odometry.ground_speed(crate::plants::full_body::drive::max_thread_speed(&params.drive), 0.0);
+    if params.controller.cruise_speed >= top && top > 0.0 {
+        params.controller.cruise_speed = 0.9 * top;
+    }
     Ok(Arc::new(robot.with_params(params)?))
 }
 

@@ -41,6 +41,10 @@ pub struct BodySnapshot<'a> {
 /// The episode state of a full-body plant (everything `reset` rebuilds).
 struct Episode {
     world: World,
+    /// The odometry's parameters on each ground of the map (`Robot::odometry_by_ground`),
+    /// and the ground it believes it is on.
+    odometry_by_ground: Vec<crate::robot::params::OdometryParams>,
+    ground: usize,
     scene: Scene,
     odometry: Odometry,
     controller: TrackingController,
@@ -344,7 +348,13 @@ impl FullBodyPlant {
         let ep = self.episode.as_mut().expect("reset first");
         let dt = robot.params.physics.dt;
         let drive_params = &robot.params.drive;
-        let odometry_params = &robot.params.odometry;
+        // The slip model of the ground the map has at the estimate.
+        let ground = plant::ground_index(&ep.world, ep.odometry.position);
+        if ground != ep.ground {
+            ep.ground = ground;
+            ep.odometry.set_params(ep.odometry_by_ground[ground].clone());
+        }
+        let odometry_params = &ep.odometry_by_ground[ground];
         let curvature = ep.command.curvature;
         let u = odometry_params
             .thread_speed_for(ep.command.speed, curvature)

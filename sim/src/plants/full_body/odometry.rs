@@ -38,6 +38,11 @@ impl Odometry {
         }
     }
 
+    /// Replaces the slip model and noise levels (the ground under the estimate changed).
+    pub fn set_params(&mut self, params: OdometryParams) {
+        self.params = params;
+    }
+
     /// Replaces the pose (a scan fix).
     pub fn reset(&mut self, position: Vec2, heading: f64) {
         self.position = position;

@@ -47,7 +47,12 @@ impl Plant for FullBodyPlant {
                 heading.to_degrees()
             )));
         }
-        let odometry = Odometry::new(robot.params.odometry.clone(), world.start, heading, noise.gyro_bias);
+        let odometry = Odometry::new(
+            robot.odometry_by_ground(world)[ground_index(world, world.start)].clone(),
+            world.start,
+            heading,
+            noise.gyro_bias,
+        );
         let limits = robot
             .model
             .junctions
@@ -68,6 +73,8 @@ impl Plant for FullBodyPlant {
         self.stats = PhysicsStats::default();
         self.tally = DriveTally::default();
         self.episode = Some(Episode {
+            odometry_by_ground: robot.odometry_by_ground(world),
+            ground: ground_index(world, world.start),
             world: world.clone(),
             scene,
             odometry,
@@ -239,4 +246,15 @@ impl Plant for FullBodyPlant {
         self.noise_tilt = tilt.clone();
         true
     }
+}
+
+/// Which ground the map has at `p`: 0 for the base ground, i + 1 for terrain patch i (the
+/// first listed that holds it, as for friction).
+pub(super) fn ground_index(world: &World, p: Vec2) -> usize {
+    world
+        .terrain
+        .patches
+        .iter()
+        .position(|patch| patch.polygon.contains(p, 0.0))
+        .map_or(0, |i| i + 1)
 }

@@ -93,8 +93,24 @@ pub struct CalibrateArgs {
     /// --gravity and --ground-friction.
     #[arg(long, conflicts_with_all = ["gravity", "ground_friction"])]
     pub world: Option<std::path::PathBuf>,
-    /// Write the fitted σ_scan and σ_rate into the robot file's [planner] table (needs
-    /// --robot FILE: the bundled robot cannot be written).
+    /// Calibrate on a grid of grounds instead (--frictions × --tractions × --gravities):
+    /// per ground the slip model and σ_rate, the robot's [ground_drift] table, with which
+    /// the odometry inverts the slip of the ground it is on and the planner grows σ by the
+    /// ground a plan crosses. The robot's own calibration ground keeps its own values.
+    #[arg(long, conflicts_with_all = ["world", "gravity", "ground_friction", "ablation", "no_slip_fit"])]
+    pub grounds: bool,
+    /// With --grounds: the grid's Coulomb frictions.
+    #[arg(long, value_delimiter = ',', default_values_t = [0.1, 0.5])]
+    pub frictions: Vec<f64>,
+    /// With --grounds: the grid's screw-traction factors.
+    #[arg(long, value_delimiter = ',', default_values_t = [0.8, 1.0, 1.2])]
+    pub tractions: Vec<f64>,
+    /// With --grounds: the grid's gravities, m/s².
+    #[arg(long, value_delimiter = ',', default_values_t = [0.113, 9.81])]
+    pub gravities: Vec<f64>,
+    /// Write the fitted σ_scan and σ_rate into the robot file's [planner] table (with
+    /// --grounds: the [ground_drift] table; needs --robot FILE: the bundled robot cannot be
+    /// written).
     #[arg(long)]
     pub write: bool,
     /// Which fit --write stores: envelope (fitted to the larger of the RMS and the tail σ

@@ -126,7 +126,7 @@ fn ground_contacts_take_the_friction_of_their_patch() {
 #[test]
 fn a_low_traction_patch_slows_the_snake_and_its_odometry_does_not_know() {
     let drive = |world: &World| {
-        let mut plant = FullBodyPlant::new(eels());
+        let mut plant = FullBodyPlant::new(without_ground_table());
         plant.reset(world, 3).unwrap();
         let (x0, e0) = (plant.truth().x, plant.estimate().x);
         drive_straight(&mut plant, 2, 2.0);
@@ -140,6 +140,40 @@ fn a_low_traction_patch_slows_the_snake_and_its_odometry_does_not_know() {
         (snow_estimate - ice_estimate).abs() < 0.2 * ice_estimate,
         "the odometry sees {snow_estimate} vs {ice_estimate} m"
     );
+}
+
+/// The robot file's robot without its `[ground_drift]` table: one slip model everywhere.
+fn without_ground_table() -> Arc<Robot> {
+    let robot = eels();
+    let mut params = robot.params.clone();
+    params.ground_drift = None;
+    Arc::new(robot.with_params(params).unwrap())
+}
+
+/// With the robot file's `[ground_drift]` table the odometry inverts the slip of the
+/// ground the map has under its estimate: on soft snow (traction 0.8, where the threads
+/// carry about a fifth less of their speed into the ground) a 15 s blind leg's along-track
+/// error is a fraction of what the one Earth-ice slip model leaves: measured over 4 seeds,
+/// 0.119 m with the table, 0.753 m without (3.75 m commanded).
+#[test]
+fn the_ground_table_lets_the_odometry_know_the_snow() {
+    let world = world_on_patch("traction = 0.8\nfriction = 0.1");
+    let error = |robot: Arc<Robot>| {
+        (1..=4u64)
+            .map(|seed| {
+                let mut plant = FullBodyPlant::new(robot.clone());
+                plant.reset(&world, seed).unwrap();
+                drive_straight(&mut plant, 3, 5.0);
+                (plant.estimate() - plant.truth()).x.abs()
+            })
+            .sum::<f64>()
+            / 4.0
+    };
+    assert!(eels().params.ground_drift.is_some(), "the shipped robot has a ground table");
+    let (with, without) = (error(eels()), error(without_ground_table()));
+    eprintln!("soft snow, 15 s blind: along-track error {with:.3} m with the table, {without:.3} m without");
+    assert!(without > 0.2, "the Earth-ice model over-reads on snow: {without} m");
+    assert!(with < 0.3 * without, "along-track error with the table {with} m, without {without} m");
 }
 
 /// Uphill (the ground rising 0.15 m per metre along the way, 8.5°) the screws fight the
@@ -384,7 +418,8 @@ fn pushing_a_wall_is_capped_by_the_grip_and_the_odometry_over_reads() {
             speed * seconds,
         )
     };
-    let robot = eels();
+    // The Earth-ice slip model everywhere: the over-read below is that model's.
+    let robot = without_ground_table();
     let (force, grip, moved, believed, commanded) = push(robot.clone());
     assert!(moved.abs() < 0.01, "stalled at the wall: moved {moved} m");
     // Up to twice the grip: stalled at this gravity the screws' reaction torques roll the

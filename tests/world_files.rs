@@ -191,8 +191,11 @@ fn the_snowfield_robot_differs_from_the_shipped_one_only_in_its_drift_model() {
     b.odometry.load_slip = a.odometry.load_slip;
     b.odometry.curvature_slip = a.odometry.curvature_slip;
     b.odometry.crab = a.odometry.crab;
+    // It has one drift model for every ground; eels.toml has a table by ground.
+    assert!(b.ground_drift.is_none() && a.ground_drift.is_some());
+    b.ground_drift = a.ground_drift.clone();
     assert_eq!(
         a, b,
-        "eels-snowfield.toml must differ from eels.toml only in [planner], the slip model of [odometry] and name"
+        "eels-snowfield.toml must differ from eels.toml only in [planner], the slip model of [odometry], [ground_drift] and name"
     );
 }

@@ -14,6 +14,7 @@ pub const BUNDLED_WORLDS: &[(&str, &str)] = &[
     ("enceladus", include_str!("../../worlds/enceladus.toml")),
     ("entrapped", include_str!("../../worlds/entrapped.toml")),
     ("gap", include_str!("../../worlds/gap.toml")),
+    ("lunar", include_str!("../../worlds/lunar.toml")),
     ("narrow", include_str!("../../worlds/narrow.toml")),
     ("random-01", include_str!("../../worlds/random-01.toml")),
     ("random-02", include_str!("../../worlds/random-02.toml")),

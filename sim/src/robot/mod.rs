@@ -215,10 +215,25 @@ impl Robot {
 
     /// [`Robot::planner_config`] on `world`'s ground: with a `[ground_drift]` table, σ
     /// grows at each ground's calibrated rate (`GroundRates`: the base ground's and each
-    /// terrain patch's, at the world's gravity), and the MILP's σ_rate is the largest of
-    /// them.
+    /// terrain patch's, at the world's gravity), the MILP's σ_rate is the largest of them,
+    /// and the speed is capped at 90 % of the slowest ground's top speed.
     pub fn planner_config_for(&self, world: &bliss_planner::World) -> PlannerConfig {
         let mut cfg = self.planner_config(&world.planner);
+        // On a ground where the drive cannot reach the cruise speed as the odometry sees it
+        // (the table's slip there), plans go at 90 % of the slowest ground's top speed,
+        // one step still covering the same distance.
+        let d = &self.params.drive;
+        let thread = d.max_screw_rate * d.lead / std::f64::consts::TAU * d.efficiency;
+        let top = self
+            .odometry_by_ground(world)
+            .iter()
+            .map(|o| o.ground_speed(thread, 0.0))
+            .fold(f64::INFINITY, f64::min);
+        if 0.9 * top < cfg.max_speed && top > 0.0 {
+            let v = 0.9 * top;
+            cfg.step_time *= cfg.max_speed / v;
+            cfg.max_speed = v;
+        }
         if let Some(rates) = self.ground_rates(world) {
             cfg.uncertainty.sigma_rate = rates.largest();
             // One rate everywhere: the plain model says the same.

@@ -64,7 +64,13 @@ fn line_fit_recovers_a_line_and_keeps_the_intercept_non_negative() {
 #[test]
 fn on_earth_the_random_inputs_carry_the_drift_and_at_low_gravity_the_physics() {
     use crate::plants::full_body::noise::NoiseSource;
-    let robot = crate::plants::full_body::tests::eels();
+    // The Earth-ice slip model everywhere (without the robot file's `[ground_drift]`).
+    let robot = {
+        let r = crate::plants::full_body::tests::eels();
+        let mut params = r.params.clone();
+        params.ground_drift = None;
+        std::sync::Arc::new(r.with_params(params).unwrap())
+    };
     let (all, quiet) = (NoiseMask::ALL_ON, NoiseMask::without(&NoiseSource::FULL_BODY));
     let along_at_end = |noise: NoiseMask, gravity: f64| {
         let spec = CalibrationSpec {

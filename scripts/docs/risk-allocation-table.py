@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """The risk-allocation table of docs/risk-allocation.md from two `sim sweep` outputs.
 
-Usage: risk-allocation-table.py PROBABILITY/sweep.json UNION_BOUND/sweep.json
+Usage: risk-allocation-table.py SWEEP/sweep.json            (one sweep with both measures)
+       risk-allocation-table.py PROBABILITY/sweep.json UNION_BOUND/sweep.json
 
 Per world and Δc: the probability-held cell's episodes, observed collision rate with its
 95 % Wilson interval, the predicted rate, observed / predicted (with the interval's ends
@@ -11,8 +12,12 @@ import json
 import sys
 
 
-def cells(path):
-    return {(r["world"], r["risk"]): r for r in json.load(open(path))}
+def cells(path, measure=None):
+    return {
+        (r["world"], r["risk"]): r
+        for r in json.load(open(path))
+        if measure is None or r.get("risk_measure") == measure
+    }
 
 
 def pct(x):
@@ -20,7 +25,10 @@ def pct(x):
 
 
 def main():
-    prob, bound = cells(sys.argv[1]), cells(sys.argv[2])
+    if len(sys.argv) == 2:
+        prob, bound = cells(sys.argv[1], "probability"), cells(sys.argv[1], "union-bound")
+    else:
+        prob, bound = cells(sys.argv[1]), cells(sys.argv[2])
     print("| world | Δc | episodes | observed % [95 % CI] | predicted % | obs / pred [95 % CI] | obs / Δc | ET probability [s] | ET union bound [s] (episodes) | ET saved [s] |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for (world, risk), r in prob.items():

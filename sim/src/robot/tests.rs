@@ -316,3 +316,35 @@ fn a_ground_table_reaches_the_planner_and_the_odometry() {
     assert_eq!(with_table.planner_config_for(&standard), robot.planner_config_for(&standard));
     assert_eq!(with_table.odometry_by_ground(&standard), vec![own.clone()]);
 }
+
+/// Where the table's slip leaves the drive short of the cruise speed, plans go at 90 % of
+/// the top speed the odometry believes there, a step still covering the same distance.
+#[test]
+fn a_ground_too_slippery_for_the_cruise_speed_slows_the_plans() {
+    use crate::robot::ground_drift::{GroundCalibration, GroundDrift};
+    let robot = Robot::load(robots_dir().join("eels.toml")).unwrap();
+    let mut params = robot.params.clone();
+    params.ground_drift = Some(GroundDrift {
+        frictions: vec![0.1],
+        tractions: vec![1.0],
+        gravities: vec![9.81],
+        grounds: vec![GroundCalibration {
+            speed_factor: 0.5,
+            load_slip: 0.0,
+            curvature_slip: 0.0,
+            crab: 0.0,
+            sigma_rate: 0.006,
+        }],
+    });
+    let slippery = robot.with_params(params).unwrap();
+    let (_, text) = crate::worlds::bundled_world_text("standard").unwrap();
+    let world = bliss_planner::World::from_toml_str(text, "standard").unwrap();
+    let (fast, slow) = (robot.planner_config_for(&world), slippery.planner_config_for(&world));
+    let d = &robot.params.drive;
+    let top = 0.5 * d.max_screw_rate * d.lead / std::f64::consts::TAU * d.efficiency;
+    assert!((slow.max_speed - 0.9 * top).abs() < 1e-12, "{} vs {}", slow.max_speed, 0.9 * top);
+    assert!(slow.max_speed < fast.max_speed);
+    assert!((slow.max_speed * slow.step_time - fast.max_speed * fast.step_time).abs() < 1e-12);
+    assert_eq!(slow.uncertainty.sigma_rate, 0.006);
+    assert!(slow.ground_rates.is_none(), "one ground, one rate: the plain model");
+}

@@ -3,7 +3,9 @@
 //! by `sim calibrate --grounds` and stored in the robot file as `[ground_drift]`.
 //!
 //! A ground between the grid's points gets the multilinear interpolation of its corners
-//! (in friction, traction and ln gravity); one outside the grid's box gets the box's
+//! (in friction, traction and 1/gravity: the drive's
+//! slip grows with the ratio of the forces it must make, inertial ones included, to its
+//! grip, which scales with g); one outside the grid's box gets the box's
 //! nearest point (no extrapolation). A world's ground reaches the robot this way: the
 //! odometry inverts the slip model of the ground it believes it is on (the map's patch at
 //! its estimate), and the planner's σ grows by the rate of each patch a plan crosses
@@ -123,7 +125,7 @@ impl GroundDrift {
         let (nt, ng) = (self.tractions.len(), self.gravities.len());
         let (f0, wf) = bracket(&self.frictions, friction, |x| x);
         let (t0, wt) = bracket(&self.tractions, traction, |x| x);
-        let (g0, wg) = bracket(&self.gravities, gravity, f64::ln);
+        let (g0, wg) = bracket(&self.gravities, gravity, |g| 1.0 / g);
         let at = |i: usize, j: usize, k: usize| &self.grounds[(i * nt + j) * ng + k];
         let step = |i: usize, n: usize| (i + 1).min(n - 1);
         let (f1, t1, g1) = (step(f0, self.frictions.len()), step(t0, nt), step(g0, ng));
@@ -162,10 +164,10 @@ mod tests {
         }
     }
 
-    /// A grid whose values are affine in friction, traction and ln gravity: the
+    /// A grid whose values are affine in friction, traction and 1/gravity: the
     /// interpolation reproduces them exactly inside the box and clamps outside it.
     fn affine() -> (GroundDrift, impl Fn(f64, f64, f64) -> f64) {
-        let value = |f: f64, t: f64, g: f64| 0.8 + 0.1 * f + 0.05 * t - 0.01 * g.ln();
+        let value = |f: f64, t: f64, g: f64| 0.8 + 0.1 * f + 0.05 * t - 0.01 / g;
         let (fr, tr, gr) = (vec![0.1, 0.5], vec![0.8, 1.0, 1.2], vec![0.113, 9.81]);
         let grounds = GroundDrift::grid(&fr, &tr, &gr)
             .into_iter()

@@ -130,6 +130,8 @@ pub struct Calibration {
     /// what `sim calibrate --write` stores by default.
     pub envelope_sigma_scan: f64,
     pub envelope_sigma_rate: f64,
+    /// The RMS error along and across the path, fitted per axis.
+    pub path_frame: PathFrameFit,
     /// Legs whose physics went unstable: left out of the bins and the fit, and reported.
     pub unstable: Vec<UnstableLeg>,
     /// The odometry's slip model fitted before these legs were driven (`sim calibrate`),
@@ -214,6 +216,57 @@ pub fn fit_line(points: &[(f64, f64)]) -> (f64, f64) {
         let stt: f64 = points.iter().map(|p| p.0 * p.0).sum();
         let sts: f64 = points.iter().map(|p| p.0 * p.1).sum();
         (0.0, if stt > 0.0 { sts / stt } else { 0.0 })
+    }
+}
+
+/// A power law σ(t) = a·t^p fitted by least squares of ln σ on ln t over the points with
+/// t > 0 and σ > 0: (a, p); (NaN, NaN) with fewer than two such points.
+pub fn fit_power(points: &[(f64, f64)]) -> (f64, f64) {
+    let logs: Vec<(f64, f64)> = points
+        .iter()
+        .filter(|p| p.0 > 0.0 && p.1 > 0.0)
+        .map(|p| (p.0.ln(), p.1.ln()))
+        .collect();
+    if logs.len() < 2 {
+        return (f64::NAN, f64::NAN);
+    }
+    let n = logs.len() as f64;
+    let (mx, my) = logs.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0 / n, a.1 + p.1 / n));
+    let var: f64 = logs.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let cov: f64 = logs.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let p = if var > 0.0 { cov / var } else { 0.0 };
+    ((my - p * mx).exp(), p)
+}
+
+/// The error in the path frame, fitted per axis: along and across the robot's estimated
+/// heading, each as a line σ_scan + σ_rate·t and as a power law a·t^p (from the first
+/// second on). The planner's isotropic σ is the larger axis; these say how far apart the
+/// axes are and how the cross-track error grows (a heading error grows it faster than
+/// linearly).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct PathFrameFit {
+    pub along_scan: f64,
+    pub along_rate: f64,
+    pub cross_scan: f64,
+    pub cross_rate: f64,
+    pub along_power: (f64, f64),
+    pub cross_power: (f64, f64),
+}
+
+impl PathFrameFit {
+    fn of(bins: &[CalibrationBin]) -> PathFrameFit {
+        let along: Vec<(f64, f64)> = bins.iter().map(|b| (b.time, b.along)).collect();
+        let cross: Vec<(f64, f64)> = bins.iter().map(|b| (b.time, b.cross)).collect();
+        let late = |v: &[(f64, f64)]| v.iter().copied().filter(|p| p.0 >= 1.0).collect::<Vec<_>>();
+        let ((along_scan, along_rate), (cross_scan, cross_rate)) = (fit_line(&along), fit_line(&cross));
+        PathFrameFit {
+            along_scan,
+            along_rate,
+            cross_scan,
+            cross_rate,
+            along_power: fit_power(&late(&along)),
+            cross_power: fit_power(&late(&cross)),
+        }
     }
 }
 
@@ -418,6 +471,7 @@ pub(crate) fn run_legs(
         b.tail_fitted = tail_sigma_scan + tail_sigma_rate * b.time;
         tail_max_residual = tail_max_residual.max((b.tail - b.tail_fitted).abs());
     }
+    let path_frame = PathFrameFit::of(&bins);
     let c = Calibration {
         spec: spec.clone(),
         bins,
@@ -429,6 +483,7 @@ pub(crate) fn run_legs(
         tail_max_residual,
         envelope_sigma_scan,
         envelope_sigma_rate,
+        path_frame,
         unstable,
         slip: None,
     };
@@ -580,6 +635,11 @@ pub fn calibration_table(c: &Calibration) -> String {
     s.push_str(&format!(
         "envelope fit (the larger σ at every time): σ(t) = {:.4} m + {:.5} m/s · t\n",
         c.envelope_sigma_scan, c.envelope_sigma_rate
+    ));
+    let f = &c.path_frame;
+    s.push_str(&format!(
+        "per axis (RMS): along σ(t) = {:.4} m + {:.5} m/s · t or {:.5}·t^{:.2}; across σ(t) = {:.4} m + {:.5} m/s · t or {:.5}·t^{:.2}\n",
+        f.along_scan, f.along_rate, f.along_power.0, f.along_power.1, f.cross_scan, f.cross_rate, f.cross_power.0, f.cross_power.1
     ));
     if !c.unstable.is_empty() {
         s.push_str(&format!(

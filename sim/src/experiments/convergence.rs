@@ -238,7 +238,13 @@ mod tests {
     /// the limit taken out).
     #[test]
     fn at_low_gravity_the_drift_is_the_same_at_two_solver_substeps() {
-        let robot = crate::plants::full_body::tests::eels();
+        // The Earth-ice slip model everywhere (the study's), without the ground table.
+        let robot = {
+            let r = crate::plants::full_body::tests::eels();
+            let mut params = r.params.clone();
+            params.ground_drift = None;
+            r.with_params(params).unwrap()
+        };
         let legs = CalibrationSpec {
             legs: 8,
             leg_time: 40.0,

@@ -69,7 +69,24 @@ pub struct GroundDrift {
     pub grounds: Vec<GroundCalibration>,
 }
 
+/// Whether a ground is the one a robot file's own `[odometry]` and `[planner]` are
+/// calibrated on (Earth's ice: the default friction, traction 1, Earth's gravity).
+pub fn is_own_ground(friction: f64, traction: f64, gravity: f64) -> bool {
+    use bliss_planner::world::{DEFAULT_GRAVITY, DEFAULT_GROUND_FRICTION};
+    friction == DEFAULT_GROUND_FRICTION && traction == 1.0 && gravity == DEFAULT_GRAVITY
+}
+
 impl GroundDrift {
+    /// Sets the entry of the robot's own calibration ground, when the grid holds it.
+    pub fn set_own_ground(&mut self, entry: GroundCalibration) {
+        let grid = Self::grid(&self.frictions, &self.tractions, &self.gravities);
+        if let Some(i) = grid.iter().position(|&(f, t, g)| is_own_ground(f, t, g)) {
+            if let Some(slot) = self.grounds.get_mut(i) {
+                *slot = entry;
+            }
+        }
+    }
+
     /// The grid's grounds as (friction, traction, gravity), in `grounds` order.
     pub fn grid(frictions: &[f64], tractions: &[f64], gravities: &[f64]) -> Vec<(f64, f64, f64)> {
         let mut out = Vec::new();

@@ -106,7 +106,20 @@ impl Robot {
     }
 
     /// The robot of checked parameters and their model, once they agree.
-    fn checked(params: RobotParams, model: RobotModel, source: &Path) -> Result<Robot, RobotError> {
+    fn checked(mut params: RobotParams, model: RobotModel, source: &Path) -> Result<Robot, RobotError> {
+        // The table's entry for the robot's own calibration ground is the robot's own
+        // [odometry] and [planner], whatever the file says there (one value, not two that
+        // can drift apart when either is recalibrated).
+        let own = ground_drift::GroundCalibration {
+            speed_factor: params.odometry.speed_factor,
+            load_slip: params.odometry.load_slip,
+            curvature_slip: params.odometry.curvature_slip,
+            crab: params.odometry.crab,
+            sigma_rate: params.planner.sigma_rate,
+        };
+        if let Some(table) = &mut params.ground_drift {
+            table.set_own_ground(own);
+        }
         Self::check_scan(&params, &model)
             .and_then(|()| Self::check_drive_stiffness(&params, &model))
             .map_err(|kind| RobotError {

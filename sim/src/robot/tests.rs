@@ -324,8 +324,10 @@ fn a_ground_too_slippery_for_the_cruise_speed_slows_the_plans() {
     use crate::robot::ground_drift::{GroundCalibration, GroundDrift};
     let robot = Robot::load(robots_dir().join("eels.toml")).unwrap();
     let mut params = robot.params.clone();
+    // One ground, not the robot's own (whose entry is always its own [odometry]): the
+    // standard map's ice clamps to it.
     params.ground_drift = Some(GroundDrift {
-        frictions: vec![0.1],
+        frictions: vec![0.2],
         tractions: vec![1.0],
         gravities: vec![9.81],
         grounds: vec![GroundCalibration {
@@ -347,4 +349,21 @@ fn a_ground_too_slippery_for_the_cruise_speed_slows_the_plans() {
     assert!((slow.max_speed * slow.step_time - fast.max_speed * fast.step_time).abs() < 1e-12);
     assert_eq!(slow.uncertainty.sigma_rate, 0.006);
     assert!(slow.ground_rates.is_none(), "one ground, one rate: the plain model");
+}
+
+/// The table's entry for the robot's own ground is the robot's own `[odometry]` and
+/// `[planner]`: a robot file whose own slip model is changed (recalibrated, or mis-set)
+/// drives its own ground with it, table or not.
+#[test]
+fn the_own_ground_entry_follows_the_robot_files_own_model() {
+    let robot = Robot::load(robots_dir().join("eels.toml")).unwrap();
+    assert!(robot.params.ground_drift.is_some());
+    let mut params = robot.params.clone();
+    params.odometry.speed_factor = 0.7;
+    params.planner.sigma_rate = 0.009;
+    let changed = robot.with_params(params).unwrap();
+    let (_, text) = crate::worlds::bundled_world_text("standard").unwrap();
+    let world = bliss_planner::World::from_toml_str(text, "standard").unwrap();
+    assert_eq!(changed.odometry_by_ground(&world)[0].speed_factor, 0.7);
+    assert_eq!(changed.planner_config_for(&world).uncertainty.sigma_rate, 0.009);
 }

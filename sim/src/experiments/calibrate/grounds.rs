@@ -11,7 +11,7 @@
 
 use std::sync::Arc;
 
-use bliss_planner::world::{DEFAULT_GRAVITY, DEFAULT_GROUND_FRICTION};
+use bliss_planner::world::DEFAULT_GRAVITY;
 use bliss_planner::{World, WorldError};
 use serde::Serialize;
 
@@ -41,10 +41,7 @@ impl Default for GroundGrid {
     }
 }
 
-/// Whether a ground is the one the robot file's own calibration was made on.
-pub fn is_own_ground(friction: f64, traction: f64, gravity: f64) -> bool {
-    friction == DEFAULT_GROUND_FRICTION && traction == 1.0 && gravity == DEFAULT_GRAVITY
-}
+pub use crate::robot::ground_drift::is_own_ground;
 
 /// Open level ground of this friction, covered by one patch of this traction, at this
 /// gravity (the world's errors for out-of-range values).

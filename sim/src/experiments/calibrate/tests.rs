@@ -193,3 +193,15 @@ fn calibration_finds_a_mis_set_speed_factor() {
         "calibrated: bias {bias_after} of {rms_after} m"
     );
 }
+
+/// The power-law fit recovers an exact a·t^p, and the line fit an exact line.
+#[test]
+fn the_per_axis_fits_recover_known_growth() {
+    let power: Vec<(f64, f64)> = (1..=40).map(|i| (2.0 * i as f64, 0.004 * (2.0 * i as f64).powf(1.5))).collect();
+    let (a, p) = fit_power(&power);
+    assert!((a - 0.004).abs() < 1e-12 && (p - 1.5).abs() < 1e-12, "{a} t^{p}");
+    let line: Vec<(f64, f64)> = (0..=40).map(|i| (2.0 * i as f64, 0.02 + 0.003 * 2.0 * i as f64)).collect();
+    let (s, r) = fit_line(&line);
+    assert!((s - 0.02).abs() < 1e-12 && (r - 0.003).abs() < 1e-12);
+    assert!(fit_power(&[(0.0, 1.0), (1.0, 0.0)]).0.is_nan());
+}

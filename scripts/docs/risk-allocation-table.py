@@ -33,6 +33,8 @@ def main():
     print("|---|---|---|---|---|---|---|---|---|---|")
     for (world, risk), r in prob.items():
         c = r["collision_rate"]
+        if not c["trials"]:
+            continue  # a cell an interrupted sweep did not reach
         pred = r["predicted_rate"]
         if pred and pred > 0:
             ratio = f"{c['rate'] / pred:.2f} [{c['lower'] / pred:.2f}, {c['upper'] / pred:.2f}]"
@@ -40,7 +42,7 @@ def main():
             ratio = "-"
         b = bound.get((world, risk))
         et = r["execution_time"]["mean"]
-        et_b = b["execution_time"]["mean"] if b else float("nan")
+        et_b = b["execution_time"]["mean"] if b and b["collision_rate"]["trials"] else float("nan")
         print(
             f"| {world} | {risk} | {c['trials']} | {pct(c['rate'])} [{pct(c['lower'])}, {pct(c['upper'])}] | {pct(pred)} | {ratio} "
             f"| {c['rate'] / risk:.2f} | {et:.1f} | {et_b:.1f} ({b['runs'] if b else 0}) | {et_b - et:.1f} |"

@@ -100,12 +100,13 @@ impl GroundDrift {
         out
     }
 
-    pub fn validate(&self) -> Result<(), RobotErrorKind> {
+    /// Checks the grid's axes: each one or more finite values > 0, increasing.
+    pub fn validate_axes(frictions: &[f64], tractions: &[f64], gravities: &[f64]) -> Result<(), RobotErrorKind> {
         let bad = |field, value: String, reason| Err(RobotErrorKind::Param { field, value, reason });
         for (field, axis) in [
-            ("ground_drift.frictions", &self.frictions),
-            ("ground_drift.tractions", &self.tractions),
-            ("ground_drift.gravities", &self.gravities),
+            ("ground_drift.frictions", frictions),
+            ("ground_drift.tractions", tractions),
+            ("ground_drift.gravities", gravities),
         ] {
             if axis.is_empty() || axis.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
                 return bad(field, format!("{axis:?}"), "must be one or more finite values > 0");
@@ -114,6 +115,12 @@ impl GroundDrift {
                 return bad(field, format!("{axis:?}"), "must be increasing");
             }
         }
+        Ok(())
+    }
+
+    pub fn validate(&self) -> Result<(), RobotErrorKind> {
+        let bad = |field, value: String, reason| Err(RobotErrorKind::Param { field, value, reason });
+        Self::validate_axes(&self.frictions, &self.tractions, &self.gravities)?;
         let n = self.frictions.len() * self.tractions.len() * self.gravities.len();
         if self.grounds.len() != n {
             return bad(

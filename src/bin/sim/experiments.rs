@@ -536,17 +536,7 @@ fn calibrate_grounds_command(a: &CalibrateArgs, robot: &Arc<Robot>) -> Result<()
         ..Default::default()
     };
     // The axes are checked as the robot file's would be, before any leg is driven.
-    bliss_sim::robot::ground_drift::GroundDrift {
-        frictions: grid.frictions.clone(),
-        tractions: grid.tractions.clone(),
-        gravities: grid.gravities.clone(),
-        grounds: Vec::new(),
-    }
-    .validate()
-    .or_else(|e| match e {
-        bliss_sim::robot::error::RobotErrorKind::Param { field: "ground_drift.grounds", .. } => Ok(()),
-        other => Err(other),
-    })?;
+    bliss_sim::robot::ground_drift::GroundDrift::validate_axes(&grid.frictions, &grid.tractions, &grid.gravities)?;
     let n = grid.frictions.len() * grid.tractions.len() * grid.gravities.len();
     eprintln!(
         "calibrating {} on {n} grounds: {} blind legs of {} s each (the robot's own ground keeps its values)",

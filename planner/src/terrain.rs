@@ -246,9 +246,14 @@ impl Terrain {
         field.range(lo, hi)
     }
 
+    /// The index of the patch under `p` (the first listed that holds it), if any.
+    pub fn patch_index_at(&self, p: Vec2) -> Option<usize> {
+        self.patches.iter().position(|patch| patch.polygon.contains(p, 0.0))
+    }
+
     /// The patch under `p` (the first listed that holds it), if any.
     pub fn patch_at(&self, p: Vec2) -> Option<&Patch> {
-        self.patches.iter().find(|patch| patch.polygon.contains(p, 0.0))
+        self.patch_index_at(p).map(|i| &self.patches[i])
     }
 
     /// (friction, traction factor) of the ground at `p`.

@@ -250,12 +250,7 @@ impl World {
     /// uncertainty model's rate without them.
     pub fn sigma_rate_at(&self, p: Vec2) -> f64 {
         match &self.planner.ground_rates {
-            Some(g) => self
-                .terrain
-                .patches
-                .iter()
-                .position(|patch| patch.polygon.contains(p, 0.0))
-                .map_or(g.base, |i| g.patches[i]),
+            Some(g) => self.terrain.patch_index_at(p).map_or(g.base, |i| g.patches[i]),
             None => self.planner.uncertainty.sigma_rate,
         }
     }

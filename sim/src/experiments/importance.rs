@@ -83,7 +83,7 @@ pub enum ImportanceError {
         rule: &'static str,
         value: f64,
     },
-    #[error("the {0} plant does not draw its random inputs through a tilt; importance sampling needs one that does (full-body, point-mass)")]
+    #[error("the {0} plant cannot draw its random inputs through this tilt (importance sampling needs a plant that names its draws: full-body, point-mass)")]
     Untiltable(String),
     #[error("the batch was interrupted")]
     Interrupted,
@@ -308,12 +308,15 @@ fn run_stage(
     stop: &AtomicBool,
     progress: Option<&ProgressBar>,
 ) -> Result<Vec<Sample>, ImportanceError> {
+    // A plant that refused the tilt would draw nominal inputs weighted as tilted ones: a
+    // biased estimate. Its kind decides, so one plant answers for all of the stage's.
+    let mut probe = (target.make_plant)();
+    if !probe.set_noise_tilt(tilt) {
+        return Err(ImportanceError::Untiltable(probe.name().into()));
+    }
     let make = || -> Box<dyn Plant> {
         let mut plant = (target.make_plant)();
-        // Checked on a probe plant before the first stage, and the tilt is built from
-        // the plant's own records.
-        let accepted = plant.set_noise_tilt(tilt);
-        debug_assert!(accepted, "the plant refused a tilt of its own sources");
+        plant.set_noise_tilt(tilt);
         plant
     };
     let cell = Cell {

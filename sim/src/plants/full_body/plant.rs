@@ -251,10 +251,5 @@ impl Plant for FullBodyPlant {
 /// Which ground the map has at `p`: 0 for the base ground, i + 1 for terrain patch i (the
 /// first listed that holds it, as for friction).
 pub(super) fn ground_index(world: &World, p: Vec2) -> usize {
-    world
-        .terrain
-        .patches
-        .iter()
-        .position(|patch| patch.polygon.contains(p, 0.0))
-        .map_or(0, |i| i + 1)
+    world.terrain.patch_index_at(p).map_or(0, |i| i + 1)
 }

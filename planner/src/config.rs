@@ -6,6 +6,8 @@
 
 use serde::{Deserialize, Serialize};
 
+pub use crate::path_frame::PathFrameModel;
+
 use crate::error::ConfigError;
 
 /// How the risk tolerance Δc is split into per-constraint risks δ.
@@ -291,6 +293,11 @@ pub struct PlannerConfig {
     /// Default none (`uncertainty.sigma_rate` everywhere).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ground_rates: Option<GroundRates>,
+    /// σ along and across the direction of travel (`path_frame`): the plan's collision
+    /// probability and the refinement then use the plan's directions; the MILP keeps the
+    /// isotropic `uncertainty`. Default none (isotropic everywhere).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub path_frame: Option<PathFrameModel>,
     /// MILP solver settings.
     pub solver: SolverSettings,
     /// Two-stage baseline settings.
@@ -317,6 +324,7 @@ impl Default for PlannerConfig {
             inflation: 0.0,
             uncertainty: UncertaintyModel::default(),
             ground_rates: None,
+            path_frame: None,
             solver: SolverSettings::default(),
             two_stage: TwoStageSettings::default(),
             pomdp: PomdpSettings::default(),
@@ -375,6 +383,9 @@ impl PlannerConfig {
                     u.sigma_rate
                 )));
             }
+        }
+        if let Some(p) = &self.path_frame {
+            p.validate()?;
         }
         if u.sigma_scan > self.goal_sigma {
             return Err(ConfigError::Inconsistent(format!(

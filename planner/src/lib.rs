@@ -10,6 +10,7 @@
 
 pub mod config;
 pub mod error;
+pub mod error_shape;
 #[cfg(test)]
 mod fixtures;
 pub mod generator;
@@ -18,6 +19,7 @@ pub mod grid_path;
 pub mod heightfield;
 pub mod heuristic;
 pub mod milp;
+pub mod path_frame;
 pub mod plan;
 pub mod plan_risk;
 pub mod predicted_risk;
@@ -35,6 +37,7 @@ pub mod warm_start;
 pub mod world;
 
 pub use config::{GroundRates, MilpAlgorithm, PlannerConfig, PomdpSettings, RiskMeasure, RiskSemantics, SolverSettings, UncertaintyModel};
+pub use path_frame::{PathFrameModel, Sym2};
 pub use error::{ConfigError, PlannerError, WorldError, WorldErrorKind};
 pub use geometry::{ConvexPolygon, Vec2};
 pub use milp::MilpPlanner;

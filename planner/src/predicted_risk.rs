@@ -29,13 +29,22 @@
 //! still exact; the plan's start has the uncertainty model's σ for its time since the scan
 //! (its σ_rate is the largest of the grounds', so that is conservative).
 //!
+//! With `path_frame` (σ along and across the direction of travel) the error is M·z with M
+//! a symmetric matrix grown by each Move's direction ([`crate::path_frame`]). The Move's
+//! hit set is then {z : [a + M_a z, b + M_b z] meets O}, which is the hull of
+//! M_a⁻¹(O − a) and M_b⁻¹(O − b) when M_b is a multiple of M_a and close to it otherwise
+//! (M changes by a few per cent over one Move): [`shaped_hit_set`] takes that hull, and the
+//! tests measure its error against sampling the segments themselves.
+//!
 //! This is what the union bound of `plan_risk` over-counts: the same z is behind every step
 //! of an interval, so the steps' events overlap, and the bound sums them.
 
 use std::f64::consts::TAU;
 
+use crate::error_shape::{interval_count, move_errors};
 use crate::geometry::{ConvexPolygon, Vec2};
-use crate::plan::{Plan, Step};
+use crate::path_frame::Sym2;
+use crate::plan::Plan;
 use crate::world::World;
 
 /// Radius (in σ units) beyond which a standard 2-D normal has under 1e-15 of its mass
@@ -60,42 +69,23 @@ pub struct PredictedRisk {
 }
 
 /// The collision probability of `plan` in `world` (its inflated obstacles, its planner's
-/// step time and uncertainty model).
+/// step time and error model: isotropic, by ground, or by direction, [`move_errors`]).
 pub fn predicted_risk(world: &World, plan: &Plan) -> PredictedRisk {
-    let cfg = &world.planner;
     let obstacles = world.inflated_polygons();
-    let mut per_interval = Vec::new();
-    let mut hits: Vec<Vec<Vec2>> = Vec::new();
-    let mut p = plan.start.position;
-    let mut t = plan.start.time_since_scan;
-    let mut sigma = cfg.uncertainty.sigma(t);
-    for step in &plan.steps {
-        match *step {
-            Step::Scan => {
-                per_interval.push(union_probability(&hits));
-                hits.clear();
-                t = 0.0;
-                sigma = cfg.uncertainty.sigma_scan;
-            }
-            Step::Move { to, .. } => {
-                let t_next = t + cfg.step_time;
-                let (sa, sb) = match cfg.ground_rates {
-                    None => (cfg.uncertainty.sigma(t), cfg.uncertainty.sigma(t_next)),
-                    Some(_) => (sigma, sigma + world.sigma_rate_at((p + to).scale(0.5)) * cfg.step_time),
-                };
-                for poly in &obstacles {
-                    let hull = hit_set(poly, p, to, sa, sb);
-                    if distance_from_origin(&hull) < NEGLIGIBLE_RADIUS {
-                        hits.push(hull);
-                    }
-                }
-                p = to;
-                t = t_next;
-                sigma = sb;
+    let mut hits: Vec<Vec<Vec<Vec2>>> = vec![Vec::new(); interval_count(&plan.steps)];
+    for m in move_errors(world, &plan.start, &plan.steps) {
+        for poly in &obstacles {
+            let hull = if m.start.is_scalar() && m.end.is_scalar() {
+                hit_set(poly, m.from, m.to, m.start.xx, m.end.xx)
+            } else {
+                shaped_hit_set(poly, m.from, m.to, m.start, m.end)
+            };
+            if distance_from_origin(&hull) < NEGLIGIBLE_RADIUS {
+                hits[m.interval].push(hull);
             }
         }
     }
-    per_interval.push(union_probability(&hits));
+    let per_interval: Vec<f64> = hits.iter().map(|h| union_probability(h)).collect();
     let clear: f64 = per_interval.iter().map(|q| 1.0 - q).product();
     PredictedRisk {
         per_interval,
@@ -112,6 +102,29 @@ pub fn hit_set(poly: &ConvexPolygon, a: Vec2, b: Vec2, sigma_a: f64, sigma_b: f6
         .iter()
         .map(|&v| (v - a).scale(1.0 / sa))
         .chain(poly.vertices().iter().map(|&v| (v - b).scale(1.0 / sb)))
+        .collect();
+    convex_hull(&mut points)
+}
+
+/// The hit set of a Move whose error matrix goes from `m_a` to `m_b` (direction-aware):
+/// the convex hull of M_a⁻¹(poly − a) and M_b⁻¹(poly − b). Exact when M_b is a multiple of
+/// M_a (as [`hit_set`]); otherwise the true set {z : [a + M_a z, b + M_b z] meets poly}
+/// is not convex and this hull approximates it to second order in the Move's change of
+/// shape (tests measure it against sampling).
+pub fn shaped_hit_set(poly: &ConvexPolygon, a: Vec2, b: Vec2, m_a: Sym2, m_b: Sym2) -> Vec<Vec2> {
+    let floor = |m: Sym2| {
+        if m.smallest_eigenvalue() < SIGMA_FLOOR {
+            m + Sym2::scalar(SIGMA_FLOOR)
+        } else {
+            m
+        }
+    };
+    let (ma, mb) = (floor(m_a), floor(m_b));
+    let mut points: Vec<Vec2> = poly
+        .vertices()
+        .iter()
+        .map(|&v| ma.solve(v - a))
+        .chain(poly.vertices().iter().map(|&v| mb.solve(v - b)))
         .collect();
     convex_hull(&mut points)
 }

@@ -4,7 +4,7 @@ use rand_distr::{Distribution, StandardNormal};
 use statrs::distribution::{ContinuousCDF, Normal};
 
 use super::*;
-use crate::plan::Belief;
+use crate::plan::{Belief, Step};
 
 /// A world whose obstacles are `polygons` (vertex lists), σ(t) = σ_scan + σ_rate·t.
 fn world_with(polygons: &[Vec<[f64; 2]>], sigma_scan: f64, sigma_rate: f64) -> World {
@@ -248,4 +248,171 @@ fn sigma_grown_by_the_ground_matches_sampling_and_reduces_to_the_plain_model() {
     let se = (computed * (1.0 - computed) / draws as f64).sqrt();
     assert!(computed > 0.01, "a case worth checking: {computed}");
     assert!((computed - sampled).abs() <= 4.5 * se, "computed {computed}, sampled {sampled} (se {se})");
+}
+
+/// A path-frame table: along-track σ linear, cross-track slower at first then faster (a
+/// heading error), both from `sigma_scan`.
+fn path_frame_table(sigma_scan: f64, along_rate: f64, cross_rate: f64) -> crate::path_frame::PathFrameModel {
+    let times: Vec<f64> = (0..=10).map(|k| 2.0 * k as f64).collect();
+    crate::path_frame::PathFrameModel {
+        along: times.iter().map(|t| sigma_scan + along_rate * t).collect(),
+        cross: times.iter().map(|t| sigma_scan + cross_rate * t * t / 20.0).collect(),
+        times,
+        reference_rate: along_rate,
+    }
+}
+
+/// Monte Carlo of the direction-aware model, built here from its definition (M grows by
+/// R diag(Δg_along, Δg_cross) Rᵀ with R the Move's direction) and the true Moves as
+/// segments from a + M_a z to b + M_b z.
+fn sampled_shaped_risk(world: &World, plan: &Plan, draws: usize, rng: &mut ChaCha8Rng) -> f64 {
+    let cfg = &world.planner;
+    let frame = cfg.path_frame.as_ref().expect("a path frame");
+    let obstacles = world.inflated_polygons();
+    let apply = |m: [[f64; 2]; 2], z: Vec2| Vec2::new(m[0][0] * z.x + m[0][1] * z.y, m[1][0] * z.x + m[1][1] * z.y);
+    let mut hits = 0usize;
+    for _ in 0..draws {
+        let draw = |rng: &mut ChaCha8Rng| Vec2::new(StandardNormal.sample(rng), StandardNormal.sample(rng));
+        let mut z = draw(rng);
+        let s0 = cfg.uncertainty.sigma_scan;
+        let mut m = [[s0, 0.0], [0.0, s0]];
+        let (mut p, mut t) = (plan.start.position, 0.0);
+        let mut hit = false;
+        for step in &plan.steps {
+            match *step {
+                Step::Scan => {
+                    z = draw(rng);
+                    m = [[s0, 0.0], [0.0, s0]];
+                    t = 0.0;
+                }
+                Step::Move { to, .. } => {
+                    let (a0, c0) = frame.growth(t);
+                    let (a1, c1) = frame.growth(t + cfg.step_time);
+                    let (da, dc) = (a1 - a0, c1 - c0);
+                    let phi = (to.y - p.y).atan2(to.x - p.x);
+                    let (c, s) = (phi.cos(), phi.sin());
+                    let grown = [[c * c * da + s * s * dc, c * s * (da - dc)], [c * s * (da - dc), s * s * da + c * c * dc]];
+                    let next = [[m[0][0] + grown[0][0], m[0][1] + grown[0][1]], [m[1][0] + grown[1][0], m[1][1] + grown[1][1]]];
+                    let (a, b) = (p + apply(m, z), to + apply(next, z));
+                    hit |= obstacles.iter().any(|o| o.distance_to_segment(a, b) <= 0.0);
+                    m = next;
+                    p = to;
+                    t += cfg.step_time;
+                }
+            }
+        }
+        hits += hit as usize;
+    }
+    hits as f64 / draws as f64
+}
+
+/// Direction-aware σ: on seeded random worlds and turning plans the computed probability
+/// (the hull of each Move's end sets) matches sampling of the model's true segments within
+/// 4.5 standard errors plus 2 % of the probability (the hull's approximation), on at least
+/// 25 non-trivial cases.
+#[test]
+fn the_direction_aware_probability_matches_sampling_of_its_model() {
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    let draws = 40_000;
+    let mut compared = 0;
+    let mut largest_gap: f64 = 0.0;
+    let mut relative = Vec::new();
+    for case in 0..90 {
+        let polygons: Vec<Vec<[f64; 2]>> = (0..rng.gen_range(1..=4))
+            .map(|_| {
+                let (cx, cy) = (rng.gen_range(-1.5..1.5), rng.gen_range(-1.5..1.5));
+                let r = rng.gen_range(0.2..0.6);
+                let phase: f64 = rng.gen_range(0.0..1.5);
+                (0..4)
+                    .map(|k| {
+                        let a = phase + k as f64 * std::f64::consts::FRAC_PI_2 + rng.gen_range(-0.3..0.3);
+                        [cx + r * a.cos(), cy + r * a.sin()]
+                    })
+                    .collect()
+            })
+            .collect();
+        let sigma_scan = rng.gen_range(0.02..0.1);
+        let along_rate = rng.gen_range(0.05..0.3);
+        // The table's own ground: σ_rate its reference rate, growth as tabled.
+        let mut world = world_with(&polygons, sigma_scan, along_rate);
+        world.planner.path_frame = Some(path_frame_table(sigma_scan, along_rate, rng.gen_range(0.02..0.3)));
+        world.planner.path_frame.as_ref().unwrap().validate().unwrap();
+        let mut p = Vec2::new(rng.gen_range(-2.0..2.0), rng.gen_range(-2.0..2.0));
+        let start = p;
+        let mut steps = Vec::new();
+        for _ in 0..rng.gen_range(4..=10) {
+            if rng.gen_bool(0.2) {
+                steps.push(Step::Scan);
+            }
+            p = p + Vec2::new(rng.gen_range(-0.6..0.6), rng.gen_range(-0.6..0.6));
+            steps.push(mv(p.x, p.y));
+        }
+        let plan = plan_of(start, steps);
+        let computed = predicted_risk(&world, &plan).total;
+        let sampled = sampled_shaped_risk(&world, &plan, draws, &mut rng);
+        let se = (computed * (1.0 - computed) / draws as f64).sqrt();
+        assert!(
+            (computed - sampled).abs() <= 4.5 * se + 0.02 * computed + 2e-4,
+            "case {case}: computed {computed}, sampled {sampled} (se {se})"
+        );
+        if computed > 0.01 && computed < 0.99 {
+            compared += 1;
+            largest_gap = largest_gap.max((computed - sampled).abs() / se);
+            relative.push((computed - sampled) / computed);
+        }
+    }
+    assert!(compared >= 25, "only {compared} non-trivial cases");
+    relative.sort_by(f64::total_cmp);
+    eprintln!(
+        "largest |computed − sampled| / se over {compared} cases: {largest_gap:.2}; (computed − sampled) / computed from {:.4} to {:.4}",
+        relative[0],
+        relative[relative.len() - 1]
+    );
+}
+
+/// Between two walls (a corridor along x), a cross-track σ below the along-track one
+/// lowers the probability against the isotropic table (the larger axis at every time);
+/// a table equal to the plain model's line gives its probability; and driving at a wall
+/// head-on the along-track σ decides, so the cross-track one barely matters.
+#[test]
+fn direction_aware_sigma_follows_the_plans_direction() {
+    let walls = vec![
+        vec![[-1.0, 0.32], [6.0, 0.32], [6.0, 1.0], [-1.0, 1.0]],
+        vec![[-1.0, -1.0], [6.0, -1.0], [6.0, -0.32], [-1.0, -0.32]],
+    ];
+    let mut world = world_with(&walls, 0.02, 0.01);
+    let table = path_frame_table(0.02, 0.01, 0.004);
+    let plan = plan_of(Vec2::ZERO, (1..=40).map(|i| mv(0.125 * i as f64, 0.0)).collect());
+    world.planner.path_frame = Some(table.isotropic());
+    let isotropic = predicted_risk(&world, &plan).total;
+    world.planner.path_frame = Some(table.clone());
+    let shaped = predicted_risk(&world, &plan).total;
+    assert!(isotropic > 0.01 && shaped < 0.5 * isotropic, "corridor: {shaped} vs isotropic {isotropic}");
+
+    // The plain model's line as a table.
+    let mut line = world.clone();
+    line.planner.path_frame = Some(crate::path_frame::PathFrameModel {
+        times: vec![0.0, 100.0],
+        along: vec![0.02, 0.02 + 100.0 * 0.01],
+        cross: vec![0.02, 0.02 + 100.0 * 0.01],
+        reference_rate: 0.01,
+    });
+    let plain = {
+        let mut w = world.clone();
+        w.planner.path_frame = None;
+        predicted_risk(&w, &plan).total
+    };
+    assert!((predicted_risk(&line, &plan).total - plain).abs() < 1e-10 * plain, "{plain}");
+
+    // Head-on at a wall 0.45 m past the plan's end.
+    let wall = vec![vec![[5.45, -3.0], [7.0, -3.0], [7.0, 3.0], [5.45, 3.0]]];
+    let mut head_on = world_with(&wall, 0.02, 0.01);
+    head_on.planner.path_frame = Some(table.clone());
+    let shaped_head_on = predicted_risk(&head_on, &plan).total;
+    head_on.planner.path_frame = Some(table.isotropic());
+    let isotropic_head_on = predicted_risk(&head_on, &plan).total;
+    assert!(
+        shaped_head_on > 1e-4 && (shaped_head_on - isotropic_head_on).abs() < 0.05 * isotropic_head_on,
+        "head-on: {shaped_head_on} vs isotropic {isotropic_head_on}"
+    );
 }

@@ -25,9 +25,21 @@ use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SecondOrderConeT, SolverStatus, SupportedConeT,
 };
 
+use crate::error_shape::move_errors;
 use crate::geometry::{HalfPlane, Vec2};
+use crate::path_frame::Sym2;
 use crate::plan::{Belief, Step};
 use crate::world::World;
+
+/// σ of the error along an edge's outward normal `n` (unit): |M n|, or M's scalar itself
+/// when M is isotropic.
+pub(crate) fn edge_sigma(m: Sym2, n: Vec2) -> f64 {
+    if m.is_scalar() {
+        m.xx
+    } else {
+        m.sigma_along(n)
+    }
+}
 
 /// Weight of the pull towards the input path, 1/m (against 1 per metre of slack).
 const PULL: f64 = 1e-3;
@@ -131,20 +143,14 @@ pub fn solve(problem: &Problem) -> Solved {
     // The path: start, then one point per Move (scans repeat the last one).
     let mut points = vec![Point::Fixed(start.position)];
     let mut originals = vec![start.position];
-    // (from, to) point indices and σ at both ends of every Move (a scan restarts σ).
-    let mut moves: Vec<(usize, usize, f64, f64)> = Vec::new();
-    let mut t = start.time_since_scan;
-    for s in steps {
-        match *s {
-            Step::Scan => t = 0.0,
-            Step::Move { to, .. } => {
-                points.push(Point::Var(points.len() - 1));
-                originals.push(to);
-                let (sa, sb) = (cfg.uncertainty.sigma(t), cfg.uncertainty.sigma(t + cfg.step_time));
-                moves.push((points.len() - 2, points.len() - 1, sa, sb));
-                t += cfg.step_time;
-            }
-        }
+    // (from, to) point indices and the error matrix at both ends of every Move (a scan
+    // restarts it), from the input plan's directions.
+    let errors = move_errors(world, &start, steps);
+    let mut moves: Vec<(usize, usize, Sym2, Sym2)> = Vec::new();
+    for e in &errors {
+        points.push(Point::Var(points.len() - 1));
+        originals.push(e.to);
+        moves.push((points.len() - 2, points.len() - 1, e.start, e.end));
     }
     let m = points.len() - 1;
     if m == 0 {
@@ -164,10 +170,11 @@ pub fn solve(problem: &Problem) -> Solved {
     // nonnegative cone), then the second-order cones.
     // Chance constraints: s = n·p − offset − κσ − t ≥ 0, i.e. A = (−n for p, +1 for t) and
     // b = n·(a fixed p) − offset − κσ.
-    for &(from, to, sa, sb) in &moves {
+    for &(from, to, ma, mb) in &moves {
         let (pa, pb) = (originals[from], originals[to]);
         for poly in &polygons {
-            let clears = |h: &HalfPlane| (h.outside_distance(pa) - kappa * sa).min(h.outside_distance(pb) - kappa * sb);
+            let clears =
+                |h: &HalfPlane| (h.outside_distance(pa) - kappa * edge_sigma(ma, h.normal)).min(h.outside_distance(pb) - kappa * edge_sigma(mb, h.normal));
             let edge = poly
                 .edges()
                 .iter()
@@ -175,10 +182,11 @@ pub fn solve(problem: &Problem) -> Solved {
                 .expect("polygons have edges");
             // The start is fixed: its row is a constant that no choice of the ends changes,
             // and it would cap t.
-            for (point, sigma) in [(points[from], sa), (points[to], sb)] {
+            for (point, shape) in [(points[from], ma), (points[to], mb)] {
                 if matches!(point, Point::Fixed(_)) {
                     continue;
                 }
+                let sigma = edge_sigma(shape, edge.normal);
                 let (terms, constant) = point.dot(edge.normal);
                 let mut a: Vec<(usize, f64)> = terms.iter().map(|&(c, v)| (c, -v)).collect();
                 a.push((slack, 1.0));

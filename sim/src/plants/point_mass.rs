@@ -12,12 +12,15 @@
 //!   distribution at every time is exactly the planner's model N(0, σ(t)² I). It is also
 //!   linear in time between steps, so a step whose ends clear an edge clears it all the
 //!   way. The start is a scan too (the truth starts σ_scan·z from the world's start).
+//!   Where the planner's model is by ground (`ground_rates`) or by direction
+//!   (`path_frame`), the error is M·z with the planner's M ([`bliss_planner::error_shape`]),
+//!   grown by each commanded Move, so the plant is still the model exactly.
 //!
 //! A collision is the true segment of a step coming within the collision distance of an
 //! obstacle (default 0: touching or entering it; the point has no size, obstacles are not
 //! inflated).
 
-use bliss_planner::{ConvexPolygon, UncertaintyModel, Vec2, World};
+use bliss_planner::{ConvexPolygon, Sym2, UncertaintyModel, Vec2, World};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
@@ -77,6 +80,9 @@ pub struct PointMassPlant {
     estimate: Vec2,
     drift: Vec2,
     time: f64,
+    /// With the planner's errors on a world whose model is by ground or by direction: the
+    /// world (its model and ground), this interval's draw z and the seconds since the scan.
+    shaped: Option<ShapedError>,
     /// The collision rule (`Plant::set_collision_distance`), m.
     collision_distance: f64,
 }
@@ -96,6 +102,7 @@ impl PointMassPlant {
             estimate: Vec2::ZERO,
             drift: Vec2::ZERO,
             time: 0.0,
+            shaped: None,
             collision_distance: 0.0,
         }
     }
@@ -136,9 +143,39 @@ impl PointMassPlant {
             PointMassError::Planner => {
                 let z = self.gaussian2(NoiseSource::PointDrift, 1.0);
                 self.drift = z.scale(self.params.noise_scale * self.model.sigma_rate);
+                if let Some(s) = &mut self.shaped {
+                    s.restart(z);
+                }
                 z.scale(-self.model.sigma_scan)
             }
         }
+    }
+}
+
+/// The planner's error by ground or by direction (module docs).
+struct ShapedError {
+    world: World,
+    z: Vec2,
+    blind: f64,
+}
+
+impl ShapedError {
+    fn restart(&mut self, z: Vec2) {
+        self.z = z;
+        self.blind = 0.0;
+    }
+
+    /// The true point's displacement from the drift over a commanded Move of `d` from
+    /// `from` taking `dt` seconds: ΔM·z, ΔM as the planner's [`bliss_planner::error_shape`].
+    fn step(&mut self, from: Vec2, d: Vec2, dt: f64, scale: f64) -> Vec2 {
+        let rate = self.world.sigma_rate_at(from + d.scale(0.5));
+        let grown = match &self.world.planner.path_frame {
+            Some(frame) => frame.increment(d, self.blind, dt, rate),
+            None => Sym2::scalar(rate * dt),
+        }
+        .scale(scale);
+        self.blind += dt;
+        grown.apply(self.z)
     }
 }
 
@@ -168,6 +205,13 @@ impl Plant for PointMassPlant {
         self.time = 0.0;
         self.estimate = world.start;
         self.truth = world.start;
+        let cfg = &world.planner;
+        self.shaped = (self.params.error == PointMassError::Planner && (cfg.path_frame.is_some() || cfg.ground_rates.is_some()))
+            .then(|| ShapedError {
+                world: world.clone(),
+                z: Vec2::ZERO,
+                blind: 0.0,
+            });
         match self.params.error {
             // The paper's: the robot starts exactly at the start, the drift drawn.
             PointMassError::Independent => self.draw_drift(),
@@ -183,7 +227,11 @@ impl Plant for PointMassPlant {
         let commanded = to - self.estimate;
         let white = self.gaussian2(NoiseSource::PointWhite, self.params.white_noise * duration.sqrt());
         let from = self.truth;
-        self.truth = from + commanded + self.drift.scale(duration) + white;
+        let drift = match &mut self.shaped {
+            Some(s) => s.step(self.estimate, commanded, duration, self.params.noise_scale),
+            None => self.drift.scale(duration),
+        };
+        self.truth = from + commanded + drift + white;
         self.estimate = to;
         self.time += duration;
         let distances: Vec<f64> = self

@@ -10,7 +10,10 @@ use bliss_sim::{run_batch, EpisodeSettings, Plant, PointMassError, PointMassPara
 
 /// `runs` point-mass episodes (planner's error model) on `world`, held to `measure` at Δc.
 fn episodes(world: &str, risk: f64, measure: RiskMeasure, runs: usize) -> Vec<RunOutcome> {
-    let w = World::load(common::world_path(world)).unwrap();
+    episodes_in(World::load(common::world_path(world)).unwrap(), risk, measure, runs)
+}
+
+fn episodes_in(w: World, risk: f64, measure: RiskMeasure, runs: usize) -> Vec<RunOutcome> {
     let mut cfg = w.planner.clone();
     cfg.risk = risk;
     cfg.risk_semantics = bliss_planner::RiskSemantics::Episode;
@@ -61,4 +64,33 @@ fn the_probability_measure_spends_what_the_union_bound_leaves() {
     eprintln!("union bound: predicted {pb:.4}, ET {:.1} s; probability: predicted {pp:.4}, ET {:.1} s", et(&by_bound), et(&by_probability));
     assert!(pp > 3.0 * pb, "probability {pp} vs union bound {pb}");
     assert!(et(&by_probability) < et(&by_bound), "{} vs {}", et(&by_probability), et(&by_bound));
+}
+
+/// With a direction-aware table (σ across the path half of σ along it at first, growing
+/// faster later, as the snake's), the point mass with the planner's errors follows the
+/// table's M, and its episodes on the gap world at Δc 0.1 collide within 3.5 binomial sd
+/// of the predicted rate (a probability that used the isotropic σ, or a point mass that
+/// grew M another way, would leave it); the table changes the plans' predicted rate
+/// against the isotropic one.
+#[test]
+fn the_direction_aware_prediction_matches_the_point_mass_that_follows_it() {
+    let w = World::load(common::world_path("gap")).unwrap();
+    let (s0, rate) = (w.planner.uncertainty.sigma_scan, w.planner.uncertainty.sigma_rate);
+    let times: Vec<f64> = (0..=20).map(|k| 2.0 * k as f64).collect();
+    let table = bliss_planner::PathFrameModel {
+        along: times.iter().map(|t| s0 + rate * t).collect(),
+        cross: times.iter().map(|t| s0 + 0.8 * rate * t * (0.8 + t / 200.0)).collect(),
+        times,
+        reference_rate: rate,
+    };
+    let mut shaped = w.planner.clone();
+    shaped.path_frame = Some(table);
+    let runs = episodes_in(w.with_planner(shaped).unwrap(), 0.1, RiskMeasure::Probability, 800);
+    let (collided, predicted) = observed_and_predicted(&runs);
+    let n = runs.len() as f64;
+    let sd = (predicted * (1.0 - predicted) / n).sqrt();
+    let observed = collided as f64 / n;
+    eprintln!("gap, Δc 0.1, by direction: {collided} of {n} collided ({observed:.4}), predicted {predicted:.4} (sd {sd:.4})");
+    assert!(predicted > 0.03 && predicted <= 0.1 + 1e-9, "predicted {predicted}");
+    assert!((observed - predicted).abs() <= 3.5 * sd, "observed {observed} vs predicted {predicted} ± {sd}");
 }

@@ -21,6 +21,7 @@ use crate::experiments::batch::run_seed;
 use crate::plants::full_body::noise::NoiseMask;
 use crate::plants::full_body::{DriveTally, FullBodyPlant};
 use crate::plants::{Plant, PlantError};
+use crate::robot::params::PathFrameTable;
 use crate::robot::{Robot, RobotError, RobotErrorKind};
 
 /// How to calibrate.
@@ -132,6 +133,9 @@ pub struct Calibration {
     pub envelope_sigma_rate: f64,
     /// The RMS error along and across the path, fitted per axis.
     pub path_frame: PathFrameFit,
+    /// The same per bin as the planner's direction-aware table (each axis made
+    /// non-decreasing in time): what `--write` stores in `[planner.path_frame]`.
+    pub path_frame_table: PathFrameTable,
     /// Legs whose physics went unstable: left out of the bins and the fit, and reported.
     pub unstable: Vec<UnstableLeg>,
     /// The odometry's slip model fitted before these legs were driven (`sim calibrate`),
@@ -267,6 +271,26 @@ impl PathFrameFit {
             along_power: fit_power(&late(&along)),
             cross_power: fit_power(&late(&cross)),
         }
+    }
+}
+
+/// The bins' RMS errors along and across the path as the planner's table, each axis its
+/// running maximum (the model grows M by each row's increase, which must not be negative;
+/// a bin's RMS from a few hundred legs wobbles by a few per cent).
+pub fn path_frame_table(bins: &[CalibrationBin]) -> PathFrameTable {
+    let running_max = |values: Vec<f64>| {
+        values
+            .into_iter()
+            .scan(0.0f64, |m, v| {
+                *m = m.max(v);
+                Some(*m)
+            })
+            .collect::<Vec<f64>>()
+    };
+    PathFrameTable {
+        times: bins.iter().map(|b| b.time).collect(),
+        along: running_max(bins.iter().map(|b| b.along).collect()),
+        cross: running_max(bins.iter().map(|b| b.cross).collect()),
     }
 }
 
@@ -472,6 +496,7 @@ pub(crate) fn run_legs(
         tail_max_residual = tail_max_residual.max((b.tail - b.tail_fitted).abs());
     }
     let path_frame = PathFrameFit::of(&bins);
+    let path_frame_table = path_frame_table(&bins);
     let c = Calibration {
         spec: spec.clone(),
         bins,
@@ -484,6 +509,7 @@ pub(crate) fn run_legs(
         envelope_sigma_scan,
         envelope_sigma_rate,
         path_frame,
+        path_frame_table,
         unstable,
         slip: None,
     };
@@ -529,10 +555,13 @@ fn written(v: f64) -> toml_edit::Item {
 /// rest of the file (comments included) as it is.
 /// `note`, when given, is written as a comment after σ_rate (e.g. the ground it was
 /// calibrated on).
+/// With `path_frame`, the direction-aware table goes into `[planner.path_frame]` (σ to
+/// five decimals), replacing one that is there.
 pub fn write_planner_model(
     path: &Path,
     sigma_scan: f64,
     sigma_rate: f64,
+    path_frame: Option<&PathFrameTable>,
     note: Option<&str>,
 ) -> Result<(), RobotError> {
     edit_robot_file(path, "planner", |t| {
@@ -540,6 +569,20 @@ pub fn write_planner_model(
         t["sigma_rate"] = written(sigma_rate);
         if let (Some(note), Some(v)) = (note, t["sigma_rate"].as_value_mut()) {
             v.decor_mut().set_suffix(format!(" # {note}"));
+        }
+        if let Some(table) = path_frame {
+            let array = |values: &[f64]| {
+                let mut a = toml_edit::Array::new();
+                for &v in values {
+                    a.push((v * 1e5).round() / 1e5);
+                }
+                toml_edit::value(a)
+            };
+            let mut sub = toml_edit::Table::new();
+            sub.insert("times", array(&table.times));
+            sub.insert("along", array(&table.along));
+            sub.insert("cross", array(&table.cross));
+            t["path_frame"] = toml_edit::Item::Table(sub);
         }
     })
 }

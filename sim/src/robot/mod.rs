@@ -220,6 +220,8 @@ impl Robot {
         cfg.inflation = base.inflation + self.body_radius() + self.params.controller.tracking_margin;
         cfg.uncertainty.sigma_scan = self.params.planner.sigma_scan;
         cfg.uncertainty.sigma_rate = self.params.planner.sigma_rate;
+        // Likewise its direction-aware table: the robot's, or none.
+        cfg.path_frame = self.params.planner.path_frame_model();
         // A world file's σ by ground belongs to its own σ model, which the robot's replaces
         // (the robot's own by ground comes from its `[ground_drift]`: `planner_config_for`).
         cfg.ground_rates = None;

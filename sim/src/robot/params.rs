@@ -334,6 +334,13 @@ pub struct PlannerModel {
     pub sigma_scan: f64,
     /// Growth of σ per second of blind motion, m/s. Default 0.015 (a first estimate; `sim calibrate` fits it).
     pub sigma_rate: f64,
+    /// σ along and across the direction of travel by time since the scan, on a straight
+    /// path on the robot's own ground (`sim calibrate --write` writes it): the plan's
+    /// collision probability and the refinement use it along the plan's directions
+    /// (`bliss_planner::PathFrameModel`, its reference rate `sigma_rate`); the MILP keeps
+    /// the isotropic σ above. Default none (isotropic everywhere).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub path_frame: Option<PathFrameTable>,
 }
 
 impl Default for PlannerModel {
@@ -341,7 +348,32 @@ impl Default for PlannerModel {
         Self {
             sigma_scan: 0.02,
             sigma_rate: 0.015,
+            path_frame: None,
         }
+    }
+}
+
+/// RMS position error along and across the path at times since the scan.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PathFrameTable {
+    /// s, from 0, increasing.
+    pub times: Vec<f64>,
+    /// m, non-decreasing.
+    pub along: Vec<f64>,
+    /// m, non-decreasing.
+    pub cross: Vec<f64>,
+}
+
+impl PlannerModel {
+    /// The planner's direction-aware model of this robot, if it has a table.
+    pub fn path_frame_model(&self) -> Option<bliss_planner::PathFrameModel> {
+        self.path_frame.as_ref().map(|t| bliss_planner::PathFrameModel {
+            times: t.times.clone(),
+            along: t.along.clone(),
+            cross: t.cross.clone(),
+            reference_rate: self.sigma_rate,
+        })
     }
 }
 
@@ -497,6 +529,13 @@ impl RobotParams {
         let p = &self.planner;
         check("planner.sigma_scan", p.sigma_scan, p.sigma_scan > 0.0, pos)?;
         check("planner.sigma_rate", p.sigma_rate, p.sigma_rate > 0.0, pos)?;
+        if let Some(Err(e)) = p.path_frame_model().map(|m| m.validate()) {
+            return Err(RobotErrorKind::Param {
+                field: "planner.path_frame",
+                value: e.to_string(),
+                reason: "must be a table of times from 0 s, increasing, with non-decreasing σ along and across",
+            });
+        }
         let ph = &self.physics;
         check(
             "physics.dt",

@@ -367,3 +367,29 @@ fn the_own_ground_entry_follows_the_robot_files_own_model() {
     assert_eq!(changed.odometry_by_ground(&world)[0].speed_factor, 0.7);
     assert_eq!(changed.planner_config_for(&world).uncertainty.sigma_rate, 0.009);
 }
+
+/// A `[planner.path_frame]` table reaches the planner with the robot's σ_rate as its
+/// reference (and replaces a world's own); a bad table is the robot file's error.
+#[test]
+fn the_path_frame_table_reaches_the_planner_and_bad_ones_are_refused() {
+    let robot = Robot::load(robots_dir().join("eels.toml")).unwrap();
+    let mut params = robot.params.clone();
+    params.planner.path_frame = Some(params::PathFrameTable {
+        times: vec![0.0, 10.0, 20.0],
+        along: vec![0.02, 0.06, 0.1],
+        cross: vec![0.02, 0.03, 0.06],
+    });
+    let shaped = robot.with_params(params.clone()).unwrap();
+    let cfg = shaped.planner_config(&bliss_planner::PlannerConfig::default());
+    let frame = cfg.path_frame.expect("the robot's table");
+    assert_eq!(frame.cross, vec![0.02, 0.03, 0.06]);
+    assert_eq!(frame.reference_rate, params.planner.sigma_rate);
+    let mut plain = params.clone();
+    plain.planner.path_frame = None;
+    let mut world_cfg = bliss_planner::PlannerConfig::default();
+    world_cfg.path_frame = Some(frame.clone());
+    assert!(robot.with_params(plain).unwrap().planner_config(&world_cfg).path_frame.is_none());
+    params.planner.path_frame.as_mut().unwrap().cross[2] = 0.01;
+    let e = robot.with_params(params).unwrap_err().to_string();
+    assert!(e.contains("planner.path_frame") && e.contains("non-decreasing"), "{e}");
+}

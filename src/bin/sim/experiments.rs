@@ -325,8 +325,14 @@ pub fn calibrate_command(a: CalibrateArgs) -> Result<()> {
         let Some(file) = a.robot.as_deref() else {
             unreachable!("--write without --robot was refused above");
         };
-        write_planner_model(file, sigma_scan, fit_rate, (!on_earth_ice).then_some(note.as_str()))?;
-        reportln!("wrote the {which} into [planner] of {}", file.display());
+        write_planner_model(
+            file,
+            sigma_scan,
+            fit_rate,
+            Some(&c.path_frame_table),
+            (!on_earth_ice).then_some(note.as_str()),
+        )?;
+        reportln!("wrote the {which} and the direction-aware table into [planner] of {}", file.display());
         if let Some(slip) = &c.slip {
             write_odometry_model(file, &slip.model)?;
             reportln!("wrote the calibrated slip model into [odometry] of {}", file.display());

@@ -115,7 +115,12 @@ fn writing_the_model_keeps_comments_and_other_keys() {
     std::fs::create_dir_all(&dir).unwrap();
     let p = dir.join("r.toml");
     std::fs::write(&p, "# my robot\nscale = 0.5\n\n[planner]\nsigma_scan = 0.1 # old\n").unwrap();
-    write_planner_model(&p, 0.0312, 0.012346, Some("calibrated at g = 0.113 m/s²")).unwrap();
+    let table = PathFrameTable {
+        times: vec![0.0, 2.0, 4.0],
+        along: vec![0.02, 0.031234567, 0.05],
+        cross: vec![0.02, 0.021, 0.03],
+    };
+    write_planner_model(&p, 0.0312, 0.012346, Some(&table), Some("calibrated at g = 0.113 m/s²")).unwrap();
     let text = std::fs::read_to_string(&p).unwrap();
     assert!(text.starts_with("# my robot\nscale = 0.5"), "{text}");
     let v: toml::Value = toml::from_str(&text).unwrap();
@@ -125,6 +130,14 @@ fn writing_the_model_keeps_comments_and_other_keys() {
         text.contains("sigma_rate = 0.01235 # calibrated at g = 0.113 m/s²"),
         "{text}"
     );
+    // The direction-aware table reads back as the robot file's own type.
+    let planner: crate::robot::params::PlannerModel = v["planner"].clone().try_into().unwrap();
+    let back = planner.path_frame.clone().expect("a path frame table");
+    assert_eq!(back.along, vec![0.02, 0.03123, 0.05]);
+    assert_eq!(back.times, table.times);
+    let model = planner.path_frame_model().unwrap();
+    assert_eq!(model.reference_rate, 0.01235);
+    model.validate().unwrap();
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -120,13 +120,48 @@ pub fn shaped_hit_set(poly: &ConvexPolygon, a: Vec2, b: Vec2, m_a: Sym2, m_b: Sy
         }
     };
     let (ma, mb) = (floor(m_a), floor(m_b));
-    let mut points: Vec<Vec2> = poly
-        .vertices()
+    // Only the part of the obstacle within NEGLIGIBLE_RADIUS·σ_max of the Move can be hit
+    // by a draw with mass: the rest, mapped by M⁻¹ at the two ends, would shear the hull of
+    // a long wall far from the true set (a wall 1,000 σ long sheared by 1 % moves 10 σ).
+    let reach = NEGLIGIBLE_RADIUS * ma.largest_eigenvalue().max(mb.largest_eigenvalue());
+    let lo = Vec2::new(a.x.min(b.x) - reach, a.y.min(b.y) - reach);
+    let hi = Vec2::new(a.x.max(b.x) + reach, a.y.max(b.y) + reach);
+    let near = clip_to_box(poly.vertices(), lo, hi);
+    if near.len() < 3 {
+        return Vec::new();
+    }
+    let mut points: Vec<Vec2> = near
         .iter()
         .map(|&v| ma.solve(v - a))
-        .chain(poly.vertices().iter().map(|&v| mb.solve(v - b)))
+        .chain(near.iter().map(|&v| mb.solve(v - b)))
         .collect();
     convex_hull(&mut points)
+}
+
+/// A convex polygon clipped to the box [lo, hi] (Sutherland–Hodgman; empty or degenerate
+/// when they do not overlap).
+fn clip_to_box(vertices: &[Vec2], lo: Vec2, hi: Vec2) -> Vec<Vec2> {
+    // Keep where f(v) ≥ 0 for each of the four sides.
+    let sides: [&dyn Fn(Vec2) -> f64; 4] = [&|v| v.x - lo.x, &|v| hi.x - v.x, &|v| v.y - lo.y, &|v| hi.y - v.y];
+    let mut poly: Vec<Vec2> = vertices.to_vec();
+    for f in sides {
+        if poly.is_empty() {
+            break;
+        }
+        let mut out = Vec::with_capacity(poly.len() + 1);
+        for i in 0..poly.len() {
+            let (p, q) = (poly[i], poly[(i + 1) % poly.len()]);
+            let (fp, fq) = (f(p), f(q));
+            if fp >= 0.0 {
+                out.push(p);
+            }
+            if (fp >= 0.0) != (fq >= 0.0) {
+                out.push(p + (q - p).scale(fp / (fp - fq)));
+            }
+        }
+        poly = out;
+    }
+    poly
 }
 
 /// Counter-clockwise convex hull, collinear points dropped.

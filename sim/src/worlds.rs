@@ -28,6 +28,7 @@ pub const BUNDLED_WORLDS: &[(&str, &str)] = &[
     ("random-10", include_str!("../../worlds/random-10.toml")),
     ("snowfield", include_str!("../../worlds/snowfield.toml")),
     ("standard", include_str!("../../worlds/standard.toml")),
+    ("tunnel", include_str!("../../worlds/tunnel.toml")),
 ];
 
 /// The built-in world `name` refers to, if any: its bare name, with `.toml`, or under

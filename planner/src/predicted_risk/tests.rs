@@ -416,3 +416,46 @@ fn direction_aware_sigma_follows_the_plans_direction() {
         "head-on: {shaped_head_on} vs isotropic {isotropic_head_on}"
     );
 }
+
+/// Long walls (a tunnel 1.2 m wide and 30 m long, hundreds of σ) and plans that start near
+/// one wall and turn to the middle: M's shear at the two ends of a Move would tilt such a
+/// wall's far parts across the origin if the hull took the whole wall (the probability
+/// went to 1 where sampling gives under 1e-4); clipped to the Move's reach it matches
+/// sampling of the model's segments, on at least 8 non-trivial cases.
+#[test]
+fn direction_aware_probability_along_long_walls_matches_sampling() {
+    let walls = vec![
+        vec![[2.0, 0.6], [32.0, 0.6], [32.0, 4.0], [2.0, 4.0]],
+        vec![[2.0, -4.0], [32.0, -4.0], [32.0, -0.6], [2.0, -0.6]],
+    ];
+    let mut rng = ChaCha8Rng::seed_from_u64(23);
+    let draws = 40_000;
+    let mut compared = 0;
+    for case in 0..16 {
+        let rate = rng.gen_range(0.004..0.02);
+        let mut world = world_with(&walls, 0.02, rate);
+        world.planner.step_time = 2.0;
+        world.planner.path_frame = Some(path_frame_table(0.02, rate, rng.gen_range(0.3..1.0) * rate));
+        let y0: f64 = rng.gen_range(-0.5..0.5);
+        let start = Vec2::new(rng.gen_range(5.0..15.0), y0);
+        let mut p = start;
+        let mut steps = Vec::new();
+        for k in 0..rng.gen_range(10..=25) {
+            let y = p.y * if k < 6 { 0.7 } else { 1.0 };
+            p = Vec2::new(p.x + 0.49, y);
+            steps.push(mv(p.x, p.y));
+        }
+        let plan = plan_of(start, steps);
+        let computed = predicted_risk(&world, &plan).total;
+        let sampled = sampled_shaped_risk(&world, &plan, draws, &mut rng);
+        let se = (computed * (1.0 - computed) / draws as f64).sqrt();
+        assert!(
+            (computed - sampled).abs() <= 4.5 * se + 0.02 * computed + 2e-4,
+            "case {case}: computed {computed}, sampled {sampled} (se {se})"
+        );
+        if computed > 0.01 && computed < 0.99 {
+            compared += 1;
+        }
+    }
+    assert!(compared >= 8, "only {compared} non-trivial cases");
+}

@@ -555,13 +555,10 @@ fn written(v: f64) -> toml_edit::Item {
 /// rest of the file (comments included) as it is.
 /// `note`, when given, is written as a comment after σ_rate (e.g. the ground it was
 /// calibrated on).
-/// With `path_frame`, the direction-aware table goes into `[planner.path_frame]` (σ to
-/// five decimals), replacing one that is there.
 pub fn write_planner_model(
     path: &Path,
     sigma_scan: f64,
     sigma_rate: f64,
-    path_frame: Option<&PathFrameTable>,
     note: Option<&str>,
 ) -> Result<(), RobotError> {
     edit_robot_file(path, "planner", |t| {
@@ -570,20 +567,25 @@ pub fn write_planner_model(
         if let (Some(note), Some(v)) = (note, t["sigma_rate"].as_value_mut()) {
             v.decor_mut().set_suffix(format!(" # {note}"));
         }
-        if let Some(table) = path_frame {
-            let array = |values: &[f64]| {
-                let mut a = toml_edit::Array::new();
-                for &v in values {
-                    a.push((v * 1e5).round() / 1e5);
-                }
-                toml_edit::value(a)
-            };
-            let mut sub = toml_edit::Table::new();
-            sub.insert("times", array(&table.times));
-            sub.insert("along", array(&table.along));
-            sub.insert("cross", array(&table.cross));
-            t["path_frame"] = toml_edit::Item::Table(sub);
-        }
+    })
+}
+
+/// Writes the direction-aware table into the robot parameter file's `[planner.path_frame]`
+/// (values to five decimals), replacing one that is there and keeping the rest of the file.
+pub fn write_path_frame(path: &Path, table: &PathFrameTable) -> Result<(), RobotError> {
+    edit_robot_file(path, "planner", |t| {
+        let array = |values: &[f64]| {
+            let mut a = toml_edit::Array::new();
+            for &v in values {
+                a.push((v * 1e5).round() / 1e5);
+            }
+            toml_edit::value(a)
+        };
+        let mut sub = toml_edit::Table::new();
+        sub.insert("times", array(&table.times));
+        sub.insert("along", array(&table.along));
+        sub.insert("cross", array(&table.cross));
+        t["path_frame"] = toml_edit::Item::Table(sub);
     })
 }
 

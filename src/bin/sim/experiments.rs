@@ -9,7 +9,7 @@ use bliss_planner::World;
 use bliss_sim::experiments::batch::progress_bar;
 use bliss_sim::experiments::calibrate::slip::calibrate_odometry;
 use bliss_sim::experiments::calibrate::{
-    calibration_table, run_calibration, write_odometry_model, write_planner_model, CalibrationSpec,
+    calibration_table, run_calibration, write_odometry_model, write_path_frame, write_planner_model, CalibrationSpec,
 };
 use bliss_sim::experiments::results::{CellInfo, Header, FORMAT};
 use bliss_sim::experiments::shard::Shard;
@@ -218,8 +218,8 @@ pub fn calibrate_command(a: CalibrateArgs) -> Result<()> {
     if a.legs == 0 || a.leg_time.is_nan() || a.leg_time <= 0.0 || a.turn_sigma.is_nan() || a.turn_sigma < 0.0 {
         bail!("--legs must be >= 1, --leg-time > 0 and --turn-sigma >= 0");
     }
-    if a.write && a.robot.is_none() {
-        bail!("--write needs --robot FILE: the bundled robot is built into sim and cannot be written (copy robots/eels.toml and its eels.urdf, then pass the copy)");
+    if (a.write || a.write_path_frame) && a.robot.is_none() {
+        bail!("--write and --write-path-frame need --robot FILE: the bundled robot is built into sim and cannot be written (copy robots/eels.toml and its eels.urdf, then pass the copy)");
     }
     set_jobs(a.jobs)?;
     let robot = Arc::new(Robot::load_or_bundled(a.robot.as_deref())?);
@@ -285,7 +285,7 @@ pub fn calibrate_command(a: CalibrateArgs) -> Result<()> {
             bliss_sim::experiments::drift_sources::ablation_table(&rows, &times)
         );
     }
-    if a.write && !c.unstable.is_empty() {
+    if (a.write || a.write_path_frame) && !c.unstable.is_empty() {
         // The legs that went unstable are likely the worst-drifting ones: a fit without
         // them is biased low, so it does not go into the robot file.
         bail!(
@@ -293,6 +293,10 @@ pub fn calibrate_command(a: CalibrateArgs) -> Result<()> {
             c.unstable.len(),
             spec.legs
         );
+    }
+    if let (true, Some(file)) = (a.write_path_frame, a.robot.as_deref()) {
+        write_path_frame(file, &c.path_frame_table)?;
+        reportln!("wrote the direction-aware table into [planner.path_frame] of {}", file.display());
     }
     if a.write {
         let on_earth_ice = world.is_none()
@@ -325,13 +329,8 @@ pub fn calibrate_command(a: CalibrateArgs) -> Result<()> {
         let Some(file) = a.robot.as_deref() else {
             unreachable!("--write without --robot was refused above");
         };
-        write_planner_model(
-            file,
-            sigma_scan,
-            fit_rate,
-            Some(&c.path_frame_table),
-            (!on_earth_ice).then_some(note.as_str()),
-        )?;
+        write_planner_model(file, sigma_scan, fit_rate, (!on_earth_ice).then_some(note.as_str()))?;
+        write_path_frame(file, &c.path_frame_table)?;
         reportln!("wrote the {which} and the direction-aware table into [planner] of {}", file.display());
         if let Some(slip) = &c.slip {
             write_odometry_model(file, &slip.model)?;

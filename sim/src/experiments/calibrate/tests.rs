@@ -120,7 +120,8 @@ fn writing_the_model_keeps_comments_and_other_keys() {
         along: vec![0.02, 0.031234567, 0.05],
         cross: vec![0.02, 0.021, 0.03],
     };
-    write_planner_model(&p, 0.0312, 0.012346, Some(&table), Some("calibrated at g = 0.113 m/s²")).unwrap();
+    write_planner_model(&p, 0.0312, 0.012346, Some("calibrated at g = 0.113 m/s²")).unwrap();
+    write_path_frame(&p, &table).unwrap();
     let text = std::fs::read_to_string(&p).unwrap();
     assert!(text.starts_with("# my robot\nscale = 0.5"), "{text}");
     let v: toml::Value = toml::from_str(&text).unwrap();

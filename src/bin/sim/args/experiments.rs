@@ -108,11 +108,17 @@ pub struct CalibrateArgs {
     /// With --grounds: the grid's gravities, m/s².
     #[arg(long, value_delimiter = ',', default_values_t = [0.113, 9.81])]
     pub gravities: Vec<f64>,
-    /// Write the fitted σ_scan and σ_rate into the robot file's [planner] table (with
+    /// Write the fitted σ_scan and σ_rate and the direction-aware table into the robot
+    /// file's [planner] table, and the fitted slip model into [odometry] (with
     /// --grounds: the [ground_drift] table; needs --robot FILE: the bundled robot cannot be
     /// written).
     #[arg(long)]
     pub write: bool,
+    /// Write only the direction-aware table (RMS error along and across the path per 2 s,
+    /// [planner.path_frame]) into the robot file, leaving its σ and slip model as they are
+    /// (--write writes it too); needs --robot FILE.
+    #[arg(long, conflicts_with_all = ["write", "grounds"])]
+    pub write_path_frame: bool,
     /// Which fit --write stores: envelope (fitted to the larger of the RMS and the tail σ
     /// at every time), tail (fitted to the 90/95/99 % quantiles of |along| and |cross|,
     /// each read as a normal's σ: what the chance constraints use) or rms (fitted to the

@@ -285,6 +285,13 @@ pub struct PlannerConfig {
     /// Obstacles are grown by this before planning (body half-width + tracking allowance),
     /// m. Default 0 (the paper's point mass).
     pub inflation: f64,
+    /// Obstacles are grown by this instead of `inflation` where the plan's collision
+    /// probability decides a touch (`predicted_risk`, and so the episode rule and the risk
+    /// search under the probability measure): the body's own half-width, when `inflation`
+    /// also holds an allowance for tracking that the probability should not count as
+    /// obstacle. At most `inflation`. Default none (`inflation`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub collision_inflation: Option<f64>,
     /// Uncertainty growth model. With `ground_rates` its σ_rate must be at least the
     /// largest of them: the MILP, which does not know its path in advance, uses it.
     pub uncertainty: UncertaintyModel,
@@ -322,6 +329,7 @@ impl Default for PlannerConfig {
             goal_tolerance: 0.25,
             goal_sigma: 0.1,
             inflation: 0.0,
+            collision_inflation: None,
             uncertainty: UncertaintyModel::default(),
             ground_rates: None,
             path_frame: None,
@@ -363,6 +371,9 @@ impl PlannerConfig {
         )?;
         range("goal_sigma", self.goal_sigma, self.goal_sigma > 0.0, "> 0 m")?;
         range("inflation", self.inflation, self.inflation >= 0.0, ">= 0 m")?;
+        if let Some(c) = self.collision_inflation {
+            range("collision_inflation", c, c >= 0.0 && c <= self.inflation, "in [0, inflation] m")?;
+        }
         let u = self.uncertainty;
         range("uncertainty.sigma_scan", u.sigma_scan, u.sigma_scan >= 0.0, ">= 0 m")?;
         range("uncertainty.sigma_rate", u.sigma_rate, u.sigma_rate >= 0.0, ">= 0 m/s")?;
@@ -456,6 +467,21 @@ mod tests {
             };
             let e = c.validate().unwrap_err().to_string();
             assert!(e.contains("risk") && e.contains("(0, 1)"), "{e}");
+        }
+    }
+
+    #[test]
+    fn collision_inflation_must_be_within_the_inflation() {
+        let mut c = PlannerConfig {
+            inflation: 0.1,
+            collision_inflation: Some(0.05),
+            ..Default::default()
+        };
+        c.validate().unwrap();
+        for bad in [0.2, -0.01, f64::NAN] {
+            c.collision_inflation = Some(bad);
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.contains("collision_inflation"), "{e}");
         }
     }
 

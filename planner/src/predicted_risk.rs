@@ -68,10 +68,10 @@ pub struct PredictedRisk {
     pub total: f64,
 }
 
-/// The collision probability of `plan` in `world` (its inflated obstacles, its planner's
-/// step time and error model: isotropic, by ground, or by direction, [`move_errors`]).
+/// The collision probability of `plan` in `world` (its obstacles grown by the planner's
+/// collision inflation, [`World::collision_polygons`], its planner's step time and error model: isotropic, by ground, or by direction, [`move_errors`]).
 pub fn predicted_risk(world: &World, plan: &Plan) -> PredictedRisk {
-    let obstacles = world.inflated_polygons();
+    let obstacles = world.collision_polygons();
     let mut hits: Vec<Vec<Vec<Vec2>>> = vec![Vec::new(); interval_count(&plan.steps)];
     for m in move_errors(world, &plan.start, &plan.steps) {
         for poly in &obstacles {

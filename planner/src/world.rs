@@ -307,6 +307,15 @@ impl World {
             .collect()
     }
 
+    /// The obstacles as the plan's collision probability sees them: grown by the planner's
+    /// `collision_inflation` (the body's own half-width), or by `inflation` without one.
+    pub fn collision_polygons(&self) -> Vec<ConvexPolygon> {
+        match self.planner.collision_inflation {
+            None => self.inflated_polygons(),
+            Some(c) => self.obstacles.iter().map(|o| o.polygon.offset(c)).collect(),
+        }
+    }
+
     /// TOML text of this world.
     pub fn to_toml(&self) -> String {
         toml::to_string(&self.spec).expect("world specs always serialise")

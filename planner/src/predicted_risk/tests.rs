@@ -58,6 +58,23 @@ fn standing_beside_a_wall_is_the_normal_tail() {
     assert_eq!(predicted_risk(&far, &plan_of(Vec2::ZERO, vec![mv(0.0, 0.0)])).total, 0.0);
 }
 
+/// The probability counts a touch at the collision inflation, not at the planning one:
+/// the same as a world inflated by it alone, and below the planning inflation's.
+#[test]
+fn the_probability_uses_the_collision_inflation() {
+    let wall = vec![vec![[0.4, -50.0], [100.0, -50.0], [100.0, 50.0], [0.4, 50.0]]];
+    let plan = plan_of(Vec2::ZERO, vec![mv(0.0, 0.0)]);
+    let at = |inflation: f64, collision: Option<f64>| {
+        let mut w = world_with(&wall, 0.05, 0.1);
+        w.planner.inflation = inflation;
+        w.planner.collision_inflation = collision;
+        predicted_risk(&w, &plan).total
+    };
+    let (planning, body) = (at(0.15, None), at(0.1, None));
+    assert!(planning > 2.0 * body, "{planning} vs {body}");
+    assert_eq!(at(0.15, Some(0.1)), body);
+}
+
 /// A scan starts a fresh draw: two identical intervals give 1 − (1 − p)².
 #[test]
 fn intervals_are_independent() {

@@ -210,14 +210,16 @@ impl Robot {
 
     /// The planner settings for this robot, from a world's settings: the robot's cruise
     /// speed (the step time is scaled so one step covers the same distance), the body
-    /// radius plus the tracking margin added to the inflation, and the robot's uncertainty
-    /// model.
+    /// radius plus the tracking margin added to the inflation (the collision probability
+    /// counts the body radius only: the margin is the plans' allowance for tracking, not
+    /// obstacle), and the robot's uncertainty model.
     pub fn planner_config(&self, base: &PlannerConfig) -> PlannerConfig {
         let mut cfg = base.clone();
         let v = self.params.controller.cruise_speed;
         cfg.step_time = base.step_time * base.max_speed / v;
         cfg.max_speed = v;
         cfg.inflation = base.inflation + self.body_radius() + self.params.controller.tracking_margin;
+        cfg.collision_inflation = Some(base.collision_inflation.unwrap_or(base.inflation) + self.body_radius());
         cfg.uncertainty.sigma_scan = self.params.planner.sigma_scan;
         cfg.uncertainty.sigma_rate = self.params.planner.sigma_rate;
         // Likewise its direction-aware table: the robot's, or none.

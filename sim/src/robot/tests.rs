@@ -60,6 +60,9 @@ fn planner_config_uses_the_robot() {
     assert_eq!(cfg.max_speed, robot.params.controller.cruise_speed);
     assert!((cfg.max_speed * cfg.step_time - base.max_speed * base.step_time).abs() < 1e-12);
     assert!(cfg.inflation > robot.body_radius());
+    // The collision probability counts the body, not the tracking allowance.
+    assert_eq!(cfg.collision_inflation, Some(robot.body_radius()));
+    assert!((cfg.inflation - robot.body_radius() - robot.params.controller.tracking_margin).abs() < 1e-12);
     cfg.validate().unwrap();
 }
 

@@ -178,7 +178,8 @@ pub enum PlantKind {
 #[derive(Debug, Args)]
 pub struct RunArgs {
     /// World files (TOML). Several worlds give one table row each. A shipped world's name
-    /// (standard, narrow, entrapped, random-01 … random-10, snowfield, dunes, enceladus, lunar, or
+    /// (standard, narrow, entrapped, random-01 … random-10, snowfield, dunes, enceladus, lunar, gap,
+    /// corridor, clutter, tunnel, or
     /// worlds/NAME.toml) loads its built-in copy when there is no such file.
     #[arg(value_name = "WORLD")]
     pub worlds: Vec<PathBuf>,

@@ -108,6 +108,30 @@ fn importance_sampling_measures_a_rare_rate_to_half_its_value() {
     assert!(est.plain_equivalent() > est.episodes as f64, "{} vs {}", est.plain_equivalent(), est.episodes);
 }
 
+/// Mirrored, in the corridor (collisions at both walls, from either sign of the drift),
+/// the estimate's interval holds the model's rate at Δc 0.01 (seed 32: 0.645 % ± 59 %
+/// against 0.641 %, 1,200 episodes), within ±75 %.
+#[test]
+fn a_mirrored_tilt_measures_a_two_sided_rare_rate() {
+    let w = world("corridor", 0.01);
+    let nominal = plain(&w, 100, 31);
+    let exact = nominal.iter().map(|r| r.predicted_hazard).sum::<f64>() / nominal.len() as f64;
+    let est = importance(&w, &ImportanceSettings { mirrored: true, ..Default::default() }, 32);
+    eprintln!(
+        "corridor Δc 0.01, mirrored: model rate {exact:.5}; IS {:.5} [{:.5}, {:.5}] (±{:.0} %, {} hits of {}, {} episodes)",
+        est.probability,
+        est.lower,
+        est.upper,
+        100.0 * est.relative_half_width(),
+        est.hits,
+        est.final_episodes,
+        est.episodes
+    );
+    assert!(exact > 1e-3 && exact <= 0.01 + 1e-9, "model rate {exact}");
+    assert!(est.covers(exact), "[{}, {}] misses {exact}", est.lower, est.upper);
+    assert!(est.relative_half_width() <= 0.75, "±{}", est.relative_half_width());
+}
+
 /// Same seed, same estimate, bit for bit.
 #[test]
 fn the_estimate_is_deterministic() {

@@ -58,6 +58,10 @@ pub struct ImportanceSettings {
     pub smoothing: f64,
     /// Largest |mean| of a shifted draw, in standard deviations. Default 4.
     pub max_shift: f64,
+    /// Half of the tilted episodes draw from the negated shift (`NoiseTilt::mirrored`), and
+    /// the cross-entropy update folds each elite episode onto the shift's side first.
+    /// Default false.
+    pub mirrored: bool,
 }
 
 impl Default for ImportanceSettings {
@@ -70,6 +74,7 @@ impl Default for ImportanceSettings {
             defensive: 0.2,
             smoothing: 0.7,
             max_shift: 4.0,
+            mirrored: false,
         }
     }
 }
@@ -266,6 +271,7 @@ pub fn estimate(
     let mut tilt = NoiseTilt {
         sources: Vec::new(),
         defensive: settings.defensive,
+        mirrored: settings.mirrored,
     };
     let mut stages = Vec::new();
     let mut episodes = 0;
@@ -353,6 +359,7 @@ fn elite_of(samples: &[Sample], fraction: f64) -> (f64, Vec<&Sample>) {
 /// The cross-entropy update: per source and draw, the elite's weighted mean, blended and
 /// clipped.
 fn updated(old: &NoiseTilt, elite: &[(&Sample, f64)], settings: &ImportanceSettings) -> NoiseTilt {
+    let signs = fold_signs(old, elite);
     let mut sources: Vec<NoiseSource> = elite
         .iter()
         .filter_map(|(s, _)| s.record.as_ref())
@@ -368,16 +375,18 @@ fn updated(old: &NoiseTilt, elite: &[(&Sample, f64)], settings: &ImportanceSetti
         .into_iter()
         .map(|source| {
             let prev = old.of(source);
-            let records: Vec<(_, f64)> = elite
+            // Each elite draw folded onto the shift's side (a sign of 1 unless mirrored).
+            let records: Vec<(_, f64, f64)> = elite
                 .iter()
-                .filter_map(|(s, w)| s.record.as_ref().and_then(|r| r.source(source)).map(|r| (r, *w)))
+                .zip(&signs)
+                .filter_map(|((s, w), &sign)| s.record.as_ref().and_then(|r| r.source(source)).map(|r| (r, *w, sign)))
                 .collect();
-            let longest = records.iter().map(|(r, _)| r.first.len()).max().unwrap_or(0);
+            let longest = records.iter().map(|(r, _, _)| r.first.len()).max().unwrap_or(0);
             let first = (0..longest.min(INDIVIDUAL_DRAWS))
                 .map(|k| {
                     let (num, den) = records
                         .iter()
-                        .filter_map(|(r, w)| r.first.get(k).map(|x| (w * x, *w)))
+                        .filter_map(|(r, w, sign)| r.first.get(k).map(|x| (w * sign * x, *w)))
                         .fold((0.0, 0.0), |(a, b), (x, w)| (a + x, b + w));
                     let new = if den > 0.0 { num / den } else { 0.0 };
                     blend(new, prev.mean(k))
@@ -385,7 +394,7 @@ fn updated(old: &NoiseTilt, elite: &[(&Sample, f64)], settings: &ImportanceSetti
                 .collect();
             let (num, den) = records
                 .iter()
-                .fold((0.0, 0.0), |(a, b), (r, w)| (a + w * r.rest_sum, b + w * r.rest_draws() as f64));
+                .fold((0.0, 0.0), |(a, b), (r, w, sign)| (a + w * sign * r.rest_sum, b + w * r.rest_draws() as f64));
             let rest = blend(if den > 0.0 { num / den } else { 0.0 }, prev.rest);
             (source, SourceTilt { first, rest })
         })
@@ -393,7 +402,45 @@ fn updated(old: &NoiseTilt, elite: &[(&Sample, f64)], settings: &ImportanceSetti
     NoiseTilt {
         sources: tilts,
         defensive: old.defensive,
+        mirrored: old.mirrored,
     }
+}
+
+/// The sign that folds each elite episode's draws onto the shift's side: 1 for every one
+/// unless the tilt is mirrored; mirrored, the side whose shift (μ or −μ) explains the
+/// episode better (the sign of L₊ − L₋), or, before any shift, the side of the elite's
+/// closest episode (the sign of the dot product of their first draws).
+fn fold_signs(old: &NoiseTilt, elite: &[(&Sample, f64)]) -> Vec<f64> {
+    if !old.mirrored {
+        return vec![1.0; elite.len()];
+    }
+    let side = |x: f64| if x < 0.0 { -1.0 } else { 1.0 };
+    if !old.is_zero() {
+        let negated = old.negated();
+        return elite
+            .iter()
+            .map(|(s, _)| s.record.as_ref().map_or(1.0, |r| side(old.log_ratio(r) - negated.log_ratio(r))))
+            .collect();
+    }
+    let Some(reference) = elite
+        .iter()
+        .filter_map(|(s, _)| s.record.as_ref().map(|r| (s.score, r)))
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, r)| r)
+    else {
+        return vec![1.0; elite.len()];
+    };
+    let dot = |a: &NoiseRecord, b: &NoiseRecord| -> f64 {
+        a.sources
+            .iter()
+            .filter(|r| r.source.tiltable())
+            .filter_map(|r| b.source(r.source).map(|q| r.first.iter().zip(&q.first).map(|(x, y)| x * y).sum::<f64>()))
+            .sum()
+    };
+    elite
+        .iter()
+        .map(|(s, _)| s.record.as_ref().map_or(1.0, |r| side(dot(r, reference))))
+        .collect()
 }
 
 fn shift_norm(t: &NoiseTilt) -> f64 {

@@ -14,6 +14,9 @@
 //! of draws is random. A tilt is drawn as a *defensive mixture* (Hesterberg 1995): each
 //! episode is nominal with probability α (decided by its seed) and tilted otherwise, so
 //! its importance weight p/q = 1 / (α + (1 − α)·e^L) is at most 1/α whatever the episode.
+//! A *mirrored* tilt splits the tilted share evenly between μ and −μ, for collisions that
+//! come from either sign of an input (a tunnel's two walls, reached by a heading error of
+//! either sign): the weight is then 1 / (α + (1 − α)·(e^L₊ + e^L₋)/2).
 
 use serde::{Deserialize, Serialize};
 
@@ -248,6 +251,9 @@ pub struct NoiseTilt {
     pub sources: Vec<(NoiseSource, SourceTilt)>,
     /// The share α of episodes drawn nominal.
     pub defensive: f64,
+    /// Half of the tilted episodes draw from the negated shift −μ (module docs).
+    #[serde(default)]
+    pub mirrored: bool,
 }
 
 impl NoiseTilt {
@@ -298,26 +304,59 @@ impl NoiseTilt {
     /// What the episode of `seed` draws from: this tilt, or (its defensive share of
     /// episodes, chosen by a hash of the seed) the nominal distribution.
     pub fn for_episode(&self, seed: u64) -> NoiseTilt {
-        if self.is_zero() || unit_hash(seed) < self.defensive {
+        let u = unit_hash(seed);
+        if self.is_zero() || u < self.defensive {
             NoiseTilt::none()
+        } else if self.mirrored && u < self.defensive + 0.5 * (1.0 - self.defensive) {
+            self.negated()
         } else {
-            self.clone()
+            NoiseTilt {
+                mirrored: false,
+                ..self.clone()
+            }
         }
     }
 
-    /// log q/p of an episode's draws under the (pure) tilt, q its shifted distribution.
+    /// The shift −μ, pure (not mirrored).
+    pub fn negated(&self) -> NoiseTilt {
+        NoiseTilt {
+            sources: self
+                .sources
+                .iter()
+                .map(|(s, t)| {
+                    (
+                        *s,
+                        SourceTilt {
+                            first: t.first.iter().map(|m| -m).collect(),
+                            rest: -t.rest,
+                        },
+                    )
+                })
+                .collect(),
+            defensive: self.defensive,
+            mirrored: false,
+        }
+    }
+
+    /// log q/p of an episode's draws under the (pure, unmirrored) tilt μ, q its shifted
+    /// distribution.
     pub fn log_ratio(&self, record: &NoiseRecord) -> f64 {
         record.sources.iter().map(|r| self.of(r.source).log_ratio(r)).sum()
     }
 
     /// The episode's importance weight p/q under the defensive mixture
-    /// q = α·p + (1 − α)·q_tilt: 1 / (α + (1 − α)·e^L), at most 1/α.
+    /// q = α·p + (1 − α)·q_tilt: 1 / (α + (1 − α)·e^L), at most 1/α; mirrored,
+    /// q_tilt is the even mixture of the shifts μ and −μ.
     pub fn weight(&self, record: &NoiseRecord) -> f64 {
         if self.is_zero() {
             return 1.0;
         }
-        let l = self.log_ratio(record);
-        1.0 / (self.defensive + (1.0 - self.defensive) * l.exp())
+        let tilted = if self.mirrored {
+            0.5 * (self.log_ratio(record).exp() + self.negated().log_ratio(record).exp())
+        } else {
+            self.log_ratio(record).exp()
+        };
+        1.0 / (self.defensive + (1.0 - self.defensive) * tilted)
     }
 }
 
@@ -341,6 +380,7 @@ mod tests {
         NoiseTilt {
             sources: vec![(NoiseSource::GyroNoise, SourceTilt { first, rest })],
             defensive: 0.0,
+            mirrored: false,
         }
     }
 
@@ -371,6 +411,7 @@ mod tests {
         let t = NoiseTilt {
             sources: vec![(NoiseSource::GyroBias, SourceTilt { first: vec![2.0], rest: 0.0 })],
             defensive: 0.1,
+            mirrored: false,
         };
         let n = 40_000;
         let (mut sum_w, mut sum_hit) = (0.0, 0.0);
@@ -397,11 +438,42 @@ mod tests {
         assert!((p - 0.02275).abs() < 0.002, "tail {p}");
     }
 
+    /// Mirrored: with collisions at both tails (|x₀| > 2.5), the mixture of ±μ re-weights
+    /// to the nominal two-sided tail, half the tilted episodes draw −μ, and the one-sided
+    /// tilt's estimate from the same episodes misses the other tail almost entirely.
+    #[test]
+    fn a_mirrored_tilt_estimates_both_tails() {
+        let mirrored = NoiseTilt {
+            sources: vec![(NoiseSource::GyroBias, SourceTilt { first: vec![2.5], rest: 0.0 })],
+            defensive: 0.1,
+            mirrored: true,
+        };
+        let n = 40_000;
+        let (mut sum_hit, mut negative) = (0.0, 0usize);
+        for seed in 0..n {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let applied = mirrored.for_episode(seed);
+            negative += (applied.of(NoiseSource::GyroBias).mean(0) < 0.0) as usize;
+            let mut r = SourceRecord::empty(NoiseSource::GyroBias, true);
+            let x = r.take(rng.sample(StandardNormal), applied.of(NoiseSource::GyroBias));
+            let w = mirrored.weight(&NoiseRecord { seed, sources: vec![r] });
+            assert!(w <= 1.0 / mirrored.defensive + 1e-9);
+            if x.abs() > 2.5 {
+                sum_hit += w;
+            }
+        }
+        // P(|Z| > 2.5) = 0.012419.
+        let p = sum_hit / n as f64;
+        assert!((p - 0.012419).abs() < 0.0006, "two-sided tail {p}");
+        assert!((negative as f64 / n as f64 - 0.45).abs() < 0.015, "{negative}");
+    }
+
     #[test]
     fn a_field_or_a_repeated_source_is_refused() {
         let field = NoiseTilt {
             sources: vec![(NoiseSource::GroundTraction, SourceTilt { first: vec![], rest: 1.0 })],
             defensive: 0.0,
+            mirrored: false,
         };
         assert_eq!(field.validate(), Err(TiltError::NotTiltable(NoiseSource::GroundTraction)));
         let mut twice = tilt(vec![1.0], 0.0);

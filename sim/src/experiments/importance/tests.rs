@@ -51,6 +51,7 @@ fn the_update_moves_each_mean_to_the_elites_weighted_mean() {
             },
         )],
         defensive: 0.2,
+        mirrored: false,
     };
     let new = updated(&old, &weighted, &settings);
     // Weighted mean (2·1 + 1·3)/4 = 1.25, blended half with 1.0.
@@ -63,6 +64,28 @@ fn the_update_moves_each_mean_to_the_elites_weighted_mean() {
         &ImportanceSettings { smoothing: 1.0, ..Default::default() },
     );
     assert_eq!(clipped.of(NoiseSource::GyroBias).mean(0), 4.0);
+}
+
+/// Mirrored, an elite from both sides (gyro bias +2 and −2, as from a tunnel's two walls)
+/// folds onto one side: the new mean is 2 in size, where the plain update's is 0; once the
+/// shift has a side, an episode explained by −μ folds onto +μ.
+#[test]
+fn the_mirrored_update_folds_both_sides_onto_one() {
+    let elite = [sample(-0.1, 2.0), sample(0.0, -2.0), sample(0.05, 2.2)];
+    let weighted: Vec<(&Sample, f64)> = elite.iter().map(|s| (s, 1.0)).collect();
+    let settings = ImportanceSettings { smoothing: 1.0, ..Default::default() };
+    let mirrored = NoiseTilt { mirrored: true, ..NoiseTilt::none() };
+    let folded = updated(&mirrored, &weighted, &settings).of(NoiseSource::GyroBias).mean(0);
+    assert!((folded - 6.2 / 3.0).abs() < 1e-12, "{folded}");
+    let plain = updated(&NoiseTilt::none(), &weighted, &settings).of(NoiseSource::GyroBias).mean(0);
+    assert!((plain - 2.2 / 3.0).abs() < 1e-12, "{plain}");
+    let shifted = NoiseTilt {
+        sources: vec![(NoiseSource::GyroBias, SourceTilt { first: vec![-1.0], rest: 0.0 })],
+        defensive: 0.2,
+        mirrored: true,
+    };
+    let next = updated(&shifted, &weighted, &settings).of(NoiseSource::GyroBias).mean(0);
+    assert!((next + 6.2 / 3.0).abs() < 1e-12, "{next}");
 }
 
 /// With every weight 1 the estimate is the plain rate and its standard error the

@@ -106,6 +106,11 @@ pub struct EstimatorArgs {
     /// With --estimator is: share of a stage kept as its elite.
     #[arg(long, default_value_t = bliss_sim::experiments::importance::ImportanceSettings::default().elite_fraction)]
     pub is_elite: f64,
+    /// With --estimator is: split the tilted episodes between the learnt shift and its
+    /// negation, for collisions that come from either sign of an input (both walls of a
+    /// passage, reached by a heading error of either sign).
+    #[arg(long)]
+    pub is_mirrored: bool,
 }
 
 impl EstimatorArgs {
@@ -116,6 +121,7 @@ impl EstimatorArgs {
             final_runs: self.is_final_runs,
             defensive: self.is_defensive,
             elite_fraction: self.is_elite,
+            mirrored: self.is_mirrored,
             ..Default::default()
         }
     }

@@ -400,10 +400,21 @@ fn a_sharded_tune_merges_into_the_sequential_bisection_result() {
     );
     let choice = |t: &str| t.lines().find(|l| l.starts_with("=>")).map(String::from);
     assert_eq!(choice(&sequential), choice(&merged));
-    // Every candidate meets the loose target at the same ET: the least-ET choice is the
-    // smallest, and the largest that meets it is reported beside it.
+    // Every candidate meets the loose target: the choice is the one of least ET among
+    // them (read from the table's rows), and the largest that meets it is reported beside it.
+    let rows: Vec<(String, f64)> = merged
+        .lines()
+        .filter_map(|l| {
+            let f: Vec<&str> = l.split_whitespace().collect();
+            let meets = f.iter().position(|&w| w == "yes")?;
+            Some((f[0].to_string(), f.get(meets + 1)?.parse().ok()?))
+        })
+        .collect();
+    assert!(rows.len() >= 2, "{merged}");
+    let fastest = rows.iter().min_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
+    let largest = rows.iter().map(|r| r.0.parse::<f64>().unwrap()).fold(f64::NEG_INFINITY, f64::max);
     assert!(
-        choice(&merged).is_some_and(|c| c.contains("Δc = 0.02") && c.contains("largest that meets it is 0.2")),
+        choice(&merged).is_some_and(|c| c.contains(&format!("Δc = {} ", fastest.0)) && c.contains(&format!("largest that meets it is {largest}"))),
         "{merged}"
     );
 }

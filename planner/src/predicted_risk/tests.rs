@@ -118,6 +118,36 @@ fn sampled_risk(world: &World, plan: &Plan, draws: usize, rng: &mut ChaCha8Rng) 
     hits as f64 / draws as f64
 }
 
+/// 1–4 random convex quadrilaterals about the origin, some overlapping.
+fn random_quadrilaterals(rng: &mut ChaCha8Rng) -> Vec<Vec<[f64; 2]>> {
+    (0..rng.gen_range(1..=4))
+        .map(|_| {
+            let (cx, cy) = (rng.gen_range(-1.5..1.5), rng.gen_range(-1.5..1.5));
+            let r = rng.gen_range(0.2..0.6);
+            let phase: f64 = rng.gen_range(0.0..1.5);
+            (0..4)
+                .map(|k| {
+                    let a = phase + k as f64 * std::f64::consts::FRAC_PI_2 + rng.gen_range(-0.3..0.3);
+                    [cx + r * a.cos(), cy + r * a.sin()]
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// 4–10 random Moves of up to 0.6 m per axis from `p`, a Scan before some of them.
+fn random_walk(rng: &mut ChaCha8Rng, mut p: Vec2) -> Vec<Step> {
+    let mut steps = Vec::new();
+    for _ in 0..rng.gen_range(4..=10) {
+        if rng.gen_bool(0.2) {
+            steps.push(Step::Scan);
+        }
+        p = p + Vec2::new(rng.gen_range(-0.6..0.6), rng.gen_range(-0.6..0.6));
+        steps.push(mv(p.x, p.y));
+    }
+    steps
+}
+
 /// On seeded random worlds (1–4 convex quadrilaterals, some overlapping) and random plans
 /// (4–10 Moves of up to 0.6 m, scans between), the computed probability matches sampling
 /// of the planner's model within 4.5 standard errors, and at least 25 of the cases are not
@@ -128,29 +158,10 @@ fn the_probability_matches_sampling_of_the_planner_model() {
     let draws = 40_000;
     let mut compared = 0;
     for case in 0..60 {
-        let polygons: Vec<Vec<[f64; 2]>> = (0..rng.gen_range(1..=4))
-            .map(|_| {
-                let (cx, cy) = (rng.gen_range(-1.5..1.5), rng.gen_range(-1.5..1.5));
-                let r = rng.gen_range(0.2..0.6);
-                let phase: f64 = rng.gen_range(0.0..1.5);
-                (0..4)
-                    .map(|k| {
-                        let a = phase + k as f64 * std::f64::consts::FRAC_PI_2 + rng.gen_range(-0.3..0.3);
-                        [cx + r * a.cos(), cy + r * a.sin()]
-                    })
-                    .collect()
-            })
-            .collect();
+        let polygons = random_quadrilaterals(&mut rng);
         let world = world_with(&polygons, rng.gen_range(0.02..0.1), rng.gen_range(0.02..0.3));
-        let mut p = Vec2::new(rng.gen_range(-2.0..2.0), rng.gen_range(-2.0..2.0));
-        let mut steps = Vec::new();
-        for _ in 0..rng.gen_range(4..=10) {
-            if rng.gen_bool(0.2) {
-                steps.push(Step::Scan);
-            }
-            p = p + Vec2::new(rng.gen_range(-0.6..0.6), rng.gen_range(-0.6..0.6));
-            steps.push(mv(p.x, p.y));
-        }
+        let p = Vec2::new(rng.gen_range(-2.0..2.0), rng.gen_range(-2.0..2.0));
+        let steps = random_walk(&mut rng, p);
         let plan = plan_of(Vec2::new(rng.gen_range(-2.0..2.0), rng.gen_range(-2.0..2.0)), steps);
         let computed = predicted_risk(&world, &plan).total;
         let sampled = sampled_risk(&world, &plan, draws, &mut rng);
@@ -335,35 +346,15 @@ fn the_direction_aware_probability_matches_sampling_of_its_model() {
     let mut largest_gap: f64 = 0.0;
     let mut relative = Vec::new();
     for case in 0..90 {
-        let polygons: Vec<Vec<[f64; 2]>> = (0..rng.gen_range(1..=4))
-            .map(|_| {
-                let (cx, cy) = (rng.gen_range(-1.5..1.5), rng.gen_range(-1.5..1.5));
-                let r = rng.gen_range(0.2..0.6);
-                let phase: f64 = rng.gen_range(0.0..1.5);
-                (0..4)
-                    .map(|k| {
-                        let a = phase + k as f64 * std::f64::consts::FRAC_PI_2 + rng.gen_range(-0.3..0.3);
-                        [cx + r * a.cos(), cy + r * a.sin()]
-                    })
-                    .collect()
-            })
-            .collect();
+        let polygons = random_quadrilaterals(&mut rng);
         let sigma_scan = rng.gen_range(0.02..0.1);
         let along_rate = rng.gen_range(0.05..0.3);
         // The table's own ground: σ_rate its reference rate, growth as tabled.
         let mut world = world_with(&polygons, sigma_scan, along_rate);
         world.planner.path_frame = Some(path_frame_table(sigma_scan, along_rate, rng.gen_range(0.02..0.3)));
         world.planner.path_frame.as_ref().unwrap().validate().unwrap();
-        let mut p = Vec2::new(rng.gen_range(-2.0..2.0), rng.gen_range(-2.0..2.0));
-        let start = p;
-        let mut steps = Vec::new();
-        for _ in 0..rng.gen_range(4..=10) {
-            if rng.gen_bool(0.2) {
-                steps.push(Step::Scan);
-            }
-            p = p + Vec2::new(rng.gen_range(-0.6..0.6), rng.gen_range(-0.6..0.6));
-            steps.push(mv(p.x, p.y));
-        }
+        let start = Vec2::new(rng.gen_range(-2.0..2.0), rng.gen_range(-2.0..2.0));
+        let steps = random_walk(&mut rng, start);
         let plan = plan_of(start, steps);
         let computed = predicted_risk(&world, &plan).total;
         let sampled = sampled_shaped_risk(&world, &plan, draws, &mut rng);

@@ -334,6 +334,20 @@ fn sampled_shaped_risk(world: &World, plan: &Plan, draws: usize, rng: &mut ChaCh
     hits as f64 / draws as f64
 }
 
+/// The direction-aware probability of `plan` and `draws` samples of its model, asserted
+/// within 4.5 standard errors plus 2 % of the probability (the hull's approximation):
+/// (computed, sampled, standard error).
+fn shaped_against_sampling(world: &World, plan: &Plan, draws: usize, rng: &mut ChaCha8Rng, case: usize) -> (f64, f64, f64) {
+    let computed = predicted_risk(world, plan).total;
+    let sampled = sampled_shaped_risk(world, plan, draws, rng);
+    let se = (computed * (1.0 - computed) / draws as f64).sqrt();
+    assert!(
+        (computed - sampled).abs() <= 4.5 * se + 0.02 * computed + 2e-4,
+        "case {case}: computed {computed}, sampled {sampled} (se {se})"
+    );
+    (computed, sampled, se)
+}
+
 /// Direction-aware σ: on seeded random worlds and turning plans the computed probability
 /// (the hull of each Move's end sets) matches sampling of the model's true segments within
 /// 4.5 standard errors plus 2 % of the probability (the hull's approximation), on at least
@@ -356,13 +370,7 @@ fn the_direction_aware_probability_matches_sampling_of_its_model() {
         let start = Vec2::new(rng.gen_range(-2.0..2.0), rng.gen_range(-2.0..2.0));
         let steps = random_walk(&mut rng, start);
         let plan = plan_of(start, steps);
-        let computed = predicted_risk(&world, &plan).total;
-        let sampled = sampled_shaped_risk(&world, &plan, draws, &mut rng);
-        let se = (computed * (1.0 - computed) / draws as f64).sqrt();
-        assert!(
-            (computed - sampled).abs() <= 4.5 * se + 0.02 * computed + 2e-4,
-            "case {case}: computed {computed}, sampled {sampled} (se {se})"
-        );
+        let (computed, sampled, se) = shaped_against_sampling(&world, &plan, draws, &mut rng, case);
         if computed > 0.01 && computed < 0.99 {
             compared += 1;
             largest_gap = largest_gap.max((computed - sampled).abs() / se);
@@ -454,13 +462,7 @@ fn direction_aware_probability_along_long_walls_matches_sampling() {
             steps.push(mv(p.x, p.y));
         }
         let plan = plan_of(start, steps);
-        let computed = predicted_risk(&world, &plan).total;
-        let sampled = sampled_shaped_risk(&world, &plan, draws, &mut rng);
-        let se = (computed * (1.0 - computed) / draws as f64).sqrt();
-        assert!(
-            (computed - sampled).abs() <= 4.5 * se + 0.02 * computed + 2e-4,
-            "case {case}: computed {computed}, sampled {sampled} (se {se})"
-        );
+        let (computed, _, _) = shaped_against_sampling(&world, &plan, draws, &mut rng, case);
         if computed > 0.01 && computed < 0.99 {
             compared += 1;
         }

@@ -82,13 +82,15 @@ fn importance_sampling_agrees_with_plain_monte_carlo_near_a_tenth() {
 
 /// At Δc 0.01 the estimate's interval holds the planner model's rate (exact for this
 /// plant: the mean predicted hazard of plain episodes, which varies little between them)
-/// and is within ±50 % of it with fewer episodes than plain Monte Carlo would need.
+/// and is within ±50 % of it with fewer episodes than plain Monte Carlo would need (seed
+/// 22 with the significance test: 0.522 % ± 20 % against 0.524 %).
 #[test]
 fn importance_sampling_measures_a_rare_rate_to_half_its_value() {
     let w = world("gap", 0.01);
     let nominal = plain(&w, 100, 21);
     let exact = nominal.iter().map(|r| r.predicted_hazard).sum::<f64>() / nominal.len() as f64;
-    let est = importance(&w, &ImportanceSettings::default(), 22);
+    // With the significance test, as the full body's runs use it.
+    let est = importance(&w, &ImportanceSettings { significance: 3.0, ..Default::default() }, 22);
     eprintln!(
         "gap Δc 0.01: model rate {exact:.5}; IS {:.5} [{:.5}, {:.5}] (±{:.0} %, {} hits of {}, ESS {:.0}, {} episodes; plain MC would need {:.0}); stages {:?}",
         est.probability,
@@ -118,14 +120,16 @@ fn a_mirrored_tilt_measures_a_two_sided_rare_rate() {
     let exact = nominal.iter().map(|r| r.predicted_hazard).sum::<f64>() / nominal.len() as f64;
     let est = importance(&w, &ImportanceSettings { mirrored: true, ..Default::default() }, 32);
     eprintln!(
-        "corridor Δc 0.01, mirrored: model rate {exact:.5}; IS {:.5} [{:.5}, {:.5}] (±{:.0} %, {} hits of {}, {} episodes)",
+        "corridor Δc 0.01, mirrored: model rate {exact:.5}; IS {:.5} [{:.5}, {:.5}] (±{:.0} %, {} hits of {}, {} episodes); stages {:?}; tilt {:?}",
         est.probability,
         est.lower,
         est.upper,
         100.0 * est.relative_half_width(),
         est.hits,
         est.final_episodes,
-        est.episodes
+        est.episodes,
+        est.stages,
+        est.tilt
     );
     assert!(exact > 1e-3 && exact <= 0.01 + 1e-9, "model rate {exact}");
     assert!(est.covers(exact), "[{}, {}] misses {exact}", est.lower, est.upper);

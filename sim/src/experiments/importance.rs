@@ -13,7 +13,10 @@
 //!    smallest scores, or every collided one once that many collide. The new mean of each
 //!    draw is the elite's weighted mean of it (the cross-entropy minimiser for a Gaussian
 //!    mean shift), blended with the previous one by `smoothing` and clipped to
-//!    ±`max_shift`. The stages stop once the elite's level reaches a collision, or after
+//!    ±`max_shift`. With `significance` > 0 a mean enters only when it is that many
+//!    standard errors from 0: without the test, every draw the collisions do not depend on
+//!    takes the elite's sampling noise as a shift (about 1/√elite each), and each shift μ
+//!    multiplies the weights' second moment by about e^μ². The stages stop once the elite's level reaches a collision, or after
 //!    `max_stages`.
 //! 2. **The estimate.** `final_runs` fresh episodes from the last tilt:
 //!    p̂ = (1/N) Σ wᵢ·1{collided}, wᵢ = p/q its likelihood ratio. It is unbiased for the
@@ -62,6 +65,13 @@ pub struct ImportanceSettings {
     /// the cross-entropy update folds each elite episode onto the shift's side first.
     /// Default false.
     pub mirrored: bool,
+    /// When > 0: a draw's new mean is the elite's only when it is this many standard errors
+    /// from 0 (the elite's own spread over its effective size), otherwise 0, and a mirrored
+    /// first update folds by the one draw whose elite mean square is this many standard
+    /// errors above the nominal 1 (`fold_signs`). Draws the collisions do not depend on then
+    /// stay unshifted: each spurious shift μ multiplies the weights' second moment by about
+    /// e^μ². 0 keeps every mean and folds by the elite's closest episode. Default 0.
+    pub significance: f64,
 }
 
 impl Default for ImportanceSettings {
@@ -75,6 +85,7 @@ impl Default for ImportanceSettings {
             smoothing: 0.7,
             max_shift: 4.0,
             mirrored: false,
+            significance: 0.0,
         }
     }
 }
@@ -128,6 +139,12 @@ impl ImportanceSettings {
             "max_shift",
             "finite and > 0",
             self.max_shift,
+        )?;
+        check(
+            self.significance.is_finite() && self.significance >= 0.0,
+            "significance",
+            "finite and ≥ 0",
+            self.significance,
         )
     }
 }
@@ -359,7 +376,7 @@ fn elite_of(samples: &[Sample], fraction: f64) -> (f64, Vec<&Sample>) {
 /// The cross-entropy update: per source and draw, the elite's weighted mean, blended and
 /// clipped.
 fn updated(old: &NoiseTilt, elite: &[(&Sample, f64)], settings: &ImportanceSettings) -> NoiseTilt {
-    let signs = fold_signs(old, elite);
+    let signs = fold_signs(old, elite, settings.significance);
     let mut sources: Vec<NoiseSource> = elite
         .iter()
         .filter_map(|(s, _)| s.record.as_ref())
@@ -384,18 +401,16 @@ fn updated(old: &NoiseTilt, elite: &[(&Sample, f64)], settings: &ImportanceSetti
             let longest = records.iter().map(|(r, _, _)| r.first.len()).max().unwrap_or(0);
             let first = (0..longest.min(INDIVIDUAL_DRAWS))
                 .map(|k| {
-                    let (num, den) = records
+                    let draws = records
                         .iter()
-                        .filter_map(|(r, w, sign)| r.first.get(k).map(|x| (w * sign * x, *w)))
-                        .fold((0.0, 0.0), |(a, b), (x, w)| (a + x, b + w));
-                    let new = if den > 0.0 { num / den } else { 0.0 };
-                    blend(new, prev.mean(k))
+                        .filter_map(|(r, w, sign)| r.first.get(k).map(|x| (*w, sign * x, 1.0)));
+                    blend(significant_mean(draws, settings.significance), prev.mean(k))
                 })
                 .collect();
-            let (num, den) = records
+            let sums = records
                 .iter()
-                .fold((0.0, 0.0), |(a, b), (r, w, sign)| (a + w * sign * r.rest_sum, b + w * r.rest_draws() as f64));
-            let rest = blend(if den > 0.0 { num / den } else { 0.0 }, prev.rest);
+                .map(|(r, w, sign)| (*w, sign * r.rest_sum, r.rest_draws() as f64));
+            let rest = blend(significant_mean(sums, settings.significance), prev.rest);
             (source, SourceTilt { first, rest })
         })
         .collect();
@@ -406,11 +421,32 @@ fn updated(old: &NoiseTilt, elite: &[(&Sample, f64)], settings: &ImportanceSetti
     }
 }
 
+/// The elite's weighted mean of a draw from each member's (weight, sum of its draws, their
+/// count): Σ w·sum / Σ w·count, or 0 when it is within `significance` standard errors of 0.
+/// The standard error is the members' own spread, √(Σ w²(sum − mean·count)²) / Σ w·count
+/// (for one draw each, the usual one of a weighted mean).
+fn significant_mean(members: impl Iterator<Item = (f64, f64, f64)> + Clone, significance: f64) -> f64 {
+    let (num, den) = members.clone().fold((0.0, 0.0), |(a, b), (w, sum, count)| (a + w * sum, b + w * count));
+    if den <= 0.0 {
+        return 0.0;
+    }
+    let mean = num / den;
+    let spread = members.fold(0.0, |a, (w, sum, count)| a + (w * (sum - mean * count)).powi(2));
+    if mean.abs() > significance * spread.sqrt() / den {
+        mean
+    } else {
+        0.0
+    }
+}
+
 /// The sign that folds each elite episode's draws onto the shift's side: 1 for every one
 /// unless the tilt is mirrored; mirrored, the side whose shift (μ or −μ) explains the
-/// episode better (the sign of L₊ − L₋), or, before any shift, the side of the elite's
-/// closest episode (the sign of the dot product of their first draws).
-fn fold_signs(old: &NoiseTilt, elite: &[(&Sample, f64)]) -> Vec<f64> {
+/// episode better (the sign of L₊ − L₋), or, before any shift: with `significance` > 0, the
+/// sign of the episode's draw in the one draw that carries the side ([`side_draw`]; with
+/// none, nothing is folded, since folding by a draw's own sign would make its noise a shift
+/// of about 0.8); with 0, the side of the elite's closest episode (the sign of the dot
+/// product of their first draws).
+fn fold_signs(old: &NoiseTilt, elite: &[(&Sample, f64)], significance: f64) -> Vec<f64> {
     if !old.mirrored {
         return vec![1.0; elite.len()];
     }
@@ -421,6 +457,12 @@ fn fold_signs(old: &NoiseTilt, elite: &[(&Sample, f64)]) -> Vec<f64> {
             .iter()
             .map(|(s, _)| s.record.as_ref().map_or(1.0, |r| side(old.log_ratio(r) - negated.log_ratio(r))))
             .collect();
+    }
+    if significance > 0.0 {
+        let Some((source, k)) = side_draw(elite, significance) else {
+            return vec![1.0; elite.len()];
+        };
+        return elite.iter().map(|(s, _)| side(draw_of(s, source, k).unwrap_or(0.0))).collect();
     }
     let Some(reference) = elite
         .iter()
@@ -441,6 +483,46 @@ fn fold_signs(old: &NoiseTilt, elite: &[(&Sample, f64)]) -> Vec<f64> {
         .iter()
         .map(|(s, _)| s.record.as_ref().map_or(1.0, |r| side(dot(r, reference))))
         .collect()
+}
+
+/// A draw of an episode: the `k`-th of `source` (None when it drew fewer).
+fn draw_of(s: &Sample, source: NoiseSource, k: usize) -> Option<f64> {
+    s.record.as_ref().and_then(|r| r.source(source)).and_then(|r| r.first.get(k).copied())
+}
+
+/// The draw that carries the side of a two-sided collision: of the individually kept draws,
+/// the one whose elite mean square is the most standard errors above the nominal 1 (a draw
+/// the collisions depend on through either sign, as a heading bias between two walls, is
+/// bimodal in the elite), if that is more than `significance`.
+fn side_draw(elite: &[(&Sample, f64)], significance: f64) -> Option<(NoiseSource, usize)> {
+    let mut all: Vec<(NoiseSource, usize)> = elite
+        .iter()
+        .filter_map(|(s, _)| s.record.as_ref())
+        .flat_map(|r| r.sources.iter())
+        .filter(|r| r.on && r.source.tiltable())
+        .flat_map(|r| (0..r.first.len()).map(move |k| (r.source, k)))
+        .collect();
+    all.sort();
+    all.dedup();
+    let excess = |(source, k): (NoiseSource, usize)| -> f64 {
+        let squares: Vec<(f64, f64)> = elite.iter().filter_map(|(s, w)| draw_of(s, source, k).map(|x| (*w, x * x))).collect();
+        let total: f64 = squares.iter().map(|(w, _)| w).sum();
+        if !(total > 0.0) {
+            return 0.0;
+        }
+        let mean = squares.iter().map(|(w, q)| w * q).sum::<f64>() / total;
+        let spread = squares.iter().map(|(w, q)| (w * (q - mean)).powi(2)).sum::<f64>().sqrt() / total;
+        if spread > 0.0 {
+            (mean - 1.0) / spread
+        } else {
+            0.0
+        }
+    };
+    all.into_iter()
+        .map(|d| (excess(d), d))
+        .filter(|(z, _)| *z > significance)
+        .max_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, d)| d)
 }
 
 fn shift_norm(t: &NoiseTilt) -> f64 {

@@ -88,6 +88,68 @@ fn the_mirrored_update_folds_both_sides_onto_one() {
     assert!((next + 6.2 / 3.0).abs() < 1e-12, "{next}");
 }
 
+/// With the significance test (3 standard errors): an elite of 20 whose gyro-bias draws are
+/// the nominal's (a draw the collisions do not depend on) leaves the bias unshifted; an
+/// elite whose draws sit at 1.5 ± 0.3 shifts it. With the test off (0) the noise becomes a
+/// shift.
+#[test]
+fn only_a_significant_elite_mean_becomes_a_shift() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let mut normal = || -> f64 { rng.sample(rand_distr::StandardNormal) };
+    let noise: Vec<Sample> = (0..20).map(|_| sample(0.1, normal())).collect();
+    let signal: Vec<Sample> = (0..20).map(|_| sample(0.1, 1.5 + 0.3 * normal())).collect();
+    let settings = ImportanceSettings { smoothing: 1.0, significance: 3.0, ..Default::default() };
+    let mean = |e: &[Sample], s: &ImportanceSettings| {
+        let weighted: Vec<(&Sample, f64)> = e.iter().map(|s| (s, 1.0)).collect();
+        updated(&NoiseTilt::none(), &weighted, s).of(NoiseSource::GyroBias).mean(0)
+    };
+    let raw: f64 = noise.iter().map(|s| s.record.as_ref().unwrap().sources[0].first[0]).sum::<f64>() / 20.0;
+    assert!(raw.abs() > 0.05, "the noise's mean {raw} should be visible, or the test shows nothing");
+    assert_eq!(mean(&noise, &settings), 0.0);
+    let shifted = mean(&signal, &settings);
+    assert!((shifted - 1.5).abs() < 0.3, "{shifted}");
+    let untested = ImportanceSettings { significance: 0.0, ..settings };
+    assert!((mean(&noise, &untested) - raw).abs() < 1e-12);
+}
+
+/// Mirrored with the significance test, before any shift: an elite whose gyro bias is ±2
+/// (either wall) among twelve nominal gyro-noise draws folds by the bias's sign (its mean
+/// square stands out), so the new bias mean is about 2 and no noise draw is shifted.
+/// Unfolded, the two sides cancel and the mean stays near 0.
+#[test]
+fn a_mirrored_first_update_folds_by_the_draw_that_carries_the_side() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let elite: Vec<Sample> = (0..20)
+        .map(|i| {
+            let mut bias = SourceRecord::empty(NoiseSource::GyroBias, true);
+            let side = if i % 2 == 0 { 1.0 } else { -1.0 };
+            bias.take(side * (2.0 + 0.3 * rng.sample::<f64, _>(rand_distr::StandardNormal)), &SourceTilt::NONE);
+            let mut noise = SourceRecord::empty(NoiseSource::GyroNoise, true);
+            for _ in 0..12 {
+                noise.take(rng.sample(rand_distr::StandardNormal), &SourceTilt::NONE);
+            }
+            Sample {
+                collided: false,
+                judged: true,
+                score: 0.1,
+                hazard: 0.0,
+                record: Some(NoiseRecord { seed: 0, sources: vec![bias, noise] }),
+            }
+        })
+        .collect();
+    let weighted: Vec<(&Sample, f64)> = elite.iter().map(|s| (s, 1.0)).collect();
+    let settings = ImportanceSettings { smoothing: 1.0, mirrored: true, significance: 3.0, ..Default::default() };
+    let new = updated(&NoiseTilt { mirrored: true, ..NoiseTilt::none() }, &weighted, &settings);
+    let bias = new.of(NoiseSource::GyroBias).mean(0);
+    assert!((bias.abs() - 2.0).abs() < 0.3, "{bias}");
+    let noise = new.of(NoiseSource::GyroNoise);
+    assert!((0..12).all(|k| noise.mean(k) == 0.0), "{noise:?}");
+    let unfolded = updated(&NoiseTilt::none(), &weighted, &ImportanceSettings { smoothing: 1.0, ..Default::default() });
+    assert!(unfolded.of(NoiseSource::GyroBias).mean(0).abs() < 0.5);
+}
+
 /// With every weight 1 the estimate is the plain rate and its standard error the
 /// binomial one.
 #[test]
@@ -109,6 +171,7 @@ fn bad_settings_are_refused() {
         ImportanceSettings { defensive: 0.0, ..Default::default() },
         ImportanceSettings { smoothing: 1.5, ..Default::default() },
         ImportanceSettings { max_shift: f64::NAN, ..Default::default() },
+        ImportanceSettings { significance: -1.0, ..Default::default() },
     ] {
         assert!(s.validate().is_err(), "{s:?}");
     }

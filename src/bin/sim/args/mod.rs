@@ -111,6 +111,12 @@ pub struct EstimatorArgs {
     /// passage, reached by a heading error of either sign).
     #[arg(long)]
     pub is_mirrored: bool,
+    /// With --estimator is: a draw is shifted only when the elite's mean of it is this many
+    /// standard errors from 0, and with --is-mirrored the first update folds by the one draw
+    /// whose elite mean square is this many above 1 (0: every draw shifted by the elite's
+    /// mean, folded by the closest episode). 3 keeps the tilt to the draws that matter.
+    #[arg(long, default_value_t = bliss_sim::experiments::importance::ImportanceSettings::default().significance)]
+    pub is_significance: f64,
 }
 
 impl EstimatorArgs {
@@ -122,6 +128,7 @@ impl EstimatorArgs {
             defensive: self.is_defensive,
             elite_fraction: self.is_elite,
             mirrored: self.is_mirrored,
+            significance: self.is_significance,
             ..Default::default()
         }
     }

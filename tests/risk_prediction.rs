@@ -42,13 +42,7 @@ fn observed_and_predicted(runs: &[RunOutcome]) -> (usize, f64) {
 #[test]
 fn the_observed_collision_rate_matches_the_predicted_one() {
     let runs = episodes("gap", 0.1, RiskMeasure::Probability, 800);
-    let (collided, predicted) = observed_and_predicted(&runs);
-    let n = runs.len() as f64;
-    let sd = (predicted * (1.0 - predicted) / n).sqrt();
-    let observed = collided as f64 / n;
-    eprintln!("gap, Δc 0.1: {collided} of {n} collided ({observed:.4}), predicted {predicted:.4} (sd {sd:.4})");
-    assert!(predicted > 0.03 && predicted <= 0.1 + 1e-9, "predicted {predicted}");
-    assert!((observed - predicted).abs() <= 3.5 * sd, "observed {observed} vs predicted {predicted} ± {sd}");
+    assert_rate_is_predicted(&runs, "gap, Δc 0.1");
     let distinct: std::collections::BTreeSet<u64> = runs.iter().map(|r| (r.final_goal_error * 1e9) as u64).collect();
     assert!(distinct.len() > 600, "only {} distinct outcomes", distinct.len());
 }
@@ -86,11 +80,30 @@ fn the_direction_aware_prediction_matches_the_point_mass_that_follows_it() {
     let mut shaped = w.planner.clone();
     shaped.path_frame = Some(table);
     let runs = episodes_in(w.with_planner(shaped).unwrap(), 0.1, RiskMeasure::Probability, 800);
-    let (collided, predicted) = observed_and_predicted(&runs);
+    assert_rate_is_predicted(&runs, "gap, Δc 0.1, by direction");
+}
+
+/// With a start-up jump (σ_start, as at low gravity) the plans keep their distance from the
+/// scan on, and the point mass that makes the jump along the first Move after each scan
+/// collides on the gap world at Δc 0.1 within 3.5 binomial sd of the predicted rate (a
+/// prediction or a point mass without the jump would leave it).
+#[test]
+fn a_start_up_jump_is_predicted_for_the_point_mass_that_makes_it() {
+    let w = World::load(common::world_path("gap")).unwrap();
+    let mut jumpy = w.planner.clone();
+    jumpy.uncertainty.sigma_start = 0.04;
+    let runs = episodes_in(w.with_planner(jumpy).unwrap(), 0.1, RiskMeasure::Probability, 800);
+    assert_rate_is_predicted(&runs, "gap, Δc 0.1, σ_start 0.04");
+}
+
+/// The episodes' collision count is within 3.5 binomial sd of their mean predicted hazard,
+/// which is between 0.03 and Δc 0.1.
+fn assert_rate_is_predicted(runs: &[RunOutcome], label: &str) {
+    let (collided, predicted) = observed_and_predicted(runs);
     let n = runs.len() as f64;
     let sd = (predicted * (1.0 - predicted) / n).sqrt();
     let observed = collided as f64 / n;
-    eprintln!("gap, Δc 0.1, by direction: {collided} of {n} collided ({observed:.4}), predicted {predicted:.4} (sd {sd:.4})");
+    eprintln!("{label}: {collided} of {n} collided ({observed:.4}), predicted {predicted:.4} (sd {sd:.4})");
     assert!(predicted > 0.03 && predicted <= 0.1 + 1e-9, "predicted {predicted}");
     assert!((observed - predicted).abs() <= 3.5 * sd, "observed {observed} vs predicted {predicted} ± {sd}");
 }

@@ -59,7 +59,15 @@ impl std::fmt::Display for RiskMeasure {
 
 /// Position uncertainty while moving blind: the standard deviation per axis grows linearly
 /// with the time since the last scan, σ(t) = `sigma_scan` + `sigma_rate`·t (the paper's
-/// Σ = Σ_ω t² plus a post-scan floor). Isotropic.
+/// Σ = Σ_ω t² plus a post-scan floor), plus `sigma_start` once the robot has moved: for
+/// t > 0, σ(t) = `sigma_scan` + `sigma_start` + `sigma_rate`·t. Isotropic.
+///
+/// `sigma_start` is the error a drive makes as it starts off after a scan and that does
+/// not grow with time (a screw that spins before it grips at low gravity): the calibration
+/// line's intercept above the scan's σ. Along a Move σ is linear between its ends, so the
+/// first Move after a scan takes it from `sigma_scan` to `sigma_scan + sigma_start +
+/// sigma_rate·Δt`. The MILP writes the jump at step j as σ_start·(1 − s_{j−1}), with
+/// s_{j−1} the scan before it: exact.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct UncertaintyModel {
@@ -67,6 +75,9 @@ pub struct UncertaintyModel {
     pub sigma_scan: f64,
     /// Growth of σ per second of blind motion, m/s. Default 0.05 (5 % of distance at 1 m/s).
     pub sigma_rate: f64,
+    /// σ gained by the end of the first Move after a scan and kept until the next, m.
+    /// Default 0.
+    pub sigma_start: f64,
 }
 
 impl Default for UncertaintyModel {
@@ -74,6 +85,7 @@ impl Default for UncertaintyModel {
         Self {
             sigma_scan: 0.02,
             sigma_rate: 0.05,
+            sigma_start: 0.0,
         }
     }
 }
@@ -98,7 +110,16 @@ impl GroundRates {
 impl UncertaintyModel {
     /// σ after `t` seconds of blind motion.
     pub fn sigma(&self, t: f64) -> f64 {
-        self.sigma_scan + self.sigma_rate * t
+        self.sigma_scan + self.jump(t) + self.sigma_rate * t
+    }
+
+    /// The start-up jump σ has made after `t` seconds blind: `sigma_start` once t > 0.
+    pub fn jump(&self, t: f64) -> f64 {
+        if t > 0.0 {
+            self.sigma_start
+        } else {
+            0.0
+        }
     }
 }
 
@@ -377,6 +398,7 @@ impl PlannerConfig {
         let u = self.uncertainty;
         range("uncertainty.sigma_scan", u.sigma_scan, u.sigma_scan >= 0.0, ">= 0 m")?;
         range("uncertainty.sigma_rate", u.sigma_rate, u.sigma_rate >= 0.0, ">= 0 m/s")?;
+        range("uncertainty.sigma_start", u.sigma_start, u.sigma_start >= 0.0, ">= 0 m")?;
         if let Some(g) = &self.ground_rates {
             for (i, &r) in [g.base].iter().chain(&g.patches).enumerate() {
                 if !(r.is_finite() && r >= 0.0) {

@@ -6,7 +6,9 @@
 //! With `path_frame`: M grows by the direction of each Move ([`crate::path_frame`]), at the
 //! same ground rate scaled by the table's reference rate. A plan that starts blind
 //! (`time_since_scan` > 0) does not know the path that led there: it starts from the
-//! isotropic σ_scan + the larger growth of the two axes.
+//! isotropic σ_scan + the larger growth of the two axes. The start-up jump
+//! (`UncertaintyModel::sigma_start`) is isotropic and made along the first Move after a
+//! scan.
 
 use crate::geometry::Vec2;
 use crate::path_frame::Sym2;
@@ -39,7 +41,7 @@ pub fn move_errors(world: &World, start: &Belief, steps: &[Step]) -> Vec<MoveErr
         None => Sym2::scalar(u.sigma(t)),
         Some(frame) => {
             let (a, c) = frame.growth(t);
-            Sym2::scalar(u.sigma_scan + a.max(c) * cfg.uncertainty.sigma_rate / frame.reference_rate)
+            Sym2::scalar(u.sigma_scan + u.jump(t) + a.max(c) * cfg.uncertainty.sigma_rate / frame.reference_rate)
         }
     };
     let mut interval = 0;
@@ -53,10 +55,12 @@ pub fn move_errors(world: &World, start: &Belief, steps: &[Step]) -> Vec<MoveErr
             }
             Step::Move { to, .. } => {
                 let dt = cfg.step_time;
+                // The start-up jump, made along the first Move after a scan.
+                let jump = Sym2::scalar(u.jump(t + dt) - u.jump(t));
                 let end = match (&cfg.path_frame, &cfg.ground_rates) {
                     (None, None) => Sym2::scalar(u.sigma(t + dt)),
-                    (None, Some(_)) => Sym2::scalar(shape.xx + world.sigma_rate_at((p + to).scale(0.5)) * dt),
-                    (Some(frame), _) => shape + frame.increment(to - p, t, dt, world.sigma_rate_at((p + to).scale(0.5))),
+                    (None, Some(_)) => Sym2::scalar(shape.xx + world.sigma_rate_at((p + to).scale(0.5)) * dt) + jump,
+                    (Some(frame), _) => shape + frame.increment(to - p, t, dt, world.sigma_rate_at((p + to).scale(0.5))) + jump,
                 };
                 let start = match (&cfg.path_frame, &cfg.ground_rates) {
                     (None, None) => Sym2::scalar(u.sigma(t)),

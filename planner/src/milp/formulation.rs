@@ -47,6 +47,9 @@ pub struct Layout {
     pub abs_x: Vec<Var>,
     pub abs_y: Vec<Var>,
     pub moves_left: Vec<Var>,
+    /// With a start-up jump (σ_start > 0): whether the robot has moved since the last scan
+    /// at each step, Jₖ ∈ [0, 1] (its lower bounds make it that indicator); empty without.
+    pub moved: Vec<Var>,
     /// Edge binaries of each (step, obstacle) that kept its chance constraint.
     pub edge_choices: Vec<EdgeChoice>,
 }
@@ -180,6 +183,13 @@ pub fn build_stage_among(
     let (sigma0, rate) = (model_u.sigma_scan, model_u.sigma_rate);
     let start = belief.position;
     let tau0 = belief.time_since_scan;
+    // σ's start-up jump (`UncertaintyModel::sigma_start`): σ_start·Jⱼ with Jⱼ whether the
+    // robot has moved since the last scan (`Layout::moved`); at step 0 the belief's.
+    // `jump_at(j)` is its largest value, for the big-Ms. Without a jump no J is made, so
+    // that the model is unchanged.
+    let sigma_start = model_u.sigma_start;
+    let jump0 = if tau0 > 0.0 { sigma_start } else { 0.0 };
+    let jump_at = |j: usize| if j == 0 { jump0 } else { sigma_start };
     let tau_max = tau0 + (n + 1) as f64 * dt;
     let polygons: Vec<ConvexPolygon> = world.inflated_polygons();
     let risk = RiskAllocation::new(cfg, polygons.len(), risk_horizon);
@@ -201,6 +211,7 @@ pub fn build_stage_among(
         abs_x: Vec::new(),
         abs_y: Vec::new(),
         moves_left: Vec::new(),
+        moved: Vec::new(),
         edge_choices: Vec::new(),
     };
     let mut abs_x = Vec::new();
@@ -237,6 +248,20 @@ pub fn build_stage_among(
         m.set_cost(s, cfg.scan_time - dt);
         layout.scan.push(s);
     }
+    if sigma_start > 0.0 {
+        // J₀ the belief's; Jⱼ ≥ (a Move at j−1: g − s) and Jⱼ ≥ J_{j−1} − s_{j−1} (kept
+        // until a scan). Only lower bounds: the rows it enters want it small.
+        let first = m.continuous("moved_0", 0.0, 1.0);
+        m.fix(first, if tau0 > 0.0 { 1.0 } else { 0.0 });
+        layout.moved.push(first);
+        for j in 1..=n {
+            let jv = m.continuous(format!("moved_{j}"), 0.0, 1.0);
+            let (g, s, before) = (layout.outside_goal[j - 1], layout.scan[j - 1], layout.moved[j - 1]);
+            m.ge(format!("moved_by_move_{j}"), vec![(jv, 1.0), (g, -1.0), (s, 1.0)], 0.0);
+            m.ge(format!("moved_kept_{j}"), vec![(jv, 1.0), (before, -1.0), (s, 1.0)], 0.0);
+            layout.moved.push(jv);
+        }
+    }
 
     let goal = world.goal;
     for k in 0..=n {
@@ -245,7 +270,7 @@ pub fn build_stage_among(
         let max_l1 =
             (goal.x - blo.x).abs().max((bhi.x - goal.x).abs()) + (goal.y - blo.y).abs().max((bhi.y - goal.y).abs());
         let m_goal = (max_l1 - cfg.goal_tolerance).max(0.0);
-        let m_sigma = (rate * (tau0 + k as f64 * dt) - (cfg.goal_sigma - sigma0)).max(0.0);
+        let m_sigma = (rate * (tau0 + k as f64 * dt) + jump_at(k) - (cfg.goal_sigma - sigma0)).max(0.0);
         m.ge(format!("absx_pos_{k}"), vec![(abs_x[k], 1.0), (x, -1.0)], -goal.x);
         m.ge(format!("absx_neg_{k}"), vec![(abs_x[k], 1.0), (x, 1.0)], goal.x);
         m.ge(format!("absy_pos_{k}"), vec![(abs_y[k], 1.0), (y, -1.0)], -goal.y);
@@ -255,11 +280,12 @@ pub fn build_stage_among(
             vec![(abs_x[k], 1.0), (abs_y[k], 1.0), (g, -m_goal)],
             cfg.goal_tolerance,
         );
-        m.le(
-            format!("goal_sigma_{k}"),
-            vec![(layout.tau[k], rate), (g, -m_sigma)],
-            cfg.goal_sigma - sigma0,
-        );
+        // rate·τₖ + σ_start·Jₖ − M g ≤ σ_goal − σ₀
+        let mut row = vec![(layout.tau[k], rate), (g, -m_sigma)];
+        if let Some(&jv) = layout.moved.get(k) {
+            row.push((jv, sigma_start));
+        }
+        m.le(format!("goal_sigma_{k}"), row, cfg.goal_sigma - sigma0);
     }
 
     for k in 0..n {
@@ -345,7 +371,7 @@ pub fn build_stage_among(
             continue;
         }
         for k in 0..n {
-            let sigma_max = sigma0 + rate * (tau0 + (k + 1) as f64 * dt).min(tau_max);
+            let sigma_max = sigma0 + sigma_start + rate * (tau0 + (k + 1) as f64 * dt).min(tau_max);
             let reach_start = (k + 1) as f64 * l;
             let reach_goal = (n - k) as f64 * l + cfg.goal_tolerance;
             // One edge clears the whole disc by κσ_max: z = 1 on it satisfies the rows.
@@ -364,7 +390,9 @@ pub fn build_stage_among(
                 .edges()
                 .iter()
                 .map(|e| {
-                    [0, 1].map(|end| max_depth(e.normal, e.offset, ends[end]) + kappa * (sigma0 + rate * tau_caps[end]))
+                    [0, 1].map(|end| {
+                        max_depth(e.normal, e.offset, ends[end]) + kappa * (sigma0 + jump_at(ends[end]) + rate * tau_caps[end])
+                    })
                 })
                 .collect();
             // An edge that every reachable point clears needs no binary: the obstacle is
@@ -397,17 +425,17 @@ pub fn build_stage_among(
                 choice.edges.push((i, z));
                 for (end, &j) in ends.iter().enumerate() {
                     let mm = big_m[i][end].max(0.0);
-                    // nᵢ·pⱼ − κ r τⱼ − M z ≥ bᵢ + κσ₀ − M
-                    m.ge(
-                        format!("cc_{k}_{o}_{i}_{end}"),
-                        vec![
-                            (layout.x[j], e.normal.x),
-                            (layout.y[j], e.normal.y),
-                            (layout.tau[j], -kappa * rate),
-                            (z, -mm),
-                        ],
-                        e.offset + kappa * sigma0 - mm,
-                    );
+                    // nᵢ·pⱼ − κ r τⱼ − κ σ_start Jⱼ − M z ≥ bᵢ + κσ₀ − M
+                    let mut row = vec![
+                        (layout.x[j], e.normal.x),
+                        (layout.y[j], e.normal.y),
+                        (layout.tau[j], -kappa * rate),
+                        (z, -mm),
+                    ];
+                    if let Some(&jv) = layout.moved.get(j) {
+                        row.push((jv, -kappa * sigma_start));
+                    }
+                    m.ge(format!("cc_{k}_{o}_{i}_{end}"), row, e.offset + kappa * sigma0 - mm);
                 }
             }
             // With no usable edge this row is 0 ≥ 1: infeasible, as it should be.
@@ -516,6 +544,9 @@ impl Formulation {
             v[l.x[k].0] = pk.x;
             v[l.y[k].0] = pk.y;
             v[l.tau[k].0] = tk;
+            if let Some(jv) = l.moved.get(k) {
+                v[jv.0] = if tk > 0.0 { 1.0 } else { 0.0 };
+            }
             v[l.abs_x[k].0] = (pk.x - world.goal.x).abs();
             v[l.abs_y[k].0] = (pk.y - world.goal.y).abs();
             if k < n && matches!(plan.steps.get(k), Some(Step::Move { .. })) {

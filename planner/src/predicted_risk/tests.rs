@@ -291,8 +291,8 @@ fn path_frame_table(sigma_scan: f64, along_rate: f64, cross_rate: f64) -> crate:
 }
 
 /// Monte Carlo of the direction-aware model, built here from its definition (M grows by
-/// R diag(Δg_along, Δg_cross) Rᵀ with R the Move's direction) and the true Moves as
-/// segments from a + M_a z to b + M_b z.
+/// R diag(Δg_along, Δg_cross) Rᵀ with R the Move's direction, and by σ_start·I along the
+/// first Move after a scan) and the true Moves as segments from a + M_a z to b + M_b z.
 fn sampled_shaped_risk(world: &World, plan: &Plan, draws: usize, rng: &mut ChaCha8Rng) -> f64 {
     let cfg = &world.planner;
     let frame = cfg.path_frame.as_ref().expect("a path frame");
@@ -319,7 +319,12 @@ fn sampled_shaped_risk(world: &World, plan: &Plan, draws: usize, rng: &mut ChaCh
                     let (da, dc) = (a1 - a0, c1 - c0);
                     let phi = (to.y - p.y).atan2(to.x - p.x);
                     let (c, s) = (phi.cos(), phi.sin());
-                    let grown = [[c * c * da + s * s * dc, c * s * (da - dc)], [c * s * (da - dc), s * s * da + c * c * dc]];
+                    // The start-up jump, isotropic, along the first Move after a scan.
+                    let j = if t == 0.0 { cfg.uncertainty.sigma_start } else { 0.0 };
+                    let grown = [
+                        [c * c * da + s * s * dc + j, c * s * (da - dc)],
+                        [c * s * (da - dc), s * s * da + c * c * dc + j],
+                    ];
                     let next = [[m[0][0] + grown[0][0], m[0][1] + grown[0][1]], [m[1][0] + grown[1][0], m[1][1] + grown[1][1]]];
                     let (a, b) = (p + apply(m, z), to + apply(next, z));
                     hit |= obstacles.iter().any(|o| o.distance_to_segment(a, b) <= 0.0);
@@ -468,4 +473,47 @@ fn direction_aware_probability_along_long_walls_matches_sampling() {
         }
     }
     assert!(compared >= 8, "only {compared} non-trivial cases");
+}
+
+/// A start-up jump (σ_start): the probability matches sampling of the model (σ(t) with the
+/// jump, one z per interval) on a plan that scans beside a wall and drives off along it; the
+/// ground-rate and the direction-aware paths give the same probability when their model is
+/// the plain one (each adds the jump itself); and the jump raises it.
+#[test]
+fn a_start_up_jump_matches_sampling_in_every_error_model() {
+    let wall = vec![[-1.0, 0.35], [6.0, 0.35], [6.0, 0.6], [-1.0, 0.6]];
+    let (scan, rate, jump) = (0.03, 0.05, 0.08);
+    let mut world = world_with(&[wall], scan, rate);
+    world.planner.uncertainty.sigma_start = jump;
+    let mut steps: Vec<Step> = (1..=5).map(|i| mv(0.4 * i as f64, 0.0)).collect();
+    steps.push(Step::Scan);
+    steps.extend((6..=12).map(|i| mv(0.4 * i as f64, 0.0)));
+    let plan = plan_of(Vec2::ZERO, steps);
+    let computed = predicted_risk(&world, &plan).total;
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    let draws = 40_000;
+    let sampled = sampled_risk(&world, &plan, draws, &mut rng);
+    let se = (computed * (1.0 - computed) / draws as f64).sqrt();
+    assert!(computed > 0.01, "a case worth checking: {computed}");
+    assert!((computed - sampled).abs() <= 4.5 * se, "computed {computed}, sampled {sampled} (se {se})");
+
+    let mut by_ground = world.clone();
+    by_ground.planner.ground_rates = Some(crate::config::GroundRates { base: rate, patches: vec![] });
+    assert!((predicted_risk(&by_ground, &plan).total - computed).abs() < 1e-12);
+    let mut framed = world.clone();
+    let times: Vec<f64> = (0..=10).map(|k| 2.0 * k as f64).collect();
+    let line: Vec<f64> = times.iter().map(|t| scan + rate * t).collect();
+    framed.planner.path_frame = Some(crate::path_frame::PathFrameModel {
+        along: line.clone(),
+        cross: line,
+        times,
+        reference_rate: rate,
+    });
+    let framed_risk = predicted_risk(&framed, &plan).total;
+    assert!((framed_risk - computed).abs() < 1e-9 * computed, "{framed_risk} vs {computed}");
+
+    let mut without = world.clone();
+    without.planner.uncertainty.sigma_start = 0.0;
+    let smaller = predicted_risk(&without, &plan).total;
+    assert!(computed > 1.5 * smaller, "the jump changed little: {computed} vs {smaller}");
 }

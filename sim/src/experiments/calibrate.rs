@@ -616,6 +616,7 @@ pub fn write_ground_drift(path: &Path, table: &crate::robot::ground_drift::Groun
             curvature_slip: round(g.curvature_slip),
             crab: round(g.crab),
             sigma_rate: round(g.sigma_rate),
+            sigma_start: round(g.sigma_start),
         };
     }
     #[derive(Serialize)]

@@ -12,8 +12,8 @@
 //!   distribution at every time is exactly the planner's model N(0, σ(t)² I). It is also
 //!   linear in time between steps, so a step whose ends clear an edge clears it all the
 //!   way. The start is a scan too (the truth starts σ_scan·z from the world's start).
-//!   Where the planner's model is by ground (`ground_rates`) or by direction
-//!   (`path_frame`), the error is M·z with the planner's M ([`bliss_planner::error_shape`]),
+//!   Where the planner's model is by ground (`ground_rates`), by direction
+//!   (`path_frame`) or has a start-up jump (`sigma_start`), the error is M·z with the planner's M ([`bliss_planner::error_shape`]),
 //!   grown by each commanded Move, so the plant is still the model exactly.
 //!
 //! A collision is the true segment of a step coming within the collision distance of an
@@ -80,8 +80,9 @@ pub struct PointMassPlant {
     estimate: Vec2,
     drift: Vec2,
     time: f64,
-    /// With the planner's errors on a world whose model is by ground or by direction: the
-    /// world (its model and ground), this interval's draw z and the seconds since the scan.
+    /// With the planner's errors on a world whose model is by ground, by direction or jumps
+    /// at the start: the world (its model and ground), this interval's draw z and the
+    /// seconds since the scan.
     shaped: Option<ShapedError>,
     /// The collision rule (`Plant::set_collision_distance`), m.
     collision_distance: f64,
@@ -152,7 +153,7 @@ impl PointMassPlant {
     }
 }
 
-/// The planner's error by ground or by direction (module docs).
+/// The planner's error by ground, by direction or with a start-up jump (module docs).
 struct ShapedError {
     world: World,
     z: Vec2,
@@ -169,11 +170,13 @@ impl ShapedError {
     /// `from` taking `dt` seconds: ΔM·z, ΔM as the planner's [`bliss_planner::error_shape`].
     fn step(&mut self, from: Vec2, d: Vec2, dt: f64, scale: f64) -> Vec2 {
         let rate = self.world.sigma_rate_at(from + d.scale(0.5));
-        let grown = match &self.world.planner.path_frame {
+        let u = self.world.planner.uncertainty;
+        let jump = Sym2::scalar(u.jump(self.blind + dt) - u.jump(self.blind));
+        let grown = (match &self.world.planner.path_frame {
             Some(frame) => frame.increment(d, self.blind, dt, rate),
             None => Sym2::scalar(rate * dt),
-        }
-        .scale(scale);
+        } + jump)
+            .scale(scale);
         self.blind += dt;
         grown.apply(self.z)
     }
@@ -206,7 +209,7 @@ impl Plant for PointMassPlant {
         self.estimate = world.start;
         self.truth = world.start;
         let cfg = &world.planner;
-        self.shaped = (self.params.error == PointMassError::Planner && (cfg.path_frame.is_some() || cfg.ground_rates.is_some()))
+        self.shaped = (self.params.error == PointMassError::Planner && (cfg.path_frame.is_some() || cfg.ground_rates.is_some() || cfg.uncertainty.sigma_start > 0.0))
             .then(|| ShapedError {
                 world: world.clone(),
                 z: Vec2::ZERO,

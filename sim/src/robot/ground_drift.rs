@@ -1,5 +1,5 @@
 //! The robot's drift by ground: on a grid of grounds (Coulomb friction × screw-traction
-//! factor × gravity), the odometry's slip model and the planner's σ_rate there, calibrated
+//! factor × gravity), the odometry's slip model and the planner's σ_rate and σ_start there, calibrated
 //! by `sim calibrate --grounds` and stored in the robot file as `[ground_drift]`.
 //!
 //! A ground between the grid's points gets the multilinear interpolation of its corners
@@ -28,6 +28,12 @@ pub struct GroundCalibration {
     pub crab: f64,
     /// σ_rate of the planner's model there, m/s.
     pub sigma_rate: f64,
+    /// σ_start of the planner's model there (`bliss_planner::UncertaintyModel::sigma_start`),
+    /// m: how far the calibration line's intercept lies above the robot's σ_scan, the error
+    /// a drive makes as it starts off and that does not grow (large at low gravity). 0 when
+    /// absent.
+    #[serde(default)]
+    pub sigma_start: f64,
 }
 
 impl GroundCalibration {
@@ -39,6 +45,7 @@ impl GroundCalibration {
             curvature_slip: m(a.curvature_slip, b.curvature_slip),
             crab: m(a.crab, b.crab),
             sigma_rate: m(a.sigma_rate, b.sigma_rate),
+            sigma_start: m(a.sigma_start, b.sigma_start),
         }
     }
 
@@ -130,14 +137,14 @@ impl GroundDrift {
             );
         }
         for g in &self.grounds {
-            let finite = [g.speed_factor, g.load_slip, g.curvature_slip, g.crab, g.sigma_rate]
+            let finite = [g.speed_factor, g.load_slip, g.curvature_slip, g.crab, g.sigma_rate, g.sigma_start]
                 .iter()
                 .all(|v| v.is_finite());
-            if !finite || g.speed_factor <= 0.0 || g.sigma_rate <= 0.0 {
+            if !finite || g.speed_factor <= 0.0 || g.sigma_rate <= 0.0 || g.sigma_start < 0.0 {
                 return bad(
                     "ground_drift.grounds",
                     format!("{g:?}"),
-                    "every entry needs finite terms, speed_factor > 0 and sigma_rate > 0",
+                    "every entry needs finite terms, speed_factor > 0, sigma_rate > 0 and sigma_start ≥ 0",
                 );
             }
         }
@@ -185,6 +192,7 @@ mod tests {
             curvature_slip: 0.01,
             crab: 0.0,
             sigma_rate,
+            sigma_start: 0.0,
         }
     }
 
@@ -195,7 +203,10 @@ mod tests {
         let (fr, tr, gr) = (vec![0.1, 0.5], vec![0.8, 1.0, 1.2], vec![0.113, 9.81]);
         let grounds = GroundDrift::grid(&fr, &tr, &gr)
             .into_iter()
-            .map(|(f, t, g)| cal(value(f, t, g), 0.001 + 0.01 * f))
+            .map(|(f, t, g)| GroundCalibration {
+                sigma_start: 0.3 / g,
+                ..cal(value(f, t, g), 0.001 + 0.01 * f)
+            })
             .collect();
         let drift = GroundDrift {
             frictions: fr,
@@ -219,6 +230,8 @@ mod tests {
         assert!((d.at(0.01, 0.1, 0.01).speed_factor - value(0.1, 0.8, 0.113)).abs() < 1e-12);
         // σ_rate interpolates too (linear in friction here).
         assert!((d.at(0.3, 1.0, 9.81).sigma_rate - 0.004).abs() < 1e-12);
+        // So does σ_start (affine in 1/g here: exact at Moon's gravity).
+        assert!((d.at(0.3, 1.0, 1.62).sigma_start - 0.3 / 1.62).abs() < 1e-12);
     }
 
     #[test]
@@ -233,6 +246,9 @@ mod tests {
         let mut zero = d.clone();
         zero.grounds[3].sigma_rate = 0.0;
         assert!(zero.validate().is_err());
+        let mut negative = d.clone();
+        negative.grounds[2].sigma_start = -0.01;
+        assert!(negative.validate().is_err());
         let one = GroundDrift {
             frictions: vec![0.1],
             tractions: vec![1.0],

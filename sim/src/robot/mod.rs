@@ -116,6 +116,7 @@ impl Robot {
             curvature_slip: params.odometry.curvature_slip,
             crab: params.odometry.crab,
             sigma_rate: params.planner.sigma_rate,
+            sigma_start: 0.0,
         };
         if let Some(table) = &mut params.ground_drift {
             table.set_own_ground(own);
@@ -222,6 +223,9 @@ impl Robot {
         cfg.collision_inflation = Some(base.collision_inflation.unwrap_or(base.inflation) + self.body_radius());
         cfg.uncertainty.sigma_scan = self.params.planner.sigma_scan;
         cfg.uncertainty.sigma_rate = self.params.planner.sigma_rate;
+        // The robot's own ground has no start-up jump (its σ_scan is its line's intercept);
+        // other grounds' come from its `[ground_drift]` (`planner_config_for`).
+        cfg.uncertainty.sigma_start = 0.0;
         // Likewise its direction-aware table: the robot's, or none.
         cfg.path_frame = self.params.planner.path_frame_model();
         // A world file's σ by ground belongs to its own σ model, which the robot's replaces
@@ -233,7 +237,7 @@ impl Robot {
     /// [`Robot::planner_config`] on `world`'s ground: with a `[ground_drift]` table, σ
     /// grows at each ground's calibrated rate (`GroundRates`: the base ground's and each
     /// terrain patch's, at the world's gravity), the MILP's σ_rate is the largest of them,
-    /// and the speed is capped at 90 % of the slowest ground's top speed.
+    /// σ_start is the largest of theirs, and the speed is capped at 90 % of the slowest ground's top speed.
     pub fn planner_config_for(&self, world: &bliss_planner::World) -> PlannerConfig {
         let mut cfg = self.planner_config(&world.planner);
         // On a ground where the drive cannot reach the cruise speed as the odometry sees it
@@ -251,6 +255,9 @@ impl Robot {
             cfg.step_time *= cfg.max_speed / v;
             cfg.max_speed = v;
         }
+        if let Some(start) = self.ground_sigma_start(world) {
+            cfg.uncertainty.sigma_start = start;
+        }
         if let Some(rates) = self.ground_rates(world) {
             cfg.uncertainty.sigma_rate = rates.largest();
             // One rate everywhere: the plain model says the same.
@@ -259,6 +266,22 @@ impl Robot {
             }
         }
         cfg
+    }
+
+    /// The largest σ_start of `world`'s base ground and terrain patches (None without a
+    /// `[ground_drift]` table). One value for the whole world: the jump is made on the
+    /// ground where the robot starts off after a scan, which the plan decides.
+    pub fn ground_sigma_start(&self, world: &bliss_planner::World) -> Option<f64> {
+        let table = self.params.ground_drift.as_ref()?;
+        let g = world.gravity;
+        Some(
+            world
+                .terrain
+                .patches
+                .iter()
+                .map(|p| table.at(p.friction, p.traction, g).sigma_start)
+                .fold(table.at(world.ground_friction, 1.0, g).sigma_start, f64::max),
+        )
     }
 
     /// σ_rate on `world`'s base ground and on each of its terrain patches (None without a

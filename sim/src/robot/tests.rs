@@ -274,12 +274,13 @@ fn a_ground_table_reaches_the_planner_and_the_odometry() {
     use crate::robot::ground_drift::{GroundCalibration, GroundDrift};
     let robot = Robot::load(robots_dir().join("eels.toml")).unwrap();
     let own = &robot.params.odometry;
-    let entry = |speed_factor: f64, sigma_rate: f64| GroundCalibration {
+    let entry = |speed_factor: f64, sigma_rate: f64, sigma_start: f64| GroundCalibration {
         speed_factor,
         load_slip: own.load_slip,
         curvature_slip: own.curvature_slip,
         crab: own.crab,
         sigma_rate,
+        sigma_start,
     };
     // Friction 0.1 / 0.5 × traction 0.8 / 1.0 at Earth's gravity; the (0.1, 1.0) entry is
     // the robot's own.
@@ -289,10 +290,10 @@ fn a_ground_table_reaches_the_planner_and_the_odometry() {
         tractions: vec![0.8, 1.0],
         gravities: vec![9.81],
         grounds: vec![
-            entry(0.7, 0.012),
-            entry(own.speed_factor, robot.params.planner.sigma_rate),
-            entry(0.75, 0.010),
-            entry(0.85, 0.004),
+            entry(0.7, 0.012, 0.2),
+            entry(own.speed_factor, robot.params.planner.sigma_rate, 0.0),
+            entry(0.75, 0.010, 0.0),
+            entry(0.85, 0.004, 0.1),
         ],
     });
     let with_table = robot.with_params(params).unwrap();
@@ -309,6 +310,8 @@ fn a_ground_table_reaches_the_planner_and_the_odometry() {
     assert!((rates.patches[0] - (0.012 + 0.125 * (0.010 - 0.012))).abs() < 1e-12, "{rates:?}");
     assert!((rates.patches[1] - 0.004).abs() < 1e-12, "{rates:?}");
     assert_eq!(cfg.uncertainty.sigma_rate, rates.largest());
+    // σ_start: the largest of the grounds' (soft snow's 0.2 + 0.125·(0 − 0.2), regolith's 0.1).
+    assert!((cfg.uncertainty.sigma_start - 0.175).abs() < 1e-12, "{}", cfg.uncertainty.sigma_start);
     snowfield.with_planner(cfg).unwrap();
     let odometry = with_table.odometry_by_ground(&snowfield);
     assert_eq!(odometry.len(), 3);
@@ -339,6 +342,7 @@ fn a_ground_too_slippery_for_the_cruise_speed_slows_the_plans() {
             curvature_slip: 0.0,
             crab: 0.0,
             sigma_rate: 0.006,
+            sigma_start: 0.0,
         }],
     });
     let slippery = robot.with_params(params).unwrap();

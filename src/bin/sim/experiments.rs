@@ -548,17 +548,17 @@ fn calibrate_grounds_command(a: &CalibrateArgs, robot: &Arc<Robot>) -> Result<()
         robot.name, spec.legs, spec.leg_time
     );
     let fit = a.fit;
-    let rate = move |c: &bliss_sim::experiments::calibrate::Calibration| match fit {
-        CalibrationFit::Envelope => c.envelope_sigma_rate,
-        CalibrationFit::Tail => c.tail_sigma_rate,
-        CalibrationFit::Rms => c.sigma_rate,
+    let line = move |c: &bliss_sim::experiments::calibrate::Calibration| match fit {
+        CalibrationFit::Envelope => (c.envelope_sigma_scan, c.envelope_sigma_rate),
+        CalibrationFit::Tail => (c.tail_sigma_scan, c.tail_sigma_rate),
+        CalibrationFit::Rms => (c.sigma_scan, c.sigma_rate),
     };
     let header = format!(
-        "{:>8} {:>8} {:>7} {:>12} {:>10} {:>14} {:>9} {:>12}  {}\n",
-        "friction", "traction", "g", "speed factor", "load slip", "curvature slip", "crab", "σ_rate m/s", "source"
+        "{:>8} {:>8} {:>7} {:>12} {:>10} {:>14} {:>9} {:>12} {:>12}  {}\n",
+        "friction", "traction", "g", "speed factor", "load slip", "curvature slip", "crab", "σ_rate m/s", "σ_start m", "source"
     );
     report!("{header}");
-    let (table, results) = calibrate_grounds(robot, &spec, &grid, &rate, &mut |r| {
+    let (table, results) = calibrate_grounds(robot, &spec, &grid, &line, &mut |r| {
         let e = &r.entry;
         let source = if r.own {
             "the robot file's own".to_string()
@@ -567,8 +567,17 @@ fn calibrate_grounds_command(a: &CalibrateArgs, robot: &Arc<Robot>) -> Result<()
             format!("fitted{}", if unbiased { "" } else { " (legs still biased)" })
         };
         report!(
-            "{:>8} {:>8} {:>7} {:>12.5} {:>10.5} {:>14.5} {:>9.5} {:>12.5}  {}\n",
-            r.friction, r.traction, r.gravity, e.speed_factor, e.load_slip, e.curvature_slip, e.crab, e.sigma_rate, source
+            "{:>8} {:>8} {:>7} {:>12.5} {:>10.5} {:>14.5} {:>9.5} {:>12.5} {:>12.5}  {}\n",
+            r.friction,
+            r.traction,
+            r.gravity,
+            e.speed_factor,
+            e.load_slip,
+            e.curvature_slip,
+            e.crab,
+            e.sigma_rate,
+            e.sigma_start,
+            source
         );
     })?;
     if let Some(p) = &a.json {

@@ -163,14 +163,14 @@ impl Problem<'_> {
     }
 
     fn margin(&self, tau: f64) -> f64 {
-        let u = self.world.planner.uncertainty;
-        self.kappa * (u.sigma_scan + u.sigma_rate * tau)
+        self.kappa * self.world.planner.uncertainty.sigma(tau)
     }
 
     /// Whether σ(τ) meets the goal set's bound.
     fn sigma_in_goal(&self, tau: f64) -> bool {
         let cfg = &self.world.planner;
-        cfg.uncertainty.sigma_rate * tau <= cfg.goal_sigma - cfg.uncertainty.sigma_scan + REGION_TOL
+        let u = cfg.uncertainty;
+        u.sigma_rate * tau + u.jump(tau) <= cfg.goal_sigma - u.sigma_scan + REGION_TOL
     }
 
     /// Moves a mean of set `key` after `m` moves may still make so that the plan can beat

@@ -85,6 +85,46 @@ vertices = [[3.0, 0.25], [3.4, 0.25], [3.4, 3.0], [3.0, 3.0]]
     );
 }
 
+/// With a start-up jump (σ_start) the gap of the wall above closes sooner after a scan: the
+/// search and the plain MILP (which writes the jump as σ_start·(1 − s_{j−1})) agree on the
+/// optimum at every jump, the plans pass the verifier (which evaluates σ(t) itself), the
+/// cost never falls as the jump grows and the largest jump costs more than none.
+#[test]
+fn a_start_up_jump_is_planned_alike_by_the_search_and_the_milp() {
+    let wall = r#"
+[[obstacles]]
+name = "low"
+vertices = [[3.0, -3.0], [3.4, -3.0], [3.4, -0.3], [3.0, -0.3]]
+[[obstacles]]
+name = "high"
+vertices = [[3.0, 0.3], [3.4, 0.3], [3.4, 3.0], [3.0, 3.0]]
+"#;
+    let mut costs = Vec::new();
+    for start in [0.0, 0.05, 0.1] {
+        let w = world(
+            [7.0, 0.0],
+            wall,
+            &format!("scan_time = 5.0\n[planner.uncertainty]\nsigma_rate = 0.03\nsigma_start = {start}\n"),
+        );
+        let p = reached(&w, 1_000_000).unwrap().expect("a plan");
+        let b = Belief::scanned_at(w.start);
+        let n = planning_horizon(&w, &b);
+        let plain = plain_plan_from(&w, &b, n, n).ok().flatten().expect("the MILP has a plan");
+        assert!(
+            (p.objective - plain.objective).abs() < 1e-9,
+            "σ_start {start}: reach {} vs MILP {}",
+            p.objective,
+            plain.objective
+        );
+        assert!(certify(&w, &b, &p, n).unwrap().is_some(), "σ_start {start}: the plan meets the MILP's rows");
+        let check = crate::verify::verify_plan(&w, &p);
+        assert!(check.is_valid(), "σ_start {start}: {check:?}");
+        costs.push(p.objective);
+    }
+    assert!(costs.windows(2).all(|c| c[1] >= c[0] - 1e-9), "{costs:?}");
+    assert!(costs[2] > costs[0] + 1e-9, "the jump changed nothing: {costs:?}");
+}
+
 /// With an odd number of speed-polygon sides D ≠ −D: a move west along a vertex covers
 /// 0.5 m, east only 0.5·cos(π/5) = 0.40 m. The means within k moves of a goal to the west
 /// are goal ⊕ k·(−D); with goal ⊕ k·D the search cut off the 8-move dash and called the

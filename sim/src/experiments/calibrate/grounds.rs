@@ -93,13 +93,15 @@ pub enum GroundError {
     },
 }
 
-/// Calibrates `robot` on every ground of `grid` with `spec`'s legs; `rate` picks the σ_rate
-/// of a calibration (the envelope, tail or RMS fit). `on_ground` sees each result.
+/// Calibrates `robot` on every ground of `grid` with `spec`'s legs; `fit` picks the line
+/// (σ at the scan, σ_rate) of a calibration (the envelope, tail or RMS fit). A ground's
+/// σ_start is that line's intercept above the robot's σ_scan (0 when below). `on_ground`
+/// sees each result.
 pub fn calibrate_grounds(
     robot: &Arc<Robot>,
     spec: &CalibrationSpec,
     grid: &GroundGrid,
-    rate: &dyn Fn(&Calibration) -> f64,
+    fit: &dyn Fn(&Calibration) -> (f64, f64),
     on_ground: &mut dyn FnMut(&GroundResult),
 ) -> Result<(GroundDrift, Vec<GroundResult>), GroundError> {
     let mut results = Vec::new();
@@ -116,6 +118,7 @@ pub fn calibrate_grounds(
                     curvature_slip: o.curvature_slip,
                     crab: o.crab,
                     sigma_rate: robot.params.planner.sigma_rate,
+                    sigma_start: 0.0,
                 },
                 own: true,
                 calibration: None,
@@ -131,7 +134,7 @@ pub fn calibrate_grounds(
                     legs: c.unstable.len(),
                 });
             }
-            let r = rate(&c);
+            let (scan, r) = fit(&c);
             if !(r > 0.0) {
                 return Err(GroundError::NoGrowth {
                     friction,
@@ -151,6 +154,7 @@ pub fn calibrate_grounds(
                     curvature_slip: slip.curvature_slip,
                     crab: slip.crab,
                     sigma_rate: r,
+                    sigma_start: (scan - robot.params.planner.sigma_scan).max(0.0),
                 },
                 own: false,
                 calibration: Some(c),

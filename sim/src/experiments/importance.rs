@@ -16,8 +16,8 @@
 //!    ±`max_shift`. With `significance` > 0 a mean enters only when it is that many
 //!    standard errors from 0: without the test, every draw the collisions do not depend on
 //!    takes the elite's sampling noise as a shift (about 1/√elite each), and each shift μ
-//!    multiplies the weights' second moment by about e^μ². The stages stop once the elite's level reaches a collision, or after
-//!    `max_stages`.
+//!    multiplies the weights' second moment by about e^μ². The stages stop once the
+//!    elite's level reaches a collision, or after `max_stages`.
 //! 2. **The estimate.** `final_runs` fresh episodes from the last tilt:
 //!    p̂ = (1/N) Σ wᵢ·1{collided}, wᵢ = p/q its likelihood ratio. It is unbiased for the
 //!    collision probability whatever the tilt. Its standard error is the sample standard
@@ -422,20 +422,25 @@ fn updated(old: &NoiseTilt, elite: &[(&Sample, f64)], settings: &ImportanceSetti
 }
 
 /// The elite's weighted mean of a draw from each member's (weight, sum of its draws, their
-/// count): Σ w·sum / Σ w·count, or 0 when it is within `significance` standard errors of 0.
-/// The standard error is the members' own spread, √(Σ w²(sum − mean·count)²) / Σ w·count
-/// (for one draw each, the usual one of a weighted mean).
-fn significant_mean(members: impl Iterator<Item = (f64, f64, f64)> + Clone, significance: f64) -> f64 {
+/// count), Σ w·sum / Σ w·count, and its standard error from the members' own spread,
+/// √(Σ w²(sum − mean·count)²) / Σ w·count (for one draw each, the usual one of a weighted
+/// mean). None without weight.
+fn weighted_mean(members: impl Iterator<Item = (f64, f64, f64)> + Clone) -> Option<(f64, f64)> {
     let (num, den) = members.clone().fold((0.0, 0.0), |(a, b), (w, sum, count)| (a + w * sum, b + w * count));
-    if den <= 0.0 {
-        return 0.0;
+    if !(den > 0.0) {
+        return None;
     }
     let mean = num / den;
     let spread = members.fold(0.0, |a, (w, sum, count)| a + (w * (sum - mean * count)).powi(2));
-    if mean.abs() > significance * spread.sqrt() / den {
-        mean
-    } else {
-        0.0
+    Some((mean, spread.sqrt() / den))
+}
+
+/// The elite's [`weighted_mean`] of a draw, or 0 when it is within `significance` standard
+/// errors of 0.
+fn significant_mean(members: impl Iterator<Item = (f64, f64, f64)> + Clone, significance: f64) -> f64 {
+    match weighted_mean(members) {
+        Some((mean, se)) if mean.abs() > significance * se => mean,
+        _ => 0.0,
     }
 }
 
@@ -505,17 +510,10 @@ fn side_draw(elite: &[(&Sample, f64)], significance: f64) -> Option<(NoiseSource
     all.sort();
     all.dedup();
     let excess = |(source, k): (NoiseSource, usize)| -> f64 {
-        let squares: Vec<(f64, f64)> = elite.iter().filter_map(|(s, w)| draw_of(s, source, k).map(|x| (*w, x * x))).collect();
-        let total: f64 = squares.iter().map(|(w, _)| w).sum();
-        if !(total > 0.0) {
-            return 0.0;
-        }
-        let mean = squares.iter().map(|(w, q)| w * q).sum::<f64>() / total;
-        let spread = squares.iter().map(|(w, q)| (w * (q - mean)).powi(2)).sum::<f64>().sqrt() / total;
-        if spread > 0.0 {
-            (mean - 1.0) / spread
-        } else {
-            0.0
+        let squares = elite.iter().filter_map(|(s, w)| draw_of(s, source, k).map(|x| (*w, x * x, 1.0)));
+        match weighted_mean(squares) {
+            Some((mean, se)) if se > 0.0 => (mean - 1.0) / se,
+            _ => 0.0,
         }
     };
     all.into_iter()

@@ -268,35 +268,32 @@ impl Robot {
         cfg
     }
 
+    /// The `[ground_drift]` entry of `world`'s base ground (index 0) and of each terrain
+    /// patch (index i + 1), at the world's gravity (None without a table).
+    fn grounds_of(&self, world: &bliss_planner::World) -> Option<Vec<ground_drift::GroundCalibration>> {
+        let table = self.params.ground_drift.as_ref()?;
+        let g = world.gravity;
+        Some(
+            std::iter::once(table.at(world.ground_friction, 1.0, g))
+                .chain(world.terrain.patches.iter().map(|p| table.at(p.friction, p.traction, g)))
+                .collect(),
+        )
+    }
+
     /// The largest σ_start of `world`'s base ground and terrain patches (None without a
     /// `[ground_drift]` table). One value for the whole world: the jump is made on the
     /// ground where the robot starts off after a scan, which the plan decides.
     pub fn ground_sigma_start(&self, world: &bliss_planner::World) -> Option<f64> {
-        let table = self.params.ground_drift.as_ref()?;
-        let g = world.gravity;
-        Some(
-            world
-                .terrain
-                .patches
-                .iter()
-                .map(|p| table.at(p.friction, p.traction, g).sigma_start)
-                .fold(table.at(world.ground_friction, 1.0, g).sigma_start, f64::max),
-        )
+        Some(self.grounds_of(world)?.iter().map(|c| c.sigma_start).fold(0.0, f64::max))
     }
 
     /// σ_rate on `world`'s base ground and on each of its terrain patches (None without a
     /// `[ground_drift]` table).
     pub fn ground_rates(&self, world: &bliss_planner::World) -> Option<bliss_planner::GroundRates> {
-        let table = self.params.ground_drift.as_ref()?;
-        let g = world.gravity;
+        let grounds = self.grounds_of(world)?;
         Some(bliss_planner::GroundRates {
-            base: table.at(world.ground_friction, 1.0, g).sigma_rate,
-            patches: world
-                .terrain
-                .patches
-                .iter()
-                .map(|p| table.at(p.friction, p.traction, g).sigma_rate)
-                .collect(),
+            base: grounds[0].sigma_rate,
+            patches: grounds[1..].iter().map(|c| c.sigma_rate).collect(),
         })
     }
 
@@ -305,19 +302,10 @@ impl Robot {
     /// own everywhere without one.
     pub fn odometry_by_ground(&self, world: &bliss_planner::World) -> Vec<params::OdometryParams> {
         let own = &self.params.odometry;
-        let Some(table) = &self.params.ground_drift else {
-            return vec![own.clone(); world.terrain.patches.len() + 1];
-        };
-        let g = world.gravity;
-        std::iter::once(table.at(world.ground_friction, 1.0, g).odometry(own))
-            .chain(
-                world
-                    .terrain
-                    .patches
-                    .iter()
-                    .map(|p| table.at(p.friction, p.traction, g).odometry(own)),
-            )
-            .collect()
+        match self.grounds_of(world) {
+            Some(grounds) => grounds.iter().map(|c| c.odometry(own)).collect(),
+            None => vec![own.clone(); world.terrain.patches.len() + 1],
+        }
     }
 }
 

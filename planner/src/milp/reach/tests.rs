@@ -21,6 +21,14 @@ fn world(goal: [f64; 2], obstacles: &str, planner: &str) -> World {
     World::from_toml_str(&text, "test").unwrap()
 }
 
+/// A wall across the field at x = 3–3.4 with a gap of half-width `half` about y = 0.
+fn wall_with_gap(half: f64) -> String {
+    format!(
+        "[[obstacles]]\nname = \"low\"\nvertices = [[3.0, -3.0], [3.4, -3.0], [3.4, -{half}], [3.0, -{half}]]\n\
+         [[obstacles]]\nname = \"high\"\nvertices = [[3.0, {half}], [3.4, {half}], [3.4, 3.0], [3.0, 3.0]]\n"
+    )
+}
+
 /// The search from the world's start with no incumbent: its plan (or none).
 fn reached(w: &World, piece_limit: usize) -> Option<Option<Plan>> {
     let b = Belief::scanned_at(w.start);
@@ -56,15 +64,7 @@ fn an_empty_world_takes_the_straight_dash_and_one_scan() {
 /// after a few moves, so the plan scans on the way (two scans), which the MILP agrees with.
 #[test]
 fn a_gap_that_closes_blind_needs_a_scan_before_it() {
-    let wall = r#"
-[[obstacles]]
-name = "low"
-vertices = [[3.0, -3.0], [3.4, -3.0], [3.4, -0.25], [3.0, -0.25]]
-[[obstacles]]
-name = "high"
-vertices = [[3.0, 0.25], [3.4, 0.25], [3.4, 3.0], [3.0, 3.0]]
-"#;
-    let w = world([7.0, 0.0], wall, "[planner.uncertainty]\nsigma_rate = 0.06\n");
+    let w = world([7.0, 0.0], &wall_with_gap(0.25), "[planner.uncertainty]\nsigma_rate = 0.06\n");
     let p = reached(&w, 1_000_000).unwrap().expect("a plan");
     let b = Belief::scanned_at(w.start);
     let n = planning_horizon(&w, &b);
@@ -91,19 +91,12 @@ vertices = [[3.0, 0.25], [3.4, 0.25], [3.4, 3.0], [3.0, 3.0]]
 /// cost never falls as the jump grows and the largest jump costs more than none.
 #[test]
 fn a_start_up_jump_is_planned_alike_by_the_search_and_the_milp() {
-    let wall = r#"
-[[obstacles]]
-name = "low"
-vertices = [[3.0, -3.0], [3.4, -3.0], [3.4, -0.3], [3.0, -0.3]]
-[[obstacles]]
-name = "high"
-vertices = [[3.0, 0.3], [3.4, 0.3], [3.4, 3.0], [3.0, 3.0]]
-"#;
+    let wall = wall_with_gap(0.3);
     let mut costs = Vec::new();
     for start in [0.0, 0.05, 0.1] {
         let w = world(
             [7.0, 0.0],
-            wall,
+            &wall,
             &format!("scan_time = 5.0\n[planner.uncertainty]\nsigma_rate = 0.03\nsigma_start = {start}\n"),
         );
         let p = reached(&w, 1_000_000).unwrap().expect("a plan");

@@ -440,11 +440,12 @@ pub fn run_calibration(robot: Arc<Robot>, spec: &CalibrationSpec) -> Result<Cali
     run_legs(robot, spec).map(|(c, _)| c)
 }
 
-/// [`run_calibration`], and every finished leg's drive windows (the slip fit's data).
+/// [`run_calibration`], and every finished leg's drive windows, leg by leg (the slip fit's
+/// data).
 pub(crate) fn run_legs(
     robot: Arc<Robot>,
     spec: &CalibrationSpec,
-) -> Result<(Calibration, Vec<DriveTally>), PlantError> {
+) -> Result<(Calibration, Vec<Vec<DriveTally>>), PlantError> {
     let results: Vec<LegResult<Leg>> = (0..spec.legs)
         .into_par_iter()
         .map(|i| {
@@ -453,8 +454,8 @@ pub(crate) fn run_legs(
         })
         .collect();
     let (legs, unstable) = sort_legs(results)?;
-    let windows: Vec<DriveTally> = legs.iter().flat_map(|l| l.windows.iter().copied()).collect();
-    let legs: Vec<LegSamples> = legs.into_iter().map(|l| l.samples).collect();
+    let (legs, windows): (Vec<LegSamples>, Vec<Vec<DriveTally>>) =
+        legs.into_iter().map(|l| (l.samples, l.windows)).unzip();
     let n_bins = legs.iter().map(|l| l.len()).min().unwrap_or(0);
     let mut bins = Vec::with_capacity(n_bins);
     for b in 0..n_bins {
@@ -617,6 +618,7 @@ pub fn write_ground_drift(path: &Path, table: &crate::robot::ground_drift::Groun
             crab: round(g.crab),
             sigma_rate: round(g.sigma_rate),
             sigma_start: round(g.sigma_start),
+            lag: round(g.lag),
         };
     }
     #[derive(Serialize)]

@@ -34,9 +34,26 @@ pub struct GroundCalibration {
     /// absent.
     #[serde(default)]
     pub sigma_start: f64,
+    /// The odometry's lag there (`odometry.lag`), s. 0 when absent.
+    #[serde(default)]
+    pub lag: f64,
 }
 
 impl GroundCalibration {
+    /// The entry of a ground whose odometry is `odometry` (its slip model and lag) and
+    /// whose planner's model grows by `sigma_rate` (m/s) after a jump of `sigma_start` (m).
+    pub fn of(odometry: &OdometryParams, sigma_rate: f64, sigma_start: f64) -> Self {
+        Self {
+            speed_factor: odometry.speed_factor,
+            load_slip: odometry.load_slip,
+            curvature_slip: odometry.curvature_slip,
+            crab: odometry.crab,
+            sigma_rate,
+            sigma_start,
+            lag: odometry.lag,
+        }
+    }
+
     fn lerp(a: &Self, b: &Self, w: f64) -> Self {
         let m = |x: f64, y: f64| x + w * (y - x);
         Self {
@@ -46,6 +63,7 @@ impl GroundCalibration {
             crab: m(a.crab, b.crab),
             sigma_rate: m(a.sigma_rate, b.sigma_rate),
             sigma_start: m(a.sigma_start, b.sigma_start),
+            lag: m(a.lag, b.lag),
         }
     }
 
@@ -56,6 +74,7 @@ impl GroundCalibration {
             load_slip: self.load_slip,
             curvature_slip: self.curvature_slip,
             crab: self.crab,
+            lag: self.lag,
             ..odometry.clone()
         }
     }
@@ -137,14 +156,14 @@ impl GroundDrift {
             );
         }
         for g in &self.grounds {
-            let finite = [g.speed_factor, g.load_slip, g.curvature_slip, g.crab, g.sigma_rate, g.sigma_start]
+            let finite = [g.speed_factor, g.load_slip, g.curvature_slip, g.crab, g.sigma_rate, g.sigma_start, g.lag]
                 .iter()
                 .all(|v| v.is_finite());
-            if !finite || g.speed_factor <= 0.0 || g.sigma_rate <= 0.0 || g.sigma_start < 0.0 {
+            if !finite || g.speed_factor <= 0.0 || g.sigma_rate <= 0.0 || g.sigma_start < 0.0 || g.lag < 0.0 {
                 return bad(
                     "ground_drift.grounds",
                     format!("{g:?}"),
-                    "every entry needs finite terms, speed_factor > 0, sigma_rate > 0 and sigma_start ≥ 0",
+                    "every entry needs finite terms, speed_factor > 0, sigma_rate > 0, sigma_start ≥ 0 and lag ≥ 0",
                 );
             }
         }
@@ -193,6 +212,7 @@ mod tests {
             crab: 0.0,
             sigma_rate,
             sigma_start: 0.0,
+            lag: 0.0,
         }
     }
 
@@ -205,6 +225,7 @@ mod tests {
             .into_iter()
             .map(|(f, t, g)| GroundCalibration {
                 sigma_start: 0.3 / g,
+                lag: 0.2 / g,
                 ..cal(value(f, t, g), 0.001 + 0.01 * f)
             })
             .collect();
@@ -232,6 +253,9 @@ mod tests {
         assert!((d.at(0.3, 1.0, 9.81).sigma_rate - 0.004).abs() < 1e-12);
         // So does σ_start (affine in 1/g here: exact at Moon's gravity).
         assert!((d.at(0.3, 1.0, 1.62).sigma_start - 0.3 / 1.62).abs() < 1e-12);
+        // And the odometry's lag, the odometry taking it.
+        assert!((d.at(0.3, 1.0, 1.62).lag - 0.2 / 1.62).abs() < 1e-12);
+        assert_eq!(d.at(0.3, 1.0, 1.62).odometry(&OdometryParams::default()).lag, d.at(0.3, 1.0, 1.62).lag);
     }
 
     #[test]
@@ -249,6 +273,9 @@ mod tests {
         let mut negative = d.clone();
         negative.grounds[2].sigma_start = -0.01;
         assert!(negative.validate().is_err());
+        let mut backwards = d.clone();
+        backwards.grounds[1].lag = -0.5;
+        assert!(backwards.validate().is_err());
         let one = GroundDrift {
             frictions: vec![0.1],
             tractions: vec![1.0],

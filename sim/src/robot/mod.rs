@@ -110,14 +110,7 @@ impl Robot {
         // The table's entry for the robot's own calibration ground is the robot's own
         // [odometry] and [planner], whatever the file says there (one value, not two that
         // can drift apart when either is recalibrated).
-        let own = ground_drift::GroundCalibration {
-            speed_factor: params.odometry.speed_factor,
-            load_slip: params.odometry.load_slip,
-            curvature_slip: params.odometry.curvature_slip,
-            crab: params.odometry.crab,
-            sigma_rate: params.planner.sigma_rate,
-            sigma_start: 0.0,
-        };
+        let own = ground_drift::GroundCalibration::of(&params.odometry, params.planner.sigma_rate, 0.0);
         if let Some(table) = &mut params.ground_drift {
             table.set_own_ground(own);
         }

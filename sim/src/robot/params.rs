@@ -184,6 +184,13 @@ impl Default for MotorParams {
 /// segments push sideways), minus a slip speed that a steady load costs the slip law
 /// (load / gain: the fraction then falls as 1/u at low speed). The controller inverts the
 /// same model to command a thread speed. `sim calibrate` fits all three on blind legs.
+///
+/// The body's ground speed follows that steady speed with a first-order lag of time
+/// constant `lag`: v̂ ← v̂ + (v_steady − v̂)·(1 − e^(−dt/lag)) each step, so the odometry
+/// believes the body needs seconds to get going and coasts when the threads stop. That is
+/// what a soft grip does against the body's mass: the screws' shear law pulls in
+/// proportion to the slip with a gain that scales with the normal force, so the time
+/// constant (mass over gain) scales with 1/g.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct OdometryParams {
@@ -205,6 +212,11 @@ pub struct OdometryParams {
     pub gyro_bias: f64,
     /// Relative white noise on each screw-rate reading, 1σ. Default 0.02.
     pub speed_noise: f64,
+    /// Time constant of the body's ground speed behind the slip model's steady speed, s.
+    /// Default 0: it follows at once (on Earth's gravity the robot's is about 0.03 s, under
+    /// one control step; a straight standing start at 0.113 m/s² follows a lag of about
+    /// 2 s: docs/terrain-drift.md).
+    pub lag: f64,
 }
 
 impl OdometryParams {
@@ -243,6 +255,7 @@ impl Default for OdometryParams {
             gyro_noise: 0.0003,
             gyro_bias: 0.0005,
             speed_noise: 0.02,
+            lag: 0.0,
         }
     }
 }
@@ -264,6 +277,11 @@ pub struct ScanParams {
     /// stands still under its servos while it holds, so this costs time and changes
     /// nothing measurable. Default false.
     pub simulate_hold: bool,
+    /// A scan starts once the odometry believes the body moves slower than this, m/s: with
+    /// a lag it coasts for seconds after the threads stop, and the robot stands for up to
+    /// ten lags before it raises its head (the fix is then of a body at rest, and the plan
+    /// after it starts from rest). Default 0.002.
+    pub rest_speed: f64,
 }
 
 impl Default for ScanParams {
@@ -274,6 +292,7 @@ impl Default for ScanParams {
             position_sigma: 0.02,
             heading_sigma: 0.01,
             simulate_hold: false,
+            rest_speed: 0.002,
         }
     }
 }
@@ -492,6 +511,7 @@ impl RobotParams {
         check("odometry.gyro_noise", o.gyro_noise, o.gyro_noise >= 0.0, nonneg)?;
         check("odometry.gyro_bias", o.gyro_bias, o.gyro_bias >= 0.0, nonneg)?;
         check("odometry.speed_noise", o.speed_noise, o.speed_noise >= 0.0, nonneg)?;
+        check("odometry.lag", o.lag, o.lag >= 0.0, nonneg)?;
         let s = &self.scan;
         for &a in &s.raise_angles {
             check(
@@ -504,6 +524,7 @@ impl RobotParams {
         check("scan.raise_time", s.raise_time, s.raise_time > 0.0, pos)?;
         check("scan.position_sigma", s.position_sigma, s.position_sigma >= 0.0, nonneg)?;
         check("scan.heading_sigma", s.heading_sigma, s.heading_sigma >= 0.0, nonneg)?;
+        check("scan.rest_speed", s.rest_speed, s.rest_speed >= 0.0, nonneg)?;
         let c = &self.controller;
         check("controller.lookahead", c.lookahead, c.lookahead > 0.0, pos)?;
         check("controller.cruise_speed", c.cruise_speed, c.cruise_speed > 0.0, pos)?;

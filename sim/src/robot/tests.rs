@@ -281,6 +281,7 @@ fn a_ground_table_reaches_the_planner_and_the_odometry() {
         crab: own.crab,
         sigma_rate,
         sigma_start,
+        lag: 0.0,
     };
     // Friction 0.1 / 0.5 × traction 0.8 / 1.0 at Earth's gravity; the (0.1, 1.0) entry is
     // the robot's own.
@@ -343,6 +344,7 @@ fn a_ground_too_slippery_for_the_cruise_speed_slows_the_plans() {
             crab: 0.0,
             sigma_rate: 0.006,
             sigma_start: 0.0,
+            lag: 0.0,
         }],
     });
     let slippery = robot.with_params(params).unwrap();

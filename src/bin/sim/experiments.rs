@@ -182,9 +182,7 @@ pub fn sweep_command(a: SweepArgs) -> Result<()> {
 pub fn robot_digest(robot: &Robot) -> serde_json::Value {
     let digest = format!("{:?}", robot.model)
         .bytes()
-        .fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
-            (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
-        });
+        .fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3));
     serde_json::json!({"name": robot.name, "params": format!("{:?}", robot.params), "model": format!("{digest:016x}")})
 }
 
@@ -554,8 +552,18 @@ fn calibrate_grounds_command(a: &CalibrateArgs, robot: &Arc<Robot>) -> Result<()
         CalibrationFit::Rms => (c.sigma_scan, c.sigma_rate),
     };
     let header = format!(
-        "{:>8} {:>8} {:>7} {:>12} {:>10} {:>14} {:>9} {:>12} {:>12}  {}\n",
-        "friction", "traction", "g", "speed factor", "load slip", "curvature slip", "crab", "σ_rate m/s", "σ_start m", "source"
+        "{:>8} {:>8} {:>7} {:>12} {:>10} {:>14} {:>9} {:>7} {:>12} {:>12}  {}\n",
+        "friction",
+        "traction",
+        "g",
+        "speed factor",
+        "load slip",
+        "curvature slip",
+        "crab",
+        "lag s",
+        "σ_rate m/s",
+        "σ_start m",
+        "source"
     );
     report!("{header}");
     let (table, results) = calibrate_grounds(robot, &spec, &grid, &line, &mut |r| {
@@ -567,7 +575,7 @@ fn calibrate_grounds_command(a: &CalibrateArgs, robot: &Arc<Robot>) -> Result<()
             format!("fitted{}", if unbiased { "" } else { " (legs still biased)" })
         };
         report!(
-            "{:>8} {:>8} {:>7} {:>12.5} {:>10.5} {:>14.5} {:>9.5} {:>12.5} {:>12.5}  {}\n",
+            "{:>8} {:>8} {:>7} {:>12.5} {:>10.5} {:>14.5} {:>9.5} {:>7.3} {:>12.5} {:>12.5}  {}\n",
             r.friction,
             r.traction,
             r.gravity,
@@ -575,6 +583,7 @@ fn calibrate_grounds_command(a: &CalibrateArgs, robot: &Arc<Robot>) -> Result<()
             e.load_slip,
             e.curvature_slip,
             e.crab,
+            e.lag,
             e.sigma_rate,
             e.sigma_start,
             source

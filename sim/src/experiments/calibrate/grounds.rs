@@ -15,7 +15,7 @@ use bliss_planner::world::DEFAULT_GRAVITY;
 use bliss_planner::{World, WorldError};
 use serde::Serialize;
 
-use super::slip::{calibrate_odometry, SlipModel};
+use super::slip::calibrate_odometry;
 use super::{Calibration, CalibrationSpec};
 use crate::experiments::convergence::ConvergenceError;
 use crate::robot::ground_drift::{GroundCalibration, GroundDrift};
@@ -107,19 +107,11 @@ pub fn calibrate_grounds(
     let mut results = Vec::new();
     for (friction, traction, gravity) in GroundDrift::grid(&grid.frictions, &grid.tractions, &grid.gravities) {
         let result = if is_own_ground(friction, traction, gravity) {
-            let o = &robot.params.odometry;
             GroundResult {
                 friction,
                 traction,
                 gravity,
-                entry: GroundCalibration {
-                    speed_factor: o.speed_factor,
-                    load_slip: o.load_slip,
-                    curvature_slip: o.curvature_slip,
-                    crab: o.crab,
-                    sigma_rate: robot.params.planner.sigma_rate,
-                    sigma_start: 0.0,
-                },
+                entry: GroundCalibration::of(&robot.params.odometry, robot.params.planner.sigma_rate, 0.0),
                 own: true,
                 calibration: None,
             }
@@ -143,19 +135,12 @@ pub fn calibrate_grounds(
                     rate: r,
                 });
             }
-            let slip = SlipModel::of(&fitted.params.odometry);
+            let start = (scan - robot.params.planner.sigma_scan).max(0.0);
             GroundResult {
                 friction,
                 traction,
                 gravity,
-                entry: GroundCalibration {
-                    speed_factor: slip.speed_factor,
-                    load_slip: slip.load_slip,
-                    curvature_slip: slip.curvature_slip,
-                    crab: slip.crab,
-                    sigma_rate: r,
-                    sigma_start: (scan - robot.params.planner.sigma_scan).max(0.0),
-                },
+                entry: GroundCalibration::of(&fitted.params.odometry, r, start),
                 own: false,
                 calibration: Some(c),
             }

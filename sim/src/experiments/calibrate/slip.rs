@@ -5,10 +5,13 @@
 //! is small against their spread.
 //!
 //! The model (`OdometryParams`): v = (speed_factor − curvature_slip·|κ|)·u − load_slip,
-//! linear in its three parameters, so over each plan step of every leg
-//! D = speed_factor·U − curvature_slip·K − load_slip·T with U = ∫u dt, K = ∫|κ|u dt,
-//! T the time the screws turned and D the true distance ([`DriveTally`]): least squares
-//! over all steps of all legs.
+//! linear in its three parameters, seen through a first-order lag of time constant `lag`
+//! (the body's speed follows the threads' with a delay, seconds at low gravity). For a
+//! given lag, over each plan step of every leg D = speed_factor·Ū − curvature_slip·K̄ −
+//! load_slip·T̄, with Ū, K̄ and T̄ the integrals of u, |κ|u and 1[u > 0] through the lag (from
+//! rest at the leg's start, [`DriveTally::lagged_columns`]) and D the true distance: least
+//! squares over all steps of all legs. The lag is the one whose least squares leave the
+//! smallest residual (a grid, then a golden-section search).
 
 use std::sync::Arc;
 
@@ -26,13 +29,19 @@ pub const BIAS_TOLERANCE: f64 = 0.2;
 /// Most passes (drive, fit) the calibration takes.
 pub const MAX_PASSES: usize = 4;
 
-/// The slip model's parameters as fitted (`OdometryParams`' three slip fields).
+/// The lags the fit's first look tries, s; the search then narrows between the best one's
+/// neighbours. The last is the longest lag the fit can return.
+pub const LAG_GRID: [f64; 12] = [0.0, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 4.0, 8.0, 15.0, 30.0];
+
+/// The slip model's parameters as fitted (`OdometryParams`' slip fields and lag).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct SlipModel {
     pub speed_factor: f64,
     pub load_slip: f64,
     pub curvature_slip: f64,
     pub crab: f64,
+    /// s.
+    pub lag: f64,
 }
 
 impl SlipModel {
@@ -42,15 +51,18 @@ impl SlipModel {
             load_slip: p.load_slip,
             curvature_slip: p.curvature_slip,
             crab: p.crab,
+            lag: p.lag,
         }
     }
 
-    /// Whether the two models predict ground speeds within 0.1 % of each other at cruise.
+    /// Whether the two models predict ground speeds within 0.1 % of each other at cruise
+    /// and lags within 2 % (or 0.01 s).
     fn close_to(self, other: SlipModel) -> bool {
         (self.speed_factor - other.speed_factor).abs() < 1e-3
             && (self.load_slip - other.load_slip).abs() < 3e-4
             && (self.curvature_slip - other.curvature_slip).abs() < 1e-3
             && (self.crab - other.crab).abs() < 1e-3
+            && (self.lag - other.lag).abs() < (0.02 * self.lag.max(other.lag)).max(0.01)
     }
 
     pub fn apply(self, p: &mut OdometryParams) {
@@ -58,6 +70,7 @@ impl SlipModel {
         p.load_slip = self.load_slip;
         p.curvature_slip = self.curvature_slip;
         p.crab = self.crab;
+        p.lag = self.lag;
     }
 }
 
@@ -88,13 +101,13 @@ pub struct SlipCalibration {
 impl SlipCalibration {
     pub fn table(&self) -> String {
         let mut s = String::from(
-            "slip calibration: pass  driven with (factor, load slip m/s, curvature slip m, crab)  mean/sd at end along, cross  fitted  residual per step [m]\n",
+            "slip calibration: pass  driven with (factor, load slip m/s, curvature slip m, crab, lag s)  mean/sd at end along, cross  fitted  residual per step [m]\n",
         );
         for (i, p) in self.passes.iter().enumerate() {
             let m = |m: SlipModel| {
                 format!(
-                    "({:.4}, {:.4}, {:.4}, {:+.4})",
-                    m.speed_factor, m.load_slip, m.curvature_slip, m.crab
+                    "({:.4}, {:.4}, {:.4}, {:+.4}, {:.3})",
+                    m.speed_factor, m.load_slip, m.curvature_slip, m.crab, m.lag
                 )
             };
             s.push_str(&format!(
@@ -109,12 +122,13 @@ impl SlipCalibration {
             ));
         }
         s.push_str(&format!(
-            "calibrated slip model: v = ({:.4} {} {:.4}·|κ|)·u {} {:.4} m/s along the heading, {:+.4}·u to its left ({})\n",
+            "calibrated slip model: v = ({:.4} {} {:.4}·|κ|)·u {} {:.4} m/s along the heading through a lag of {:.3} s, {:+.4}·u to its left ({})\n",
             self.model.speed_factor,
             if self.model.curvature_slip < 0.0 { "+" } else { "−" },
             self.model.curvature_slip.abs(),
             if self.model.load_slip < 0.0 { "+" } else { "−" },
             self.model.load_slip.abs(),
+            self.model.lag,
             self.model.crab,
             if self.unbiased {
                 "the legs' mean error is within 0.2 of its spread at every time"
@@ -126,42 +140,57 @@ impl SlipCalibration {
     }
 }
 
-/// Least squares of D = a·U − c·K − b·T over the windows in which the screws turned for
-/// at least half the window's length `min_time`; the curvature term (then the load term)
-/// is dropped when the legs do not tell it apart (no turning, one speed).
-pub fn fit_slip(windows: &[DriveTally], min_time: f64) -> Option<(SlipModel, f64, usize)> {
-    let rows: Vec<([f64; 3], f64)> = windows
-        .iter()
-        .filter(|w| w.driving_time >= min_time && w.thread_distance > 0.0)
-        .map(|w| {
-            (
-                [w.thread_distance, -w.driving_time, -w.curved_thread_distance],
-                w.true_distance,
-            )
-        })
-        .collect();
+/// The slip model and lag fitted to the legs' drive windows (each leg's in order, from
+/// rest), over the windows in which the screws turned for at least `min_time` (half a plan
+/// step); the curvature term (then the load term) is dropped when the legs do not tell it
+/// apart (no turning, one speed). Returns the model, the RMS residual per window (m) and
+/// the windows fitted.
+pub fn fit_slip(legs: &[Vec<DriveTally>], min_time: f64) -> Option<(SlipModel, f64, usize)> {
+    let fitted = |w: &DriveTally| w.driving_time() >= min_time && w.thread_distance() > 0.0;
+    // The crab: sideways distance per thread distance, through the origin.
+    let (lateral, thread) = legs.iter().flatten().filter(|w| fitted(w)).fold((0.0, 0.0), |a, w| {
+        let d = w.thread_distance();
+        (a.0 + w.true_lateral * d, a.1 + d * d)
+    });
+    if thread == 0.0 {
+        return None;
+    }
+    let crab = lateral / thread;
+    let at = |lag: f64| fit_at_lag(legs, &fitted, lag);
+    let cost = |lag: f64| at(lag).map_or(f64::INFINITY, |(_, rss, _)| rss);
+    let costs: Vec<f64> = LAG_GRID.iter().map(|&l| cost(l)).collect();
+    let best = (0..LAG_GRID.len()).min_by(|&a, &b| costs[a].total_cmp(&costs[b]))?;
+    let lo = LAG_GRID[best.saturating_sub(1)];
+    let hi = LAG_GRID[(best + 1).min(LAG_GRID.len() - 1)];
+    let lag = golden_section(lo, hi, &cost);
+    let lag = if cost(lag) < costs[best] { lag } else { LAG_GRID[best] };
+    let ([a, b, c], rss, n) = at(lag)?;
+    let model = SlipModel { speed_factor: a, load_slip: b, curvature_slip: c, crab, lag };
+    Some((model, (rss / n as f64).sqrt(), n))
+}
+
+/// The least squares at one lag: ([speed_factor, load_slip, curvature_slip], residual sum
+/// of squares, windows), the terms the legs cannot tell apart set to 0.
+fn fit_at_lag(
+    legs: &[Vec<DriveTally>],
+    fitted: &dyn Fn(&DriveTally) -> bool,
+    lag: f64,
+) -> Option<([f64; 3], f64, usize)> {
+    let mut rows: Vec<([f64; 3], f64)> = Vec::new();
+    for leg in legs {
+        let mut state = [0.0; 3];
+        for w in leg {
+            let c = w.lagged_columns(lag, &mut state);
+            if fitted(w) {
+                rows.push(([c[0], -c[1], -c[2]], w.true_distance));
+            }
+        }
+    }
     if rows.is_empty() {
         return None;
     }
-    // The crab: sideways distance per thread distance, through the origin.
-    let (lateral, thread) = windows
-        .iter()
-        .filter(|w| w.driving_time >= min_time && w.thread_distance > 0.0)
-        .fold((0.0, 0.0), |a, w| {
-            (
-                a.0 + w.true_lateral * w.thread_distance,
-                a.1 + w.thread_distance * w.thread_distance,
-            )
-        });
-    let crab = lateral / thread;
     for terms in [3usize, 2, 1] {
         if let Some(x) = least_squares(&rows, terms) {
-            let model = SlipModel {
-                speed_factor: x[0],
-                load_slip: if terms > 1 { x[1] } else { 0.0 },
-                curvature_slip: if terms > 2 { x[2] } else { 0.0 },
-                crab,
-            };
             let rss: f64 = rows
                 .iter()
                 .map(|(a, d)| {
@@ -169,10 +198,35 @@ pub fn fit_slip(windows: &[DriveTally], min_time: f64) -> Option<(SlipModel, f64
                     (d - p).powi(2)
                 })
                 .sum();
-            return Some((model, (rss / rows.len() as f64).sqrt(), rows.len()));
+            return Some((x, rss, rows.len()));
         }
     }
     None
+}
+
+/// The minimum of `f` on [lo, hi] by golden-section search (to 0.1 % of the bracket).
+fn golden_section(lo: f64, hi: f64, f: &dyn Fn(f64) -> f64) -> f64 {
+    let ratio = (5f64.sqrt() - 1.0) / 2.0;
+    let (mut a, mut b) = (lo, hi);
+    let mut c = b - ratio * (b - a);
+    let mut d = a + ratio * (b - a);
+    let (mut fc, mut fd) = (f(c), f(d));
+    while (b - a) > 1e-3 * (hi - lo) && b - a > 1e-6 {
+        if fc <= fd {
+            b = d;
+            d = c;
+            fd = fc;
+            c = b - ratio * (b - a);
+            fc = f(c);
+        } else {
+            a = c;
+            c = d;
+            fc = fd;
+            d = a + ratio * (b - a);
+            fd = f(d);
+        }
+    }
+    0.5 * (a + b)
 }
 
 /// The least-squares solution over the first `terms` columns (normal equations, Gaussian
@@ -303,49 +357,74 @@ fn with_model(robot: &Robot, model: SlipModel) -> Result<Arc<Robot>, Convergence
 mod tests {
     use super::*;
 
-    /// Windows made by a known model with a little noise give it back.
-    #[test]
-    fn the_fit_recovers_a_known_slip_model() {
-        let truth = SlipModel {
-            speed_factor: 0.88,
-            load_slip: 0.012,
-            curvature_slip: 0.05,
-            crab: -0.01,
-        };
-        let mut windows = Vec::new();
-        for i in 0..200 {
-            let u = 0.15 + 0.002 * i as f64;
-            let kappa = (i % 7) as f64 * 0.3;
-            let t = 0.5;
-            let v = (truth.speed_factor - truth.curvature_slip * kappa) * u - truth.load_slip;
-            let wiggle = 1e-4 * ((i * 37 % 11) as f64 - 5.0);
-            windows.push(DriveTally {
-                thread_distance: u * t,
-                curved_thread_distance: kappa * u * t,
-                driving_time: t,
-                true_distance: v * t + wiggle,
-                true_lateral: -0.01 * u * t,
-            });
-        }
-        let (m, residual, n) = fit_slip(&windows, 0.25).unwrap();
-        assert_eq!(n, 200);
-        assert!((m.speed_factor - 0.88).abs() < 2e-3, "{m:?}");
-        assert!((m.load_slip - 0.012).abs() < 1e-3, "{m:?}");
-        assert!((m.curvature_slip - 0.05).abs() < 2e-3, "{m:?}");
-        assert!((m.crab + 0.01).abs() < 1e-9, "{m:?}");
-        assert!(residual < 1e-3);
-        // Short windows are left out; straight legs at one speed leave only the factor.
-        assert!(fit_slip(&windows, 1.0).is_none());
-        let straight: Vec<DriveTally> = (0..10)
-            .map(|_| DriveTally {
-                thread_distance: 0.15,
-                curved_thread_distance: 0.0,
-                driving_time: 0.5,
-                true_distance: 0.12,
-                true_lateral: 0.0,
+    /// Legs driven through a known model: each leg a run of 0.5 s windows at dt 0.02 s,
+    /// speeds and curvatures stepping from window to window, the true distance the model's
+    /// lagged speed with a little noise.
+    fn legs_of(truth: SlipModel) -> Vec<Vec<DriveTally>> {
+        let dt = 0.02;
+        let share = if truth.lag > 0.0 { 1.0 - (-dt / truth.lag).exp() } else { 1.0 };
+        (0..8)
+            .map(|leg| {
+                let mut v = 0.0;
+                (0..25)
+                    .map(|i| {
+                        let k = leg * 25 + i;
+                        let u = 0.15 + 0.0015 * k as f64;
+                        let kappa = (k % 7) as f64 * 0.3;
+                        let steady = (truth.speed_factor - truth.curvature_slip * kappa) * u - truth.load_slip;
+                        let mut w = DriveTally { dt, ..Default::default() };
+                        for _ in 0..25 {
+                            w.commands.push([u, kappa]);
+                            v += (steady - v) * share;
+                            w.true_distance += v * dt;
+                        }
+                        w.true_distance += 1e-4 * ((k * 37 % 11) as f64 - 5.0);
+                        w.true_lateral = truth.crab * u * 0.5;
+                        w
+                    })
+                    .collect()
             })
-            .collect();
+            .collect()
+    }
+
+    /// Windows made by a known model with a little noise give it back, its lag too; a lag
+    /// of 0 is found as 0.
+    #[test]
+    fn the_fit_recovers_a_known_slip_model_and_lag() {
+        for lag in [0.0, 0.03, 2.0] {
+            let truth = SlipModel { speed_factor: 0.88, load_slip: 0.012, curvature_slip: 0.05, crab: -0.01, lag };
+            let (m, residual, n) = fit_slip(&legs_of(truth), 0.25).unwrap();
+            assert_eq!(n, 200);
+            assert!((m.speed_factor - 0.88).abs() < 2e-3, "{m:?}");
+            assert!((m.load_slip - 0.012).abs() < 1e-3, "{m:?}");
+            assert!((m.curvature_slip - 0.05).abs() < 2e-3, "{m:?}");
+            assert!((m.crab + 0.01).abs() < 1e-9, "{m:?}");
+            assert!((m.lag - lag).abs() < 0.02 * lag + 0.005, "lag {lag}: {m:?}");
+            assert!(residual < 1e-3, "{residual}");
+        }
+    }
+
+    /// Without the lag in the fit a lagged drive's windows are fitted worse (the lag is
+    /// what the search found, not an idle extra term).
+    #[test]
+    fn a_lagged_drive_is_fitted_worse_without_its_lag() {
+        let truth = SlipModel { speed_factor: 0.88, load_slip: 0.012, curvature_slip: 0.05, crab: 0.0, lag: 2.0 };
+        let legs = legs_of(truth);
+        let with = fit_slip(&legs, 0.25).unwrap().1;
+        let (_, rss, n) = fit_at_lag(&legs, &|w: &DriveTally| w.driving_time() >= 0.25, 0.0).unwrap();
+        let without = (rss / n as f64).sqrt();
+        assert!(without > 10.0 * with, "residual {without} m without the lag, {with} m with it");
+    }
+
+    #[test]
+    fn short_windows_are_left_out_and_one_speed_leaves_only_the_factor() {
+        let truth = SlipModel { speed_factor: 0.88, load_slip: 0.012, curvature_slip: 0.05, crab: 0.0, lag: 0.0 };
+        assert!(fit_slip(&legs_of(truth), 1.0).is_none());
+        let straight: Vec<Vec<DriveTally>> = vec![(0..10)
+            .map(|_| DriveTally { commands: vec![[0.3, 0.0]; 25], dt: 0.02, true_distance: 0.12, true_lateral: 0.0 })
+            .collect()];
         let (m, _, _) = fit_slip(&straight, 0.25).unwrap();
-        assert!((m.speed_factor - 0.8).abs() < 1e-12 && m.load_slip == 0.0 && m.curvature_slip == 0.0);
+        assert!((m.speed_factor - 0.8).abs() < 1e-12 && m.load_slip == 0.0 && m.curvature_slip == 0.0, "{m:?}");
+        assert_eq!(m.lag, 0.0);
     }
 }

@@ -21,6 +21,29 @@ use bliss_planner::Vec2;
 use super::mpc::{MpcSettings, MpcSteering};
 use crate::robot::params::{ControllerParams, Steering};
 
+/// What the odometry believes of the body's motion, besides its pose.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct BelievedMotion {
+    /// Distance travelled so far, m.
+    pub distance: f64,
+    /// Ground speed, m/s.
+    pub speed: f64,
+    /// The lag of the body's speed behind the commands, s (`OdometryParams::lag`).
+    pub lag: f64,
+}
+
+impl BelievedMotion {
+    /// Standing, `distance` metres travelled, no lag.
+    pub fn at(distance: f64) -> Self {
+        Self { distance, ..Default::default() }
+    }
+
+    /// How far the body still goes if the threads stop now, m.
+    pub fn coast(&self) -> f64 {
+        self.speed * self.lag
+    }
+}
+
 /// What the controller asks of the robot for one physics step.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Command {
@@ -112,17 +135,26 @@ impl TrackingController {
     }
 
     /// `speed` within the grip: on a turn of `curvature` (1/m), slow enough to stop within
-    /// `to_stop` metres, and within one step's change of the last command.
-    fn within_grip(&mut self, speed: f64, curvature: f64, to_stop: f64) -> f64 {
+    /// `to_stop` metres (less the distance the body coasts), within one step's change of the
+    /// last command, and, with a lag, within a · lag of the body's believed speed: the body
+    /// follows a command through the lag at (command − speed) / lag, which then stays within
+    /// the grip, and the screws, never asked for much more or less than the body does, keep
+    /// the grip's linear range (a screw that slips at its full grip has no pull left to
+    /// change, and the roll hold works by changing the pulls).
+    fn within_grip(&mut self, speed: f64, curvature: f64, to_stop: f64, motion: BelievedMotion) -> f64 {
         let a = self.grip_acceleration;
         let mut v = speed;
         if curvature.abs() > 1e-9 {
             v = v.min((a / curvature.abs()).sqrt());
         }
-        v = v.min((2.0 * a * to_stop.max(0.0)).sqrt());
+        v = v.min((2.0 * a * (to_stop - motion.coast()).max(0.0)).sqrt());
         if a.is_finite() {
             let step = a * self.dt;
             v = v.clamp(self.last_speed - step, self.last_speed + step).max(0.0);
+            if motion.lag > 0.0 {
+                let reach = a * motion.lag;
+                v = v.clamp(motion.speed - reach, motion.speed + reach).max(0.0);
+            }
         }
         self.last_speed = v;
         v
@@ -245,10 +277,13 @@ impl TrackingController {
     }
 
     /// The command for one step, from the estimated pose, the time left in the current
-    /// step (s) and the odometry distance so far (m).
-    pub fn command(&mut self, p: Vec2, heading: f64, time_left: f64, distance: f64) -> Command {
+    /// step (s) and the odometry's belief of the motion (its distance so far, and its
+    /// speed and lag: the brake for the end of the known path starts earlier by what the
+    /// body coasts).
+    pub fn command(&mut self, p: Vec2, heading: f64, time_left: f64, motion: BelievedMotion) -> Command {
+        let distance = motion.distance;
         let Some(to) = self.waypoint() else {
-            return self.hold(distance);
+            return self.hold(motion);
         };
         // Distance still to go along the current leg (zero once the waypoint is passed: the
         // snake cannot back up, and the next step's waypoint is ahead).
@@ -291,7 +326,7 @@ impl TrackingController {
         }
         // The known path ends where the robot must stand (its next scan, or the plan's
         // end): brake in time for it.
-        let speed = self.within_grip(speed, curvature, remaining + self.beyond_target);
+        let speed = self.within_grip(speed, curvature, remaining + self.beyond_target, motion);
         self.record(distance, head_bend);
         Command {
             speed,
@@ -302,12 +337,8 @@ impl TrackingController {
 
     /// Standing still: speed zero (reached as fast as the grip allows), the body keeps its
     /// shape.
-    pub fn hold(&mut self, distance: f64) -> Command {
-        Command {
-            speed: self.within_grip(0.0, 0.0, 0.0),
-            bend: self.bends(distance),
-            curvature: 0.0,
-        }
+    pub fn hold(&mut self, motion: BelievedMotion) -> Command {
+        Command { speed: self.within_grip(0.0, 0.0, 0.0, motion), bend: self.bends(motion.distance), curvature: 0.0 }
     }
 
     fn record(&mut self, s: f64, bend: f64) {

@@ -86,25 +86,58 @@ pub struct FullBodyPlant {
     /// The importance-sampling tilt of the random inputs (none by default).
     noise_tilt: noise::NoiseTilt,
     /// What the screws were asked and what the head really covered since the last
-    /// [`FullBodyPlant::take_drive_tally`] (the slip calibration's data).
-    tally: DriveTally,
+    /// [`FullBodyPlant::take_drive_tally`] (the slip calibration's data; `None` until
+    /// asked for).
+    tally: Option<DriveTally>,
 }
 
 /// The drive's record over some steps: the data `sim calibrate` fits the odometry's slip
-/// model to (`OdometryParams`: v = (speed_factor − curvature_slip·|κ|)·u − load_slip).
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+/// model and lag to (`OdometryParams`: v = (speed_factor − curvature_slip·|κ|)·u − load_slip,
+/// through the lag).
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct DriveTally {
-    /// ∫ u dt: thread distance commanded, m.
-    pub thread_distance: f64,
-    /// ∫ |κ|·u dt, with κ the commanded curvature: m/m.
-    pub curved_thread_distance: f64,
-    /// Time the screws turned (u > 0), s.
-    pub driving_time: f64,
-    /// The distance the head truly covered over the ground while they turned, m.
+    /// Every physics step's command, in order: thread speed u (m/s, 0 standing) and |κ| of
+    /// the commanded curvature (1/m).
+    pub commands: Vec<[f64; 2]>,
+    /// The physics step, s.
+    pub dt: f64,
+    /// The distance the head truly covered over the ground, m (coasting with the screws
+    /// stopped included).
     pub true_distance: f64,
-    /// Of that, the part to the left of the head's true heading, m (a crab: the body
-    /// sliding sideways as it drives, which the odometry's heading does not see).
+    /// Of the distance covered while the screws turned, the part to the left of the head's
+    /// true heading, m (a crab: the body sliding sideways as it drives, which the
+    /// odometry's heading does not see).
     pub true_lateral: f64,
+}
+
+impl DriveTally {
+    /// Time the screws turned (u > 0), s.
+    pub fn driving_time(&self) -> f64 {
+        self.commands.iter().filter(|c| c[0] > 0.0).count() as f64 * self.dt
+    }
+
+    /// ∫ u dt: thread distance commanded, m.
+    pub fn thread_distance(&self) -> f64 {
+        self.commands.iter().map(|c| c[0]).sum::<f64>() * self.dt
+    }
+
+    /// The slip model's three columns through a first-order lag of time constant `lag` (s;
+    /// 0: none), as the odometry integrates them: Σ dt · lagged (u, 1[u > 0], |κ|·u), the
+    /// lagged values starting from `state` and left there for the next window of the leg.
+    /// The distance the odometry believes is speed_factor·[0] − load_slip·[1] −
+    /// curvature_slip·[2] (the slip model is linear in its terms, the lag too).
+    pub fn lagged_columns(&self, lag: f64, state: &mut [f64; 3]) -> [f64; 3] {
+        let share = if lag > 0.0 { 1.0 - (-self.dt / lag).exp() } else { 1.0 };
+        let mut sums = [0.0; 3];
+        for &[u, kappa] in &self.commands {
+            let steady = [u, if u > 0.0 { 1.0 } else { 0.0 }, kappa * u];
+            for i in 0..3 {
+                state[i] += (steady[i] - state[i]) * share;
+                sums[i] += state[i] * self.dt;
+            }
+        }
+        sums
+    }
 }
 
 /// The body's ground contact after the last step: the normal force (N) over its contact
@@ -234,13 +267,14 @@ impl FullBodyPlant {
             collision_distance: 0.0,
             noise_mask: noise::NoiseMask::ALL_ON,
             noise_tilt: noise::NoiseTilt::none(),
-            tally: DriveTally::default(),
+            tally: None,
         }
     }
 
-    /// The drive's record since the last call (or the reset), and a new one started.
+    /// The drive's record since the last call (empty at the first), and a new one started:
+    /// the plant records the drive only after a first call (the calibration's legs).
     pub fn take_drive_tally(&mut self) -> DriveTally {
-        std::mem::take(&mut self.tally)
+        self.tally.replace(DriveTally::default()).unwrap_or_default()
     }
 
     /// Only the random inputs `mask` leaves on (an ablation).
@@ -422,14 +456,15 @@ impl FullBodyPlant {
         let head_after = *ep.scene.physics.bodies[ep.scene.bodies[0].body].position();
         let head_yaw_after = yaw_of(head_after.rotation);
         let turned = wrap_angle(head_yaw_after - head_yaw_before);
-        if u > 0.0 {
-            self.tally.thread_distance += u * dt;
-            self.tally.curved_thread_distance += curvature.abs() * u * dt;
-            self.tally.driving_time += dt;
+        if let Some(tally) = &mut self.tally {
             let moved = planar(head_after.translation) - planar(head_before.translation);
-            let mid = head_yaw_before + 0.5 * turned;
-            self.tally.true_distance += moved.norm();
-            self.tally.true_lateral += moved.y * mid.cos() - moved.x * mid.sin();
+            tally.commands.push([u, curvature.abs()]);
+            tally.dt = dt;
+            tally.true_distance += moved.norm();
+            if u > 0.0 {
+                let mid = head_yaw_before + 0.5 * turned;
+                tally.true_lateral += moved.y * mid.cos() - moved.x * mid.sin();
+            }
         }
         // Proprioception. The gyro senses the head's actual rotation over the step (the
         // solver's position corrections included, which its end-of-step velocity misses).
@@ -493,8 +528,8 @@ impl FullBodyPlant {
                 let b = to.get(i).copied().unwrap_or(0.0);
                 *l = a + (b - a) * s;
             }
-            let d = ep.odometry.distance;
-            ep.command = ep.controller.hold(d);
+            let motion = ep.odometry.motion();
+            ep.command = ep.controller.hold(motion);
             hits.extend(self.step()?);
         }
         Ok(hits)

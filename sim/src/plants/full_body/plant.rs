@@ -71,7 +71,7 @@ impl Plant for FullBodyPlant {
         .with_grip(grip, robot.params.physics.dt);
         let n = robot.model.junctions.len();
         self.stats = PhysicsStats::default();
-        self.tally = DriveTally::default();
+        self.tally = None;
         self.episode = Some(Episode {
             odometry_by_ground: robot.odometry_by_ground(world),
             ground: ground_index(world, world.start),
@@ -145,8 +145,8 @@ impl Plant for FullBodyPlant {
         for k in 0..n {
             let ep = self.episode.as_mut().unwrap();
             let time_left = (n - k) as f64 * dt;
-            let (p, h, d) = (ep.odometry.position, ep.odometry.heading, ep.odometry.distance);
-            ep.command = ep.controller.command(p, h, time_left, d);
+            let (p, h, motion) = (ep.odometry.position, ep.odometry.heading, ep.odometry.motion());
+            ep.command = ep.controller.command(p, h, time_left, motion);
             collisions.extend(self.step()?);
             let ep = self.episode.as_mut().unwrap();
             tracking_error = tracking_error.max(ep.controller.cross_track(ep.odometry.position));
@@ -168,13 +168,24 @@ impl Plant for FullBodyPlant {
         let n_raise = (raise / dt).round() as usize;
         let zero = vec![0.0; robot.model.junctions.len()];
         let up = sp.raise_angles.clone();
-        let mut hits = self.ramp_lift(n_raise, &zero, &up)?;
+        // A body that the odometry believes still coasts (its lag) first comes to rest.
+        let mut hits = Vec::new();
+        let lag = self.ep().odometry.motion().lag;
+        let most = (10.0 * lag / dt).ceil() as usize;
+        for _ in 0..most {
+            if self.ep().odometry.ground_speed <= sp.rest_speed {
+                break;
+            }
+            hits.extend(self.ramp_lift(1, &zero, &zero)?);
+        }
+        hits.extend(self.ramp_lift(n_raise, &zero, &up)?);
         let hold = (duration - 2.0 * n_raise as f64 * dt).max(0.0);
         if sp.simulate_hold {
             let n_hold = (hold / dt).round() as usize;
             hits.extend(self.ramp_lift(n_hold, &up, &up)?);
         } else {
             let ep = self.episode.as_mut().unwrap();
+            ep.odometry.coast(hold);
             ep.time += hold;
             ep.next_log_time = ep.time;
         }

@@ -8,22 +8,22 @@ fn ctrl() -> TrackingController {
 fn steers_towards_a_waypoint_on_the_left() {
     let mut c = ctrl();
     c.set_target(Vec2::new(0.0, 0.0), Vec2::new(1.0, 1.0));
-    let cmd = c.command(Vec2::new(0.0, 0.0), 0.0, 2.0, 0.0);
+    let cmd = c.command(Vec2::new(0.0, 0.0), 0.0, 2.0, BelievedMotion::at(0.0));
     assert!(cmd.bend[0] > 0.0, "{cmd:?}");
     let mut c = ctrl();
     c.set_target(Vec2::new(0.0, 0.0), Vec2::new(1.0, -1.0));
-    assert!(c.command(Vec2::new(0.0, 0.0), 0.0, 2.0, 0.0).bend[0] < 0.0);
+    assert!(c.command(Vec2::new(0.0, 0.0), 0.0, 2.0, BelievedMotion::at(0.0)).bend[0] < 0.0);
 }
 
 #[test]
 fn speed_keeps_the_schedule_and_stops_at_the_waypoint() {
     let mut c = ctrl();
     c.set_target(Vec2::new(0.0, 0.0), Vec2::new(0.2, 0.0));
-    let cmd = c.command(Vec2::new(0.0, 0.0), 0.0, 2.0, 0.0);
+    let cmd = c.command(Vec2::new(0.0, 0.0), 0.0, 2.0, BelievedMotion::at(0.0));
     assert!((cmd.speed - 0.1).abs() < 1e-9);
     // Far behind schedule: capped at top speed.
-    assert_eq!(c.command(Vec2::new(-5.0, 0.0), 0.0, 1.0, 0.0).speed, 0.3);
-    assert_eq!(c.command(Vec2::new(0.2, 0.0), 0.0, 1.0, 0.0).speed, 0.0);
+    assert_eq!(c.command(Vec2::new(-5.0, 0.0), 0.0, 1.0, BelievedMotion::at(0.0)).speed, 0.3);
+    assert_eq!(c.command(Vec2::new(0.2, 0.0), 0.0, 1.0, BelievedMotion::at(0.0)).speed, 0.0);
 }
 
 /// With a grip of a = 0.5 m/s² and commands every 0.1 s, the speed rises by 0.05 m/s
@@ -32,54 +32,50 @@ fn speed_keeps_the_schedule_and_stops_at_the_waypoint() {
 fn speed_changes_no_faster_than_the_grip_allows() {
     let mut c = ctrl().with_grip(0.5, 0.1);
     c.set_target(Vec2::new(0.0, 0.0), Vec2::new(10.0, 0.0));
-    let speeds: Vec<f64> = (0..8)
-        .map(|_| c.command(Vec2::new(0.0, 0.0), 0.0, 2.0, 0.0).speed)
-        .collect();
+    let speeds: Vec<f64> =
+        (0..8).map(|_| c.command(Vec2::new(0.0, 0.0), 0.0, 2.0, BelievedMotion::at(0.0)).speed).collect();
     for (k, v) in speeds.iter().enumerate() {
         let expected = (0.05 * (k + 1) as f64).min(0.3);
         assert!((v - expected).abs() < 1e-12, "command {k}: {v}, expected {expected}");
     }
-    let stops: Vec<f64> = (0..3).map(|_| c.hold(0.0).speed).collect();
-    assert!(
-        (stops[0] - 0.25).abs() < 1e-12 && (stops[2] - 0.15).abs() < 1e-12,
-        "{stops:?}"
-    );
+    let stops: Vec<f64> = (0..3).map(|_| c.hold(BelievedMotion::at(0.0)).speed).collect();
+    assert!((stops[0] - 0.25).abs() < 1e-12 && (stops[2] - 0.15).abs() < 1e-12, "{stops:?}");
     // A waypoint 45° to the left at 0.4 m: the pursuit arc has κ = 2 sin 45° / 0.4 m.
     // (A = 0.1 m/s² and a 10 s command period, so that only the turn binds.)
     let mut c = ctrl().with_grip(0.1, 10.0);
     c.set_target(Vec2::new(0.0, 0.0), Vec2::new(2.0, 2.0));
-    let v = c.command(Vec2::new(0.0, 0.0), 0.0, 2.0, 0.0).speed;
+    let v = c.command(Vec2::new(0.0, 0.0), 0.0, 2.0, BelievedMotion::at(0.0)).speed;
     let kappa = 2.0 * std::f64::consts::FRAC_PI_4.sin() / 0.4;
     assert!((v - (0.1 / kappa).sqrt()).abs() < 1e-12, "{v} on κ = {kappa}");
     // Braking for the end of the known path: 0.2 m before it, at most √(2 a d).
     let mut c = ctrl().with_grip(0.1, 10.0);
     c.set_path(vec![Vec2::new(0.0, 0.0), Vec2::new(0.2, 0.0)]);
     c.set_target(Vec2::new(0.0, 0.0), Vec2::new(0.2, 0.0));
-    let v = c.command(Vec2::new(0.0, 0.0), 0.0, 0.1, 0.0).speed;
+    let v = c.command(Vec2::new(0.0, 0.0), 0.0, 0.1, BelievedMotion::at(0.0)).speed;
     assert!((v - (2.0f64 * 0.1 * 0.2).sqrt()).abs() < 1e-12, "{v}");
     // With another leg after the waypoint it may go faster (here: the top speed).
     let mut c = ctrl().with_grip(0.1, 10.0);
     c.set_path(vec![Vec2::new(0.0, 0.0), Vec2::new(0.2, 0.0), Vec2::new(1.2, 0.0)]);
     c.set_target(Vec2::new(0.0, 0.0), Vec2::new(0.2, 0.0));
-    assert_eq!(c.command(Vec2::new(0.0, 0.0), 0.0, 0.1, 0.0).speed, 0.3);
+    assert_eq!(c.command(Vec2::new(0.0, 0.0), 0.0, 0.1, BelievedMotion::at(0.0)).speed, 0.3);
     // Without a grip limit the first command is the schedule's speed at once.
     let mut free = ctrl();
     free.set_target(Vec2::new(0.0, 0.0), Vec2::new(10.0, 0.0));
-    assert_eq!(free.command(Vec2::new(0.0, 0.0), 0.0, 2.0, 0.0).speed, 0.3);
+    assert_eq!(free.command(Vec2::new(0.0, 0.0), 0.0, 2.0, BelievedMotion::at(0.0)).speed, 0.3);
 }
 
 #[test]
 fn body_follows_the_head_with_a_delay_of_one_spacing_per_junction() {
     let mut c = ctrl();
     c.set_target(Vec2::new(0.0, 0.0), Vec2::new(10.0, 3.0));
-    let first = c.command(Vec2::new(0.0, 0.0), 0.0, 10.0, 0.0);
+    let first = c.command(Vec2::new(0.0, 0.0), 0.0, 10.0, BelievedMotion::at(0.0));
     assert!(first.bend[0] > 0.0);
     assert_eq!(first.bend[1], 0.0, "the next junction has not reached the bend yet");
     // Straight afterwards (the carrot dead ahead).
     let heading = 3.0f64.atan2(10.0);
     for k in 1..=30 {
         let s = k as f64 * 0.01;
-        let cmd = c.command(Vec2::new(s * heading.cos(), s * heading.sin()), heading, 10.0, s);
+        let cmd = c.command(Vec2::new(s * heading.cos(), s * heading.sin()), heading, 10.0, BelievedMotion::at(s));
         assert!(cmd.bend[0].abs() < 0.5 * first.bend[0], "the head straightens");
     }
     // After one spacing (0.2 m) the second junction bends as the head did at s = 0,
@@ -154,7 +150,7 @@ fn largest_error_round_a_bend(steering: Steering) -> f64 {
             leg += 1;
             c.set_target(pts[leg - 1], pts[leg]);
         }
-        let cmd = c.command(p, heading, 1.0, s);
+        let cmd = c.command(p, heading, 1.0, BelievedMotion::at(s));
         let ds = 0.005;
         p = p + Vec2::new(heading.cos(), heading.sin()) * ds;
         heading += cmd.bend[0] / 0.2 * ds;
@@ -191,8 +187,31 @@ fn the_mpc_reference_starts_at_the_nearest_point_of_the_path() {
     assert!((c.carrot(Vec2::new(1.0, 0.1), 0.0) - Vec2::new(2.0, 0.5)).norm() < 1e-12);
     // On the current leg both agree; past the corner the reference turns with the path.
     let r = c.reference(Vec2::new(1.95, 0.0), 0.0, 2, 0.1);
-    assert!(
-        (r[0] - Vec2::new(2.0, 0.05)).norm() < 1e-12 && (r[1] - Vec2::new(2.0, 0.15)).norm() < 1e-12,
-        "{r:?}"
-    );
+    assert!((r[0] - Vec2::new(2.0, 0.05)).norm() < 1e-12 && (r[1] - Vec2::new(2.0, 0.15)).norm() < 1e-12, "{r:?}");
+}
+
+/// With a lag the commands stay within grip × lag of the believed speed (a body coasting at
+/// 0.3 m/s is not asked to stop dead) and the brake for the path's end starts earlier by the
+/// distance it coasts.
+#[test]
+fn with_a_lag_the_commands_follow_the_body_and_brake_earlier() {
+    let coasting = BelievedMotion { distance: 0.0, speed: 0.3, lag: 2.0 };
+    let mut c = ctrl().with_grip(0.05, 0.02);
+    // Standing: the body still moves, so the threads come down to within 0.05 × 2 of it.
+    let stops: Vec<f64> = (0..100).map(|_| c.hold(coasting).speed).collect();
+    assert!(stops.iter().all(|&v| v >= 0.2 - 1e-12), "{:?}", &stops[..5]);
+    assert!((stops[99] - 0.2).abs() < 1e-12);
+    // Braking: 1 m before the path's end the command at 0.3 m/s already falls once the
+    // coast (0.6 m) is counted, and not without a lag.
+    let brake = |motion: BelievedMotion| {
+        // Commands 10 s apart: the step's ramp does not bind.
+        let mut c = ctrl().with_grip(0.05, 10.0);
+        c.set_path(vec![Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0)]);
+        c.set_target(Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0));
+        c.command(Vec2::new(0.0, 0.0), 0.0, 4.0, motion).speed
+    };
+    let lagged = brake(coasting);
+    let prompt = brake(BelievedMotion { lag: 0.0, ..coasting });
+    assert!((prompt - 0.25).abs() < 1e-12, "the schedule's 1 m in 4 s: {prompt}");
+    assert!((lagged - (2.0f64 * 0.05 * 0.4).sqrt()).abs() < 1e-12, "braking for 0.4 m: {lagged}");
 }

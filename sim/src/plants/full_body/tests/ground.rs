@@ -245,18 +245,9 @@ fn the_physics_ground_has_the_heights_of_the_world_file() {
     assert!((north_east - 0.5).abs() < 1e-12);
     let block = &scene.physics.colliders[scene.obstacles[0]];
     let aabb = block.compute_aabb();
+    assert!(aabb.mins.z < world.terrain.height_at(Vec2::new(6.0, 1.0)) as f32 - 0.1, "{aabb:?}");
     assert!(
-        aabb.mins.z < world.terrain.height_at(Vec2::new(6.0, 1.0)) as f32 - 0.1,
-        "{aabb:?}"
-    );
-    assert!(
-        (aabb.maxs.z
-            - (world
-                .terrain
-                .height_range_under(world.obstacles[0].polygon.vertices())
-                .1
-                + 0.5) as f32)
-            .abs()
+        (aabb.maxs.z - (world.terrain.height_range_under(world.obstacles[0].polygon.vertices()).1 + 0.5) as f32).abs()
             < 1e-4
     );
 }
@@ -517,3 +508,41 @@ fn a_flat_heightfield_drives_like_the_half_space() {
     );
 }
 
+/// At Enceladus's gravity the body takes seconds to reach the speed its threads ask and
+/// coasts when they stop; an odometry that knows the lag (`odometry.lag`) follows it from a
+/// standing start, one that does not runs ahead (measured over these 12 s on ice: at most
+/// 0.06 m off with a lag of 2 s, 0.62 m without, speed factor 0.885 both).
+#[test]
+fn a_lagged_odometry_follows_a_standing_start_at_low_gravity() {
+    let text = "name = \"test\"\nstart = [0.0, 0.0]\ngoal = [10.0, 0.0]\ngravity = 0.113\nground_friction = 0.1\nbounds = { min = [-60.0, -60.0], max = [60.0, 60.0] }\n";
+    let world = World::from_toml_str(text, "<test>").unwrap();
+    let worst_error = |lag: f64| {
+        let mut params = eels().params.clone();
+        params.ground_drift = None;
+        params.odometry.speed_factor = 0.885;
+        params.odometry.load_slip = 0.0;
+        params.odometry.curvature_slip = 0.0;
+        params.odometry.lag = lag;
+        let mut plant = FullBodyPlant::new(Arc::new(eels().with_params(params).unwrap()));
+        plant.reset(&world, 3).unwrap();
+        let v = plant.robot().params.controller.cruise_speed;
+        let to = |k: usize| Vec2::new(v * k as f64, 0.0);
+        let plan = bliss_planner::Plan {
+            start: bliss_planner::Belief::scanned_at(plant.estimate()),
+            steps: (1..=30).map(|k| bliss_planner::Step::Move { to: to(k), sigma: 0.1 }).collect(),
+            horizon: 30,
+            objective: 30.0,
+        };
+        plant.observe_plan(&plan, &world);
+        (1..=12)
+            .map(|k| {
+                plant.execute_move(to(k), 1.0).unwrap();
+                (plant.estimate() - plant.truth()).norm()
+            })
+            .fold(0.0, f64::max)
+    };
+    let (with, without) = (worst_error(2.0), worst_error(0.0));
+    eprintln!("worst error over the start: {with} m with the lag, {without} m without");
+    assert!(with < 0.1, "with the lag: {with} m");
+    assert!(without > 3.0 * with, "without the lag: {without} m, with it {with} m");
+}

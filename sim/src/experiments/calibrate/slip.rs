@@ -270,7 +270,8 @@ fn least_squares(rows: &[([f64; 3], f64)], terms: usize) -> Option<[f64; 3]> {
 /// driven with it (and the model refitted to all legs so far) until their mean error is
 /// within [`BIAS_TOLERANCE`] of their spread, the fit stops moving, or [`MAX_PASSES`] are
 /// done. Returns the robot with the calibrated odometry and the last
-/// legs' calibration (its σ fits are those of the calibrated odometry).
+/// legs' calibration (its σ fits are those of the calibrated odometry). The legs drive
+/// without the robot's `[ground_drift]` table, and the robot returned has none.
 /// A fitted model that makes no valid robot (say, a top speed below the cruise speed) is
 /// the robot's error, naming the field.
 pub fn calibrate_odometry(
@@ -278,7 +279,9 @@ pub fn calibrate_odometry(
     spec: &CalibrationSpec,
 ) -> Result<(Arc<Robot>, Calibration), ConvergenceError> {
     let min_time = 0.5 * robot.planner_config(&super::leg_world(&robot, spec)?.planner).step_time;
-    let mut robot = robot;
+    // The legs drive with the model being fitted, on whatever ground: the robot's
+    // `[ground_drift]` table would put its entry for that ground in the odometry instead.
+    let mut robot = without_ground_table(&robot)?;
     let mut passes = Vec::new();
     // The first fit's data: legs at speeds from 40 % to 100 % of cruise, so that the speed
     // factor and the load slip can be told apart.
@@ -337,6 +340,13 @@ pub fn calibrate_odometry(
         });
         robot = with_model(&robot, fitted)?;
     }
+}
+
+/// `robot` without its `[ground_drift]` table: its `[odometry]` on every ground.
+fn without_ground_table(robot: &Robot) -> Result<Arc<Robot>, ConvergenceError> {
+    let mut params = robot.params.clone();
+    params.ground_drift = None;
+    Ok(Arc::new(robot.with_params(params)?))
 }
 
 /// `robot` with the slip model `model` in its odometry.

@@ -208,6 +208,42 @@ fn calibration_finds_a_mis_set_speed_factor() {
     );
 }
 
+/// On a ground the robot's `[ground_drift]` table covers, the slip calibration drives its
+/// legs with the model it fits, not with the table's entry for that ground: with an entry
+/// that is far off (speed factor 0.5) the final legs are still unbiased.
+#[test]
+fn the_slip_calibration_drives_the_model_it_fits_not_the_ground_table() {
+    use crate::robot::ground_drift::{GroundCalibration, GroundDrift};
+    let shipped = crate::plants::full_body::tests::eels();
+    let mut params = shipped.params.clone();
+    let mut far_off = params.odometry.clone();
+    far_off.speed_factor = 0.5;
+    params.ground_drift = Some(GroundDrift {
+        frictions: vec![0.5],
+        tractions: vec![1.0],
+        gravities: vec![9.81],
+        grounds: vec![GroundCalibration::of(&far_off, 0.005, 0.0)],
+    });
+    let robot = std::sync::Arc::new(shipped.with_params(params).unwrap());
+    let spec = CalibrationSpec {
+        legs: 8,
+        leg_time: 30.0,
+        seed: 2,
+        ..Default::default()
+    }
+    .on_world(&grounds::ground_world(0.5, 1.0, 9.81).unwrap());
+    let (fitted, after) = slip::calibrate_odometry(robot, &spec).unwrap();
+    let b = after.bins.last().unwrap();
+    assert!(
+        b.mean_along.abs() < 0.5 * b.along,
+        "final legs: bias {} of {} m (speed factor {})",
+        b.mean_along,
+        b.along,
+        fitted.params.odometry.speed_factor
+    );
+    assert!(fitted.params.ground_drift.is_none());
+}
+
 /// The power-law fit recovers an exact a·t^p, and the line fit an exact line.
 #[test]
 fn the_per_axis_fits_recover_known_growth() {

@@ -10,8 +10,9 @@
 //! given lag, over each plan step of every leg D = speed_factor·Ū − curvature_slip·K̄ −
 //! load_slip·T̄, with Ū, K̄ and T̄ the integrals of u, |κ|u and 1[u > 0] through the lag (from
 //! rest at the leg's start, [`DriveTally::lagged_columns`]) and D the true distance: least
-//! squares over all steps of all legs. The lag is the one whose least squares leave the
-//! smallest residual (a grid, then a golden-section search).
+//! squares over all steps of all legs, robust to the windows of a body that slid away
+//! (left out beyond three robust standard deviations). The lag is the one whose least
+//! squares leave the smallest residual (a grid, then a golden-section search).
 
 use std::sync::Arc;
 
@@ -143,39 +144,56 @@ impl SlipCalibration {
 /// The slip model and lag fitted to the legs' drive windows (each leg's in order, from
 /// rest), over the windows in which the screws turned for at least `min_time` (half a plan
 /// step); the curvature term (then the load term) is dropped when the legs do not tell it
-/// apart (no turning, one speed). Returns the model, the RMS residual per window (m) and
-/// the windows fitted.
+/// apart (no turning, one speed). Outlying windows are left out ([`OUTLIER_CUT`]); the lag
+/// is the one whose fit, among those with a positive speed factor, leaves the smallest
+/// mean squared residual over the best [`LAG_CRITERION_SHARE`] of the windows. Returns the
+/// model, the RMS residual per window kept (m) and the windows kept.
 pub fn fit_slip(legs: &[Vec<DriveTally>], min_time: f64) -> Option<(SlipModel, f64, usize)> {
     let fitted = |w: &DriveTally| w.driving_time() >= min_time && w.thread_distance() > 0.0;
-    // The crab: sideways distance per thread distance, through the origin.
-    let (lateral, thread) = legs.iter().flatten().filter(|w| fitted(w)).fold((0.0, 0.0), |a, w| {
-        let d = w.thread_distance();
-        (a.0 + w.true_lateral * d, a.1 + d * d)
-    });
-    if thread == 0.0 {
+    // The crab: sideways distance per thread distance, the median over the windows (a body
+    // that slid away sideways must not set it).
+    let mut ratios: Vec<f64> = legs
+        .iter()
+        .flatten()
+        .filter(|w| fitted(w))
+        .map(|w| w.true_lateral / w.thread_distance())
+        .collect();
+    if ratios.is_empty() {
         return None;
     }
-    let crab = lateral / thread;
-    let at = |lag: f64| fit_at_lag(legs, &fitted, lag);
-    let cost = |lag: f64| at(lag).map_or(f64::INFINITY, |(_, rss, _)| rss);
+    ratios.sort_by(f64::total_cmp);
+    let n = ratios.len();
+    let crab = if n % 2 == 1 { ratios[n / 2] } else { 0.5 * (ratios[n / 2 - 1] + ratios[n / 2]) };
+    let at = |lag: f64| fit_at_lag(legs, &fitted, lag).filter(|(x, ..)| x[0] > 0.0);
+    let cost = |lag: f64| at(lag).map_or(f64::INFINITY, |(_, criterion, ..)| criterion);
     let costs: Vec<f64> = LAG_GRID.iter().map(|&l| cost(l)).collect();
     let best = (0..LAG_GRID.len()).min_by(|&a, &b| costs[a].total_cmp(&costs[b]))?;
     let lo = LAG_GRID[best.saturating_sub(1)];
     let hi = LAG_GRID[(best + 1).min(LAG_GRID.len() - 1)];
     let lag = golden_section(lo, hi, &cost);
     let lag = if cost(lag) < costs[best] { lag } else { LAG_GRID[best] };
-    let ([a, b, c], rss, n) = at(lag)?;
+    let ([a, b, c], _, rms, n) = at(lag)?;
     let model = SlipModel { speed_factor: a, load_slip: b, curvature_slip: c, crab, lag };
-    Some((model, (rss / n as f64).sqrt(), n))
+    Some((model, rms, n))
 }
 
-/// The least squares at one lag: ([speed_factor, load_slip, curvature_slip], residual sum
-/// of squares, windows), the terms the legs cannot tell apart set to 0.
+/// Windows whose residual is more than this many robust standard deviations (1.4826 × the
+/// median absolute residual of the windows kept) are left out and the fit repeated: at low
+/// gravity a leg's body sometimes slides away (several times the thread distance in a
+/// plan step), and least squares would bend the whole model to it.
+pub const OUTLIER_CUT: f64 = 3.0;
+/// The share of the windows, those with the smallest residuals, whose mean squared residual
+/// the lag search compares (the same count at every lag, outliers or not).
+pub const LAG_CRITERION_SHARE: f64 = 0.8;
+
+/// The least squares at one lag, robust to outlying windows: ([speed_factor, load_slip,
+/// curvature_slip], the lag search's criterion, the RMS residual of the windows kept, the
+/// windows kept), the terms the legs cannot tell apart set to 0.
 fn fit_at_lag(
     legs: &[Vec<DriveTally>],
     fitted: &dyn Fn(&DriveTally) -> bool,
     lag: f64,
-) -> Option<([f64; 3], f64, usize)> {
+) -> Option<([f64; 3], f64, f64, usize)> {
     let mut rows: Vec<([f64; 3], f64)> = Vec::new();
     for leg in legs {
         let mut state = [0.0; 3];
@@ -186,22 +204,32 @@ fn fit_at_lag(
             }
         }
     }
-    if rows.is_empty() {
+    if rows.len() < 3 {
         return None;
     }
-    for terms in [3usize, 2, 1] {
-        if let Some(x) = least_squares(&rows, terms) {
-            let rss: f64 = rows
-                .iter()
-                .map(|(a, d)| {
-                    let p: f64 = (0..terms).map(|j| a[j] * x[j]).sum();
-                    (d - p).powi(2)
-                })
-                .sum();
-            return Some((x, rss, rows.len()));
+    // Trim until the kept set settles, at most 8 rounds, never below half the windows.
+    let mut keep = vec![true; rows.len()];
+    let mut round = 0;
+    loop {
+        let kept: Vec<([f64; 3], f64)> = rows.iter().zip(&keep).filter(|(_, &k)| k).map(|(r, _)| *r).collect();
+        let x = [3usize, 2, 1].into_iter().find_map(|terms| least_squares(&kept, terms))?;
+        let residuals: Vec<f64> = rows.iter().map(|(a, d)| d - (0..3).map(|j| a[j] * x[j]).sum::<f64>()).collect();
+        let mut kept_abs: Vec<f64> = residuals.iter().zip(&keep).filter(|(_, &k)| k).map(|(r, _)| r.abs()).collect();
+        kept_abs.sort_by(f64::total_cmp);
+        let scale = 1.4826 * kept_abs[kept_abs.len() / 2];
+        let next: Vec<bool> = residuals.iter().map(|r| r.abs() <= OUTLIER_CUT * scale + 1e-12).collect();
+        round += 1;
+        if next == keep || round >= 8 || 2 * next.iter().filter(|&&k| k).count() < rows.len() {
+            let n = kept.len();
+            let rms = (residuals.iter().zip(&keep).filter(|(_, &k)| k).map(|(r, _)| r * r).sum::<f64>() / n as f64).sqrt();
+            let mut squares: Vec<f64> = residuals.iter().map(|r| r * r).collect();
+            squares.sort_by(f64::total_cmp);
+            let m = ((LAG_CRITERION_SHARE * squares.len() as f64).ceil() as usize).clamp(1, squares.len());
+            let criterion = squares[..m].iter().sum::<f64>() / m as f64;
+            return Some((x, criterion, rms, n));
         }
+        keep = next;
     }
-    None
 }
 
 /// The minimum of `f` on [lo, hi] by golden-section search (to 0.1 % of the bracket).
@@ -421,9 +449,32 @@ mod tests {
         let truth = SlipModel { speed_factor: 0.88, load_slip: 0.012, curvature_slip: 0.05, crab: 0.0, lag: 2.0 };
         let legs = legs_of(truth);
         let with = fit_slip(&legs, 0.25).unwrap().1;
-        let (_, rss, n) = fit_at_lag(&legs, &|w: &DriveTally| w.driving_time() >= 0.25, 0.0).unwrap();
-        let without = (rss / n as f64).sqrt();
+        let (_, _, without, _) = fit_at_lag(&legs, &|w: &DriveTally| w.driving_time() >= 0.25, 0.0).unwrap();
         assert!(without > 10.0 * with, "residual {without} m without the lag, {with} m with it");
+    }
+
+    /// A leg whose body slid away (three times the model's distance in each of its
+    /// windows, half of it sideways) is left out, and the model of the other legs comes
+    /// back, its crab too.
+    #[test]
+    fn a_leg_that_slid_away_is_left_out_of_the_fit() {
+        let truth = SlipModel {
+            speed_factor: 0.74,
+            load_slip: 0.0,
+            curvature_slip: 0.02,
+            crab: 0.0,
+            lag: 2.0,
+        };
+        let mut legs = legs_of(truth);
+        for w in &mut legs[3] {
+            w.true_distance *= 3.0;
+            w.true_lateral = 0.5 * w.true_distance;
+        }
+        let (m, _, n) = fit_slip(&legs, 0.25).unwrap();
+        assert!(n <= 175, "{n} windows kept of 200");
+        assert!(m.crab.abs() < 1e-9, "{m:?}");
+        assert!((m.speed_factor - 0.74).abs() < 5e-3, "{m:?}");
+        assert!((m.lag - 2.0).abs() < 0.1, "{m:?}");
     }
 
     #[test]

@@ -53,6 +53,8 @@ pub struct CalibrationSpec {
     /// needs legs at more than one speed).
     #[serde(skip)]
     pub vary_speed: bool,
+    /// Whether the slip fit fits the odometry's lag too (otherwise it stays 0).
+    pub fit_lag: bool,
 }
 
 impl CalibrationSpec {
@@ -79,6 +81,7 @@ impl Default for CalibrationSpec {
             ground_world: None,
             noise: NoiseMask::ALL_ON,
             vary_speed: false,
+            fit_lag: false,
         }
     }
 }

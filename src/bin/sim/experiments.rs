@@ -235,6 +235,7 @@ pub fn calibrate_command(a: CalibrateArgs) -> Result<()> {
         seed: a.seed,
         gravity: a.gravity,
         ground_friction: a.ground_friction,
+        fit_lag: a.fit_lag,
         ..Default::default()
     };
     if let Some(w) = &world {
@@ -536,6 +537,7 @@ fn calibrate_grounds_command(a: &CalibrateArgs, robot: &Arc<Robot>) -> Result<()
         leg_time: a.leg_time,
         turn_sigma: a.turn_sigma,
         seed: a.seed,
+        fit_lag: a.fit_lag,
         ..Default::default()
     };
     // The axes are checked as the robot file's would be, before any leg is driven.

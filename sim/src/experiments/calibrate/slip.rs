@@ -145,10 +145,11 @@ impl SlipCalibration {
 /// rest), over the windows in which the screws turned for at least `min_time` (half a plan
 /// step); the curvature term (then the load term) is dropped when the legs do not tell it
 /// apart (no turning, one speed). Outlying windows are left out ([`OUTLIER_CUT`]); the lag
-/// is the one whose fit, among those with a positive speed factor, leaves the smallest
-/// mean squared residual over the best [`LAG_CRITERION_SHARE`] of the windows. Returns the
+/// (with `fit_lag`; otherwise 0) is the one whose fit, among those with a positive speed
+/// factor, leaves the smallest mean squared residual over the best [`LAG_CRITERION_SHARE`]
+/// of the windows. Returns the
 /// model, the RMS residual per window kept (m) and the windows kept.
-pub fn fit_slip(legs: &[Vec<DriveTally>], min_time: f64) -> Option<(SlipModel, f64, usize)> {
+pub fn fit_slip(legs: &[Vec<DriveTally>], min_time: f64, fit_lag: bool) -> Option<(SlipModel, f64, usize)> {
     let fitted = |w: &DriveTally| w.driving_time() >= min_time && w.thread_distance() > 0.0;
     // The crab: sideways distance per thread distance, the median over the windows (a body
     // that slid away sideways must not set it).
@@ -166,12 +167,20 @@ pub fn fit_slip(legs: &[Vec<DriveTally>], min_time: f64) -> Option<(SlipModel, f
     let crab = if n % 2 == 1 { ratios[n / 2] } else { 0.5 * (ratios[n / 2 - 1] + ratios[n / 2]) };
     let at = |lag: f64| fit_at_lag(legs, &fitted, lag).filter(|(x, ..)| x[0] > 0.0);
     let cost = |lag: f64| at(lag).map_or(f64::INFINITY, |(_, criterion, ..)| criterion);
-    let costs: Vec<f64> = LAG_GRID.iter().map(|&l| cost(l)).collect();
-    let best = (0..LAG_GRID.len()).min_by(|&a, &b| costs[a].total_cmp(&costs[b]))?;
-    let lo = LAG_GRID[best.saturating_sub(1)];
-    let hi = LAG_GRID[(best + 1).min(LAG_GRID.len() - 1)];
-    let lag = golden_section(lo, hi, &cost);
-    let lag = if cost(lag) < costs[best] { lag } else { LAG_GRID[best] };
+    let lag = if fit_lag {
+        let costs: Vec<f64> = LAG_GRID.iter().map(|&l| cost(l)).collect();
+        let best = (0..LAG_GRID.len()).min_by(|&a, &b| costs[a].total_cmp(&costs[b]))?;
+        let lo = LAG_GRID[best.saturating_sub(1)];
+        let hi = LAG_GRID[(best + 1).min(LAG_GRID.len() - 1)];
+        let lag = golden_section(lo, hi, &cost);
+        if cost(lag) < costs[best] {
+            lag
+        } else {
+            LAG_GRID[best]
+        }
+    } else {
+        0.0
+    };
     let ([a, b, c], _, rms, n) = at(lag)?;
     let model = SlipModel { speed_factor: a, load_slip: b, curvature_slip: c, crab, lag };
     Some((model, rms, n))
@@ -318,7 +327,7 @@ pub fn calibrate_odometry(
         ..spec.clone()
     };
     let mut all_windows = run_legs(robot.clone(), &spread)?.1;
-    if let Some((fitted, residual_rms, n)) = fit_slip(&all_windows, min_time) {
+    if let Some((fitted, residual_rms, n)) = fit_slip(&all_windows, min_time, spec.fit_lag) {
         passes.push(SlipPass {
             driven_with: SlipModel::of(&robot.params.odometry),
             along_bias_ratio: f64::NAN,
@@ -349,7 +358,7 @@ pub fn calibrate_odometry(
             return Ok((robot, cal));
         }
         all_windows.extend(windows);
-        let Some((fitted, residual_rms, n)) = fit_slip(&all_windows, min_time) else {
+        let Some((fitted, residual_rms, n)) = fit_slip(&all_windows, min_time, spec.fit_lag) else {
             cal.slip = Some(SlipCalibration {
                 passes,
                 model: driven_with,
@@ -431,7 +440,7 @@ mod tests {
     fn the_fit_recovers_a_known_slip_model_and_lag() {
         for lag in [0.0, 0.03, 2.0] {
             let truth = SlipModel { speed_factor: 0.88, load_slip: 0.012, curvature_slip: 0.05, crab: -0.01, lag };
-            let (m, residual, n) = fit_slip(&legs_of(truth), 0.25).unwrap();
+            let (m, residual, n) = fit_slip(&legs_of(truth), 0.25, true).unwrap();
             assert_eq!(n, 200);
             assert!((m.speed_factor - 0.88).abs() < 2e-3, "{m:?}");
             assert!((m.load_slip - 0.012).abs() < 1e-3, "{m:?}");
@@ -448,7 +457,8 @@ mod tests {
     fn a_lagged_drive_is_fitted_worse_without_its_lag() {
         let truth = SlipModel { speed_factor: 0.88, load_slip: 0.012, curvature_slip: 0.05, crab: 0.0, lag: 2.0 };
         let legs = legs_of(truth);
-        let with = fit_slip(&legs, 0.25).unwrap().1;
+        let with = fit_slip(&legs, 0.25, true).unwrap().1;
+        assert_eq!(fit_slip(&legs, 0.25, false).unwrap().0.lag, 0.0, "without fit_lag the lag stays 0");
         let (_, _, without, _) = fit_at_lag(&legs, &|w: &DriveTally| w.driving_time() >= 0.25, 0.0).unwrap();
         assert!(without > 10.0 * with, "residual {without} m without the lag, {with} m with it");
     }
@@ -470,7 +480,7 @@ mod tests {
             w.true_distance *= 3.0;
             w.true_lateral = 0.5 * w.true_distance;
         }
-        let (m, _, n) = fit_slip(&legs, 0.25).unwrap();
+        let (m, _, n) = fit_slip(&legs, 0.25, true).unwrap();
         assert!(n <= 175, "{n} windows kept of 200");
         assert!(m.crab.abs() < 1e-9, "{m:?}");
         assert!((m.speed_factor - 0.74).abs() < 5e-3, "{m:?}");
@@ -480,11 +490,11 @@ mod tests {
     #[test]
     fn short_windows_are_left_out_and_one_speed_leaves_only_the_factor() {
         let truth = SlipModel { speed_factor: 0.88, load_slip: 0.012, curvature_slip: 0.05, crab: 0.0, lag: 0.0 };
-        assert!(fit_slip(&legs_of(truth), 1.0).is_none());
+        assert!(fit_slip(&legs_of(truth), 1.0, true).is_none());
         let straight: Vec<Vec<DriveTally>> = vec![(0..10)
             .map(|_| DriveTally { commands: vec![[0.3, 0.0]; 25], dt: 0.02, true_distance: 0.12, true_lateral: 0.0 })
             .collect()];
-        let (m, _, _) = fit_slip(&straight, 0.25).unwrap();
+        let (m, _, _) = fit_slip(&straight, 0.25, true).unwrap();
         assert!((m.speed_factor - 0.8).abs() < 1e-12 && m.load_slip == 0.0 && m.curvature_slip == 0.0, "{m:?}");
         assert_eq!(m.lag, 0.0);
     }

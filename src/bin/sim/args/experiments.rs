@@ -131,6 +131,12 @@ pub struct CalibrateArgs {
     /// within 0.2 of their spread).
     #[arg(long)]
     pub no_slip_fit: bool,
+    /// Fit the odometry's lag too (`odometry.lag`: the body's speed following the slip
+    /// model's through a first-order lag, seconds at low gravity). Off by default, so a
+    /// calibration without it keeps the lag-free model of earlier robot files; the
+    /// shipped robot's ground table was fitted with it (docs/terrain-drift.md).
+    #[arg(long, conflicts_with = "no_slip_fit")]
+    pub fit_lag: bool,
     /// Also print where the drift comes from: the legs rerun (with the calibrated odometry)
     /// with each random input switched off in turn (efficiency factor, ground traction and
     /// friction fields, gyro bias, gyro noise, speed noise, scan fix) and with all off

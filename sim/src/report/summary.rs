@@ -59,6 +59,17 @@ fn nan() -> f64 {
     f64::NAN
 }
 
+fn no_trials() -> Proportion {
+    Proportion::new(0, 0, 0.95)
+}
+
+/// Of the runs that ended reached, how many truly ended within `tolerance` (m) of the goal.
+fn truly_in_goal(runs: &[RunOutcome], tolerance: f64) -> Proportion {
+    let reached: Vec<&RunOutcome> = runs.iter().filter(|r| r.end == EpisodeEnd::Reached).collect();
+    let inside = reached.iter().filter(|r| r.final_goal_error <= tolerance).count();
+    Proportion::new(inside, reached.len(), 0.95)
+}
+
 /// Whether a run says something about collisions: it ran to an end, or collided on the
 /// way (the runs the collision rate is over).
 fn judged(r: &RunOutcome) -> bool {
@@ -104,6 +115,12 @@ pub struct Summary {
     /// than it.
     #[serde(default = "nan", deserialize_with = "nan_as_null")]
     pub predicted_rate: f64,
+    /// Of the runs that ended reached (the estimate in the goal set: what the success rate
+    /// counts), those whose true final position is within the goal tolerance, with its 95 %
+    /// Wilson interval: the truth's verdict on the goal (no trials in records older than
+    /// it).
+    #[serde(default = "no_trials")]
+    pub in_goal: Proportion,
     /// Runs whose planner returned no plan, or whose plan was rejected, or that errored.
     pub failed_runs: usize,
     /// Execution time over successful runs, s.
@@ -172,6 +189,7 @@ impl Summary {
             collided_runs: collided,
             collision_rate: Proportion::new(collided, judged, 0.95),
             predicted_rate: predicted_rate(runs),
+            in_goal: truly_in_goal(runs, cfg.goal_tolerance),
             failed_runs: failed,
             execution_time: MeanSd::of(ok.iter().map(|r| r.execution_time)),
             compute_time: MeanSd::of(ok.iter().map(|r| r.compute_time)),
@@ -197,5 +215,27 @@ mod tests {
         assert!((m.sd - (5.0f64 / 3.0).sqrt()).abs() < 1e-12);
         assert_eq!(format!("{:.1}", m), "2.5 ± 1.3");
         assert_eq!(MeanSd::of([]).to_string(), "-");
+    }
+
+    /// The truth's verdict on the goal: of the reached runs, those that truly ended within
+    /// the tolerance (a reached run 1.5 m off is not; a failed run is not a trial).
+    #[test]
+    fn in_goal_counts_the_reached_runs_that_truly_ended_there() {
+        let run = |end: EpisodeEnd, error: f64| {
+            let mut r = crate::experiments::batch::failed_run(1, String::new());
+            r.end = end;
+            r.final_goal_error = error;
+            r
+        };
+        let runs = [
+            run(EpisodeEnd::Reached, 0.1),
+            run(EpisodeEnd::Reached, 1.5),
+            run(EpisodeEnd::Reached, 0.25),
+            run(EpisodeEnd::PlanLimit, 0.0),
+        ];
+        let s = Summary::new("w", "milp", "full-body", &PlannerConfig::default(), &runs);
+        assert_eq!((s.in_goal.events, s.in_goal.trials), (2, 3));
+        let none = Summary::new("w", "milp", "full-body", &PlannerConfig::default(), &runs[3..]);
+        assert_eq!(none.in_goal.trials, 0);
     }
 }

@@ -62,7 +62,7 @@ pub fn eval_table(rows: &[Summary]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<12} {:<10} {:<10} {:<10} {:>5} {:>4} {:>20} {:>7} {:>6} {:>4} {:>18} {:>16} {:>12} {:>12} {:>4} {:>6} {:>12} {:>12} {:>5}",
+        "{:<12} {:<10} {:<10} {:<10} {:>5} {:>4} {:>20} {:>7} {:>6} {:>7} {:>4} {:>18} {:>16} {:>12} {:>12} {:>4} {:>6} {:>12} {:>12} {:>5}",
         "world",
         "planner",
         "plant",
@@ -72,6 +72,7 @@ pub fn eval_table(rows: &[Summary]) -> String {
         "collision % [95% CI]",
         "pred %",
         "SR %",
+        "goal %",
         "fail",
         "ET [s]",
         "CT [s]",
@@ -86,7 +87,7 @@ pub fn eval_table(rows: &[Summary]) -> String {
     for r in rows {
         let _ = writeln!(
             s,
-            "{:<12} {:<10} {:<10} {:<10} {:>5} {:>4} {:>20} {:>7} {:>6.1} {:>4} {:>18.2} {:>16.3} {:>12.2} {:>12.2} {:>4} {:>6} {:>12.3} {:>12.3} {:>5}",
+            "{:<12} {:<10} {:<10} {:<10} {:>5} {:>4} {:>20} {:>7} {:>6.1} {:>7} {:>4} {:>18.2} {:>16.3} {:>12.2} {:>12.2} {:>4} {:>6} {:>12.3} {:>12.3} {:>5}",
             r.world,
             r.planner,
             r.plant,
@@ -96,6 +97,7 @@ pub fn eval_table(rows: &[Summary]) -> String {
             r.collision_rate.to_string(),
             percent(r.predicted_rate),
             r.success_rate,
+            percent(r.in_goal.rate),
             r.failed_runs,
             r.execution_time,
             r.compute_time,
@@ -114,12 +116,12 @@ pub fn eval_table(rows: &[Summary]) -> String {
 /// CSV of the summaries (one line per row, a header first).
 pub fn summaries_csv(rows: &[Summary]) -> String {
     let mut s = String::from(
-        "world,planner,plant,risk_semantics,risk_measure,risk,runs,success_rate,collided_runs,collision_rate,collision_lo95,collision_hi95,predicted_rate,failed_runs,et_mean,et_sd,ct_mean,ct_sd,scans_mean,drift_mean,recovered_runs,refine,clearance_mean,clearance_sd,tracking_error_mean,tracking_error_sd,untrackable_plans\n",
+        "world,planner,plant,risk_semantics,risk_measure,risk,runs,success_rate,collided_runs,collision_rate,collision_lo95,collision_hi95,predicted_rate,failed_runs,et_mean,et_sd,ct_mean,ct_sd,scans_mean,drift_mean,recovered_runs,refine,clearance_mean,clearance_sd,tracking_error_mean,tracking_error_sd,untrackable_plans,in_goal_rate\n",
     );
     for r in rows {
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.world,
             r.planner,
             r.plant,
@@ -146,7 +148,8 @@ pub fn summaries_csv(rows: &[Summary]) -> String {
             r.min_clearance.sd,
             r.tracking_error.mean,
             r.tracking_error.sd,
-            r.untrackable_plans
+            r.untrackable_plans,
+            r.in_goal.rate
         );
     }
     s

@@ -78,6 +78,8 @@ pub struct TrackingController {
     last_speed: f64,
     /// Length of the known path after the current waypoint, m (set with the waypoint).
     beyond_target: f64,
+    /// The time the plan gives the current leg, s (set with the waypoint).
+    leg_time: f64,
     /// The MPC steering, when the parameters ask for it.
     mpc: Option<MpcSteering>,
 }
@@ -116,6 +118,7 @@ impl TrackingController {
             dt: 0.0,
             last_speed: 0.0,
             beyond_target: 0.0,
+            leg_time: 0.0,
         }
     }
 
@@ -175,9 +178,10 @@ impl TrackingController {
         self.target = 0;
     }
 
-    /// Makes `to` the current waypoint: the next occurrence in the known path, or a fresh
-    /// one-leg path from `from`.
-    pub fn set_target(&mut self, from: Vec2, to: Vec2) {
+    /// Makes `to` the current waypoint, to be reached in `duration` seconds: the next
+    /// occurrence in the known path, or a fresh one-leg path from `from`.
+    pub fn set_target(&mut self, from: Vec2, to: Vec2, duration: f64) {
+        self.leg_time = duration;
         let found = (self.target.max(1)..self.path.len()).find(|&i| self.path[i] == to);
         match found {
             Some(i) => self.target = i,
@@ -315,11 +319,7 @@ impl TrackingController {
             None if alpha.abs() > std::f64::consts::FRAC_PI_2 => (pursuit, limit * alpha.signum()),
             None => (pursuit, (pursuit * self.spacing).clamp(-limit, limit)),
         };
-        let mut speed = if remaining < 0.005 {
-            0.0
-        } else {
-            (remaining / time_left.max(1e-3)).min(self.top_speed)
-        };
+        let mut speed = self.schedule_speed(remaining, time_left, motion).min(self.top_speed);
         if alpha.abs() > std::f64::consts::FRAC_PI_3 {
             // Turning on the spot is not possible; creep while the head comes round.
             speed = speed.min(0.5 * self.params.cruise_speed);
@@ -333,6 +333,33 @@ impl TrackingController {
             bend: self.bends(distance),
             curvature: head_bend / self.spacing,
         }
+    }
+
+    /// The speed that keeps the plan's schedule, `remaining` metres along the leg with
+    /// `time_left` seconds of it left.
+    ///
+    /// Without a lag: that distance over that time, at once (0 at the waypoint). With a lag
+    /// τ the body cannot make up lateness within a step, and chasing it step by step rings:
+    /// the controller closes the lateness (`remaining` less the leg's reference speed ×
+    /// `time_left`) over T = max(`time_left`, 2τ) on top of the reference speed, and leads
+    /// the believed speed by τ / (T/4) where that is above 1, so that the lagged body
+    /// closes it critically damped (a second-order loop with velocity time constant T/4).
+    /// At τ → 0 this is the law without a lag.
+    fn schedule_speed(&self, remaining: f64, time_left: f64, motion: BelievedMotion) -> f64 {
+        let time_left = time_left.max(1e-3);
+        let leg = match (self.target, self.path.get(self.target)) {
+            (t, Some(&to)) if t > 0 => (to - self.path[t - 1]).norm(),
+            _ => 0.0,
+        };
+        if motion.lag <= 0.0 || self.leg_time <= 0.0 {
+            return if remaining < 0.005 { 0.0 } else { remaining / time_left };
+        }
+        let reference = leg / self.leg_time;
+        let lateness = remaining - reference * time_left;
+        let horizon = time_left.max(2.0 * motion.lag);
+        let desired = (reference + lateness / horizon).max(0.0);
+        let lead = (4.0 * motion.lag / horizon).max(1.0);
+        (motion.speed + lead * (desired - motion.speed)).max(0.0)
     }
 
     /// Standing still: speed zero (reached as fast as the grip allows), the body keeps its

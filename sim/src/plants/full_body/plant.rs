@@ -138,7 +138,7 @@ impl Plant for FullBodyPlant {
         {
             let ep = self.episode.as_mut().expect("reset first");
             let from = ep.odometry.position;
-            ep.controller.set_target(from, to);
+            ep.controller.set_target(from, to, duration);
         }
         let mut collisions = std::mem::take(&mut self.episode.as_mut().unwrap().pending);
         let mut tracking_error = 0.0f64;

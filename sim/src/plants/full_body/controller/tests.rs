@@ -7,18 +7,18 @@ fn ctrl() -> TrackingController {
 #[test]
 fn steers_towards_a_waypoint_on_the_left() {
     let mut c = ctrl();
-    c.set_target(Vec2::new(0.0, 0.0), Vec2::new(1.0, 1.0));
+    c.set_target(Vec2::new(0.0, 0.0), Vec2::new(1.0, 1.0), 1.0);
     let cmd = c.command(Vec2::new(0.0, 0.0), 0.0, 2.0, BelievedMotion::at(0.0));
     assert!(cmd.bend[0] > 0.0, "{cmd:?}");
     let mut c = ctrl();
-    c.set_target(Vec2::new(0.0, 0.0), Vec2::new(1.0, -1.0));
+    c.set_target(Vec2::new(0.0, 0.0), Vec2::new(1.0, -1.0), 1.0);
     assert!(c.command(Vec2::new(0.0, 0.0), 0.0, 2.0, BelievedMotion::at(0.0)).bend[0] < 0.0);
 }
 
 #[test]
 fn speed_keeps_the_schedule_and_stops_at_the_waypoint() {
     let mut c = ctrl();
-    c.set_target(Vec2::new(0.0, 0.0), Vec2::new(0.2, 0.0));
+    c.set_target(Vec2::new(0.0, 0.0), Vec2::new(0.2, 0.0), 1.0);
     let cmd = c.command(Vec2::new(0.0, 0.0), 0.0, 2.0, BelievedMotion::at(0.0));
     assert!((cmd.speed - 0.1).abs() < 1e-9);
     // Far behind schedule: capped at top speed.
@@ -31,7 +31,7 @@ fn speed_keeps_the_schedule_and_stops_at_the_waypoint() {
 #[test]
 fn speed_changes_no_faster_than_the_grip_allows() {
     let mut c = ctrl().with_grip(0.5, 0.1);
-    c.set_target(Vec2::new(0.0, 0.0), Vec2::new(10.0, 0.0));
+    c.set_target(Vec2::new(0.0, 0.0), Vec2::new(10.0, 0.0), 1.0);
     let speeds: Vec<f64> =
         (0..8).map(|_| c.command(Vec2::new(0.0, 0.0), 0.0, 2.0, BelievedMotion::at(0.0)).speed).collect();
     for (k, v) in speeds.iter().enumerate() {
@@ -43,31 +43,31 @@ fn speed_changes_no_faster_than_the_grip_allows() {
     // A waypoint 45° to the left at 0.4 m: the pursuit arc has κ = 2 sin 45° / 0.4 m.
     // (A = 0.1 m/s² and a 10 s command period, so that only the turn binds.)
     let mut c = ctrl().with_grip(0.1, 10.0);
-    c.set_target(Vec2::new(0.0, 0.0), Vec2::new(2.0, 2.0));
+    c.set_target(Vec2::new(0.0, 0.0), Vec2::new(2.0, 2.0), 1.0);
     let v = c.command(Vec2::new(0.0, 0.0), 0.0, 2.0, BelievedMotion::at(0.0)).speed;
     let kappa = 2.0 * std::f64::consts::FRAC_PI_4.sin() / 0.4;
     assert!((v - (0.1 / kappa).sqrt()).abs() < 1e-12, "{v} on κ = {kappa}");
     // Braking for the end of the known path: 0.2 m before it, at most √(2 a d).
     let mut c = ctrl().with_grip(0.1, 10.0);
     c.set_path(vec![Vec2::new(0.0, 0.0), Vec2::new(0.2, 0.0)]);
-    c.set_target(Vec2::new(0.0, 0.0), Vec2::new(0.2, 0.0));
+    c.set_target(Vec2::new(0.0, 0.0), Vec2::new(0.2, 0.0), 1.0);
     let v = c.command(Vec2::new(0.0, 0.0), 0.0, 0.1, BelievedMotion::at(0.0)).speed;
     assert!((v - (2.0f64 * 0.1 * 0.2).sqrt()).abs() < 1e-12, "{v}");
     // With another leg after the waypoint it may go faster (here: the top speed).
     let mut c = ctrl().with_grip(0.1, 10.0);
     c.set_path(vec![Vec2::new(0.0, 0.0), Vec2::new(0.2, 0.0), Vec2::new(1.2, 0.0)]);
-    c.set_target(Vec2::new(0.0, 0.0), Vec2::new(0.2, 0.0));
+    c.set_target(Vec2::new(0.0, 0.0), Vec2::new(0.2, 0.0), 1.0);
     assert_eq!(c.command(Vec2::new(0.0, 0.0), 0.0, 0.1, BelievedMotion::at(0.0)).speed, 0.3);
     // Without a grip limit the first command is the schedule's speed at once.
     let mut free = ctrl();
-    free.set_target(Vec2::new(0.0, 0.0), Vec2::new(10.0, 0.0));
+    free.set_target(Vec2::new(0.0, 0.0), Vec2::new(10.0, 0.0), 1.0);
     assert_eq!(free.command(Vec2::new(0.0, 0.0), 0.0, 2.0, BelievedMotion::at(0.0)).speed, 0.3);
 }
 
 #[test]
 fn body_follows_the_head_with_a_delay_of_one_spacing_per_junction() {
     let mut c = ctrl();
-    c.set_target(Vec2::new(0.0, 0.0), Vec2::new(10.0, 3.0));
+    c.set_target(Vec2::new(0.0, 0.0), Vec2::new(10.0, 3.0), 1.0);
     let first = c.command(Vec2::new(0.0, 0.0), 0.0, 10.0, BelievedMotion::at(0.0));
     assert!(first.bend[0] > 0.0);
     assert_eq!(first.bend[1], 0.0, "the next junction has not reached the bend yet");
@@ -90,12 +90,12 @@ fn known_path_is_followed_waypoint_by_waypoint() {
     let mut c = ctrl();
     let pts = vec![Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(1.0, 1.0)];
     c.set_path(pts.clone());
-    c.set_target(pts[0], pts[1]);
+    c.set_target(pts[0], pts[1], 1.0);
     assert_eq!(c.target, 1);
     // Near the corner, the carrot already turns up the next leg.
     let carrot = c.carrot(Vec2::new(0.9, 0.0), 0.0);
     assert!(carrot.y > 0.0 && (carrot.x - 1.0).abs() < 1e-9, "{carrot:?}");
-    c.set_target(pts[1], pts[2]);
+    c.set_target(pts[1], pts[2], 1.0);
     assert_eq!(c.target, 2);
 }
 
@@ -110,7 +110,7 @@ fn cross_track_error_is_the_distance_to_the_legs_around_the_waypoint() {
         Vec2::new(5.0, 1.0),
     ];
     c.set_path(pts.clone());
-    c.set_target(pts[0], pts[1]);
+    c.set_target(pts[0], pts[1], 1.0);
     assert!((c.cross_track(Vec2::new(0.5, 0.1)) - 0.1).abs() < 1e-12);
     // Cutting the corner: nearer the next leg than the current one.
     assert!((c.cross_track(Vec2::new(0.95, 0.3)) - 0.05).abs() < 1e-12);
@@ -118,7 +118,7 @@ fn cross_track_error_is_the_distance_to_the_legs_around_the_waypoint() {
     assert!((c.cross_track(Vec2::new(-0.3, -0.4)) - 0.5).abs() < 1e-12);
     // The legs far ahead do not count.
     assert!(c.cross_track(Vec2::new(4.0, 1.0)) > 2.9);
-    c.set_target(pts[2], pts[3]);
+    c.set_target(pts[2], pts[3], 1.0);
     assert!(c.cross_track(Vec2::new(4.0, 1.0)) < 1e-12);
 }
 
@@ -139,7 +139,7 @@ fn largest_error_round_a_bend(steering: Steering) -> f64 {
     c.set_path(pts.clone());
     let (mut p, mut heading, mut s) = (Vec2::new(-1.0, 0.0), 0.0f64, 0.0);
     let mut leg = 1;
-    c.set_target(pts[0], pts[1]);
+    c.set_target(pts[0], pts[1], 1.0);
     let mut worst: f64 = 0.0;
     for _ in 0..4000 {
         let (a, b) = (pts[leg - 1], pts[leg]);
@@ -148,7 +148,7 @@ fn largest_error_round_a_bend(steering: Steering) -> f64 {
                 break;
             }
             leg += 1;
-            c.set_target(pts[leg - 1], pts[leg]);
+            c.set_target(pts[leg - 1], pts[leg], 1.0);
         }
         let cmd = c.command(p, heading, 1.0, BelievedMotion::at(s));
         let ds = 0.005;
@@ -177,7 +177,7 @@ fn the_mpc_reference_starts_at_the_nearest_point_of_the_path() {
     let mut c = ctrl();
     let pts = vec![Vec2::new(0.0, 0.0), Vec2::new(2.0, 0.0), Vec2::new(2.0, 2.0)];
     c.set_path(pts.clone());
-    c.set_target(pts[1], pts[2]);
+    c.set_target(pts[1], pts[2], 1.0);
     let r = c.reference(Vec2::new(1.0, 0.1), 0.0, 3, 0.1);
     for (k, q) in r.iter().enumerate() {
         let want = Vec2::new(1.0 + 0.1 * (k + 1) as f64, 0.0);
@@ -207,11 +207,77 @@ fn with_a_lag_the_commands_follow_the_body_and_brake_earlier() {
         // Commands 10 s apart: the step's ramp does not bind.
         let mut c = ctrl().with_grip(0.05, 10.0);
         c.set_path(vec![Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0)]);
-        c.set_target(Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0));
+        c.set_target(Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), 1.0);
         c.command(Vec2::new(0.0, 0.0), 0.0, 4.0, motion).speed
     };
     let lagged = brake(coasting);
     let prompt = brake(BelievedMotion { lag: 0.0, ..coasting });
     assert!((prompt - 0.25).abs() < 1e-12, "the schedule's 1 m in 4 s: {prompt}");
     assert!((lagged - (2.0f64 * 0.05 * 0.4).sqrt()).abs() < 1e-12, "braking for 0.4 m: {lagged}");
+}
+
+/// A body whose speed follows the commands through a lag of `lag` seconds, driven from
+/// rest along 60 one-second legs of 0.15 m (top speed 0.3 m/s, grip 0.05 m/s²), then
+/// held for 20 s: the lateness behind the schedule after each leg, m, where it comes to
+/// rest (m before the path's end), and the commands.
+fn lagged_body_on_a_schedule(lag: f64) -> (Vec<f64>, f64, Vec<f64>) {
+    let dt = 0.02;
+    let mut c = ctrl().with_grip(0.05, dt);
+    let pts: Vec<Vec2> = (0..=60).map(|k| Vec2::new(0.15 * k as f64, 0.0)).collect();
+    c.set_path(pts.clone());
+    let (mut s, mut v) = (0.0f64, 0.0f64);
+    let (mut lateness, mut commands) = (Vec::new(), Vec::new());
+    let mut body = |cmd: f64, s: &mut f64, v: &mut f64| {
+        *v += (cmd - *v) * (1.0 - (-dt / lag).exp());
+        *s += *v * dt;
+    };
+    for leg in 1..pts.len() {
+        c.set_target(pts[leg - 1], pts[leg], 1.0);
+        for k in 0..50 {
+            let time_left = (50 - k) as f64 * dt;
+            let cmd = c.command(Vec2::new(s, 0.0), 0.0, time_left, BelievedMotion { distance: s, speed: v, lag });
+            body(cmd.speed, &mut s, &mut v);
+            commands.push(cmd.speed);
+        }
+        lateness.push(pts[leg].x - s);
+    }
+    for _ in 0..1000 {
+        let cmd = c.hold(BelievedMotion { distance: s, speed: v, lag });
+        body(cmd.speed, &mut s, &mut v);
+    }
+    (lateness, pts[60].x - s, commands)
+}
+
+/// Swings in a command series: the command falling by more than 0.03 m/s from a peak and
+/// then rising again.
+fn swings(commands: &[f64]) -> usize {
+    let (mut peak, mut falling, mut n) = (0.0f64, false, 0);
+    for w in commands.windows(2) {
+        peak = peak.max(w[1]);
+        if !falling && peak - w[1] > 0.03 {
+            falling = true;
+        } else if falling && w[1] > w[0] + 1e-9 {
+            (falling, peak, n) = (false, w[1], n + 1);
+        }
+    }
+    n
+}
+
+/// With a lag of 4 s (the body at Enceladus's gravity) the controller closes the start's
+/// lateness without ringing (chasing each step's waypoint at once, a lagged body overshoots,
+/// is stopped, and starts again): the lateness falls to a few centimetres and stays there,
+/// the body never runs ahead of the schedule by more than 5 cm, the commands swing at most
+/// once, and it comes to rest within 5 cm of the path's end.
+#[test]
+fn a_lagged_body_catches_up_with_the_schedule_without_ringing() {
+    for lag in [1.0, 4.0] {
+        let (lateness, rest, commands) = lagged_body_on_a_schedule(lag);
+        let most = lateness.iter().cloned().fold(0.0, f64::max);
+        assert!(most > 0.3, "lag {lag}: the start from rest leaves the body behind, {most} m");
+        let settled = &lateness[35..55];
+        assert!(settled.iter().all(|l| l.abs() < 0.05), "lag {lag}: lateness after 35 s {settled:?}");
+        assert!(lateness[..55].iter().all(|&l| l > -0.05), "lag {lag}: ahead of the schedule {lateness:?}");
+        assert!(swings(&commands) <= 1, "lag {lag}: {} swings", swings(&commands));
+        assert!(rest.abs() < 0.05, "lag {lag}: at rest {rest} m before the path's end");
+    }
 }

@@ -5,8 +5,8 @@
 //! contacts) and resists sideways motion:
 //!
 //! ```text
-//! F = F_max · J(i·L/K) · a  −  k_lateral · (v·n) · n,    J(x) = 1 − (1 − e^(−x)) / x
-//! i = (η·ε·u − v·a) / max(η·ε·u, v_ref),                 F_max = traction · N
+//! F = F_max · J(i·L/K) · a  −  (k·v·n + k′·r·ω) · n,     J(x) = 1 − (1 − e^(−x)) / x
+//! i = (η·ε·u − v·a) / max(η·ε·u, v_ref),                  F_max = traction · N
 //! ```
 //!
 //! The axial term is the Janosi–Hanamoto shear law integrated over a contact patch of
@@ -25,7 +25,16 @@
 //! (`drive.slip_reference_speed`): at standstill a slip ratio is undefined (a braking
 //! screw's i → −∞), and the floor bounds the law's stiffness, F_max·L/(2K·v_ref) per m/s.
 //! The lateral term is the threads' resistance to being dragged sideways, which makes the
-//! body follow its head like a train on rails.
+//! body follow its head like a train on rails. The thread meets the ground one radius r
+//! below the axis, where a roll ω (about the axis) slides it sideways by r·ω: that part of
+//! the resistance acts there, with its moment −k′·r²·ω about the axis (without it nothing
+//! but the hulls' Coulomb friction damped a roll, and at Enceladus's gravity the snake rolled
+//! over within 20 s of driving). It is stepped implicitly, k′ = k / (1 + k·c) with
+//! c = dt·(1/m + r²/I_axis) the contact point's compliance over one step
+//! ([`Screw::roll_compliance`]): explicit, k·c is 2.3 for the shipped robot and the roll
+//! rings; backward Euler is stable at any step and resists a steady roll the same. The part
+//! from the centre's velocity acts at the centre, explicit as before (k·dt/m = 0.73, checked
+//! at load); its moment is not applied (see below).
 //!
 //! The law is applied explicitly (forces from the velocities at the start of the step), so
 //! what it settles to against a load and the law itself do not depend on the time step.
@@ -54,9 +63,9 @@
 //! - the pull's pitch moment (−r·F_a about the segment's left axis): it lifted the head's
 //!   nose off the ground (a wheelie), and with the roll hold's trims the head pitched at
 //!   0.5–1 rad/s and the body rolled over within 26 s;
-//! - the moment of the sideways resistance: with the contact point's velocity the damper
-//!   sees the roll, whose effective mass there is a third of the segment's, and the explicit
-//!   law needs gain·dt/m < 1/3 there (45 N s/m × 0.02 s / (1.24/3) kg = 2.2).
+//! - the moment of the resistance to the centre's sideways motion (−r·k·v·n about the
+//!   axis): with it the contact point's explicit gain k·c is 2.3 and the body's roll blew up
+//!   within 10 s at Earth's gravity (the roll's part, above, is the one a roll needs);
 //! - the shells' kinetic friction as they turn on the ground (the hulls' Coulomb friction
 //!   stays across the axis, as for a rigid cylinder).
 //! Doing it fully needs the screw as its own body turning on the chassis (twice the bodies).
@@ -127,6 +136,22 @@ pub struct ScrewDrive {
     pub roll_torque: f32,
 }
 
+/// A segment's motion as the drive sees it: its centre's velocity and its roll rate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SegmentMotion {
+    /// Velocity of the centre of mass, m/s, world frame.
+    pub velocity: Vector,
+    /// Angular velocity about the segment's axis, rad/s (right-hand rule about the axis).
+    pub roll_rate: f32,
+}
+
+impl From<Vector> for SegmentMotion {
+    /// Moving at `velocity` without rolling.
+    fn from(velocity: Vector) -> Self {
+        Self { velocity, roll_rate: 0.0 }
+    }
+}
+
 /// The drive on one segment: the force at the centre (see [`ScrewDrive`]) and its moment.
 /// (`Screw::plain` for a segment without a screw radius: no sideways push, no moment.)
 #[allow(clippy::too_many_arguments)]
@@ -135,10 +160,11 @@ pub fn screw_drive(
     terrain: f64,
     thread_speed: f64,
     axis: Vector,
-    velocity: Vector,
+    motion: impl Into<SegmentMotion>,
     contact: GroundContact,
     screw: Screw,
 ) -> ScrewDrive {
+    let SegmentMotion { velocity, roll_rate } = motion.into();
     let up = contact.up;
     let a = axis - up * axis.dot(up);
     let len = a.length();
@@ -163,12 +189,17 @@ pub fn screw_drive(
     };
     // n is the segment's left: the thread's push goes to the right for h > 0.
     let push = screw.hand * tan_helix * pull;
-    let f = a * pull - n * push - n * (k_lateral * velocity.dot(n));
+    // Sideways: the thread's push and its resistance to the roll act where it meets the
+    // ground (their moment about the axis), the resistance to the centre's motion at the
+    // centre (see the module notes).
+    let rolling = k_lateral / (1.0 + k_lateral * screw.roll_compliance) * screw.radius * roll_rate;
+    let at_contact = -push - rolling;
+    let f = a * pull + n * (at_contact - k_lateral * velocity.dot(n));
     let magnitude = f.length();
     let scale = if magnitude > grip { grip / magnitude } else { 1.0 };
     ScrewDrive {
         force: f * scale,
-        roll_torque: -push * scale * screw.radius,
+        roll_torque: at_contact * scale * screw.radius,
     }
 }
 
@@ -179,11 +210,11 @@ pub fn screw_force(
     terrain: f64,
     thread_speed: f64,
     axis: Vector,
-    velocity: Vector,
+    motion: impl Into<SegmentMotion>,
     contact: GroundContact,
     screw: Screw,
 ) -> Vector {
-    screw_drive(params, terrain, thread_speed, axis, velocity, contact, screw).force
+    screw_drive(params, terrain, thread_speed, axis, motion, contact, screw).force
 }
 
 /// The Janosi–Hanamoto thrust over a contact patch as a fraction of the grip, signed:
@@ -199,13 +230,16 @@ pub fn shear_thrust(x: f32) -> f32 {
     j.copysign(x)
 }
 
-/// A segment's screw: handedness sign h (+1 right-handed), radius (m; 0 for none) and
-/// length along the axis (the contact patch's, m).
+/// A segment's screw: handedness sign h (+1 right-handed), radius (m; 0 for none), length
+/// along the axis (the contact patch's, m) and its roll's compliance over one step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Screw {
     pub hand: f32,
     pub radius: f32,
     pub length: f32,
+    /// How far one step's sideways impulse at the contact point moves it, per unit
+    /// impulse: dt·(1/m + r²/I_axis), s/kg (0: the roll's resistance stepped explicitly).
+    pub roll_compliance: f32,
 }
 
 impl Screw {
@@ -215,6 +249,7 @@ impl Screw {
             hand: 0.0,
             radius: 0.0,
             length,
+            roll_compliance: 0.0,
         }
     }
 
@@ -225,7 +260,17 @@ impl Screw {
             hand: params.handedness.sign(index),
             radius,
             length,
+            roll_compliance: 0.0,
         }
+    }
+
+    /// This screw on a segment of mass properties `mass` (axis along its local x, the
+    /// contact one radius below it) stepped every `dt` seconds: the roll's resistance with
+    /// the backward-Euler gain ([`Screw::roll_compliance`]).
+    pub fn stepped(self, mass: &MassProperties, dt: f32) -> Screw {
+        let axis_inverse_inertia = mass.reconstruct_inverse_inertia_matrix().x_axis.x;
+        let compliance = dt * (mass.inv_mass + self.radius * self.radius * axis_inverse_inertia);
+        Screw { roll_compliance: compliance, ..self }
     }
 }
 
@@ -460,5 +505,40 @@ mod tests {
         let lead_over_tau = p.lead / std::f64::consts::TAU;
         assert!((thread_ground_speed(&p, 1.0, 0.3, 2.0) - (0.3 + 2.0 * lead_over_tau)).abs() < 1e-12);
         assert!((thread_ground_speed(&p, -1.0, 0.3, 2.0) - (0.3 - 2.0 * lead_over_tau)).abs() < 1e-12);
+    }
+
+    /// A rolling segment's threads slide sideways where they meet the ground: the ground
+    /// resists that with the lateral gain, backward-Euler (k / (1 + k·c)), at the contact
+    /// point one radius below the axis, so the moment opposes the roll and is −k′·r²·ω;
+    /// at c = 0 it is the explicit −k·r²·ω. The resistance to the centre's own motion has no
+    /// moment.
+    #[test]
+    fn a_roll_is_resisted_where_the_thread_meets_the_ground() {
+        let p = DriveParams::default();
+        let (r, k) = (0.055f32, p.lateral_gain as f32);
+        let rolling = SegmentMotion { velocity: Vector::ZERO, roll_rate: 0.5 };
+        let contact = GroundContact::flat(1e6);
+        let screw = Screw { hand: 0.0, radius: r, length: L, roll_compliance: 0.0 };
+        let explicit = screw_drive(&p, 1.0, 0.0, Vector::X, rolling, contact, screw);
+        assert!((explicit.roll_torque + k * r * r * 0.5).abs() < 1e-6, "{explicit:?}");
+        // The contact point moves sideways by r·ω to the left (+y): the ground pushes right.
+        assert!((explicit.force.y + k * r * 0.5).abs() < 1e-5, "{explicit:?}");
+        let c = 0.05f32;
+        let implicit = screw_drive(&p, 1.0, 0.0, Vector::X, rolling, contact, Screw { roll_compliance: c, ..screw });
+        let expected = -k / (1.0 + k * c) * r * r * 0.5;
+        assert!((implicit.roll_torque - expected).abs() < 1e-6, "{implicit:?} vs {expected}");
+        let sliding = SegmentMotion { velocity: Vector::new(0.0, 0.01, 0.0), roll_rate: 0.0 };
+        let slid = screw_drive(&p, 1.0, 0.0, Vector::X, sliding, contact, screw);
+        assert_eq!(slid.roll_torque, 0.0);
+        assert!((slid.force.y + k * 0.01).abs() < 1e-5, "{slid:?}");
+    }
+
+    /// The roll's compliance is dt·(1/m + r²/I_axis), the axis being the segment's local x.
+    #[test]
+    fn the_roll_compliance_comes_from_the_mass_and_the_axis_inertia() {
+        let mass = MassProperties::new(Vector::ZERO, 2.0, Vector::new(0.004, 0.01, 0.01));
+        let screw = Screw::of(&DriveParams::default(), 0, 0.05, L).stepped(&mass, 0.02);
+        let expected = 0.02 * (0.5 + 0.05 * 0.05 / 0.004);
+        assert!((screw.roll_compliance - expected).abs() < 1e-6, "{} vs {expected}", screw.roll_compliance);
     }
 }

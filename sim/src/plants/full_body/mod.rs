@@ -72,10 +72,9 @@ pub struct FullBodyPlant {
     link_names: Vec<String>,
     /// Junction spacing along the body, m.
     spacing: f64,
-    /// Screw radius of each body (its largest round shape), m.
-    screw_radii: Vec<f32>,
-    /// Screw length of each body (`BodyModel::screw_length`), m.
-    screw_lengths: Vec<f32>,
+    /// Each body's screw: its largest round shape's radius, `BodyModel::screw_length`, and
+    /// the contact point's sideways compliance at the physics step.
+    screws: Vec<drive::Screw>,
     episode: Option<Episode>,
     stats: PhysicsStats,
     log: Option<McapLog>,
@@ -240,26 +239,28 @@ impl FullBodyPlant {
         };
         // A segment's screw radius: its largest round shape (0 without one: no sideways
         // push, force at the centre of mass).
-        let screw_radii = m
+        let dt = robot.params.physics.dt as f32;
+        let screws = m
             .bodies
             .iter()
-            .map(|b| {
-                b.shapes
+            .enumerate()
+            .map(|(i, b)| {
+                let radius = b
+                    .shapes
                     .iter()
                     .map(|s| match s.kind {
                         ShapeKind::Cylinder { radius, .. } | ShapeKind::Capsule { radius, .. } => radius,
                         ShapeKind::Sphere { radius } => radius,
                         ShapeKind::Box { .. } => 0.0,
                     })
-                    .fold(0.0f32, f32::max)
+                    .fold(0.0f32, f32::max);
+                drive::Screw::of(&robot.params.drive, i, radius, b.screw_length()).stepped(&b.mass, dt)
             })
             .collect();
-        let screw_lengths = m.bodies.iter().map(|b| b.screw_length()).collect();
         Self {
             robot,
             link_names,
-            screw_radii,
-            screw_lengths,
+            screws,
             spacing,
             episode: None,
             stats: PhysicsStats::default(),
@@ -437,7 +438,7 @@ impl FullBodyPlant {
                     normal_force: contact.normal_force * bite as f32,
                     ..contact
                 };
-                let screw = drive::Screw::of(drive_params, i, self.screw_radii[i], self.screw_lengths[i]);
+                let screw = self.screws[i];
                 // The roll hold trims the motor; the chassis's own roll turns the shell too.
                 let (y, z) = (rb.rotation() * Vector::Y, rb.rotation() * Vector::Z);
                 let roll = (y.dot(contact.up) as f64).atan2(z.dot(contact.up) as f64);
@@ -445,7 +446,8 @@ impl FullBodyPlant {
                 let top = drive::max_thread_speed(drive_params);
                 let motor = (u + drive::roll_hold_trim(drive_params, screw.hand, roll, roll_rate)).clamp(-top, top);
                 let over_ground = drive::thread_ground_speed(drive_params, screw.hand, motor, roll_rate);
-                let d = drive::screw_drive(drive_params, terrain, over_ground, axis, rb.linvel(), grip, screw);
+                let motion = drive::SegmentMotion { velocity: rb.linvel(), roll_rate: roll_rate as f32 };
+                let d = drive::screw_drive(drive_params, terrain, over_ground, axis, motion, grip, screw);
                 rb.add_force(d.force, true);
                 rb.add_torque(axis * d.roll_torque, true);
             }

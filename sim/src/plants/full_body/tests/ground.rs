@@ -306,12 +306,13 @@ fn drive_blind(plant: &mut FullBodyPlant, seconds: f64) -> (f64, f64, f64) {
 
 /// The screws' roll reaction torque (−h·F_a·lead/2π about each segment's axis, where the
 /// thread meets the ground): with every screw right-handed nothing cancels it and the body
-/// turns against the screws like a log (measured −7 to −10 rad/s, the shells nearly still
-/// on the ground: the motors turn the chassis instead), rolling to its left (+0.25 m in
-/// 8 s); left-handed, the mirror image; alternating hands cancel along the body and, with
-/// the roll hold, it stays upright (|roll| ≤ 0.01 rad).
+/// tilts against the screws (measured 0.073 rad in 8 s, rolling at −0.004 rad/s on
+/// average), left-handed the mirror image; it rolls only as far as the threads slide
+/// sideways on the ground, which resists it like any sideways slide (before that resistance
+/// acted at the contact point, the body turned against the screws like a log at −7 to −10
+/// rad/s); alternating hands cancel along the body (0.003 rad).
 #[test]
-fn single_handed_screws_roll_the_body_and_alternating_hands_cancel() {
+fn single_handed_screws_tilt_the_body_and_alternating_hands_cancel() {
     use crate::robot::params::Handedness;
     let run = |handedness: Handedness| {
         let mut robot = (*eels()).clone();
@@ -320,20 +321,20 @@ fn single_handed_screws_roll_the_body_and_alternating_hands_cancel() {
         plant.reset(&open_world(), 3).unwrap();
         drive_blind(&mut plant, 8.0)
     };
-    let (_, right_rate, right_sideways) = run(Handedness::Right);
-    let (_, left_rate, left_sideways) = run(Handedness::Left);
+    let (right_roll, right_rate, _) = run(Handedness::Right);
+    let (left_roll, left_rate, _) = run(Handedness::Left);
     let (alternating_roll, alternating_rate, alternating_sideways) = run(Handedness::Alternating);
-    assert!(right_rate < -2.0, "right-handed screws roll the body at {right_rate} rad/s");
-    assert!(left_rate > 2.0, "left-handed screws roll the body at {left_rate} rad/s");
-    assert!(right_sideways > 0.1 && left_sideways < -0.1, "rolled sideways {right_sideways} / {left_sideways} m");
-    assert!(alternating_roll < 0.05 && alternating_rate.abs() < 0.01, "alternating: roll {alternating_roll} rad, {alternating_rate} rad/s");
+    assert!(right_roll > 0.03 && left_roll > 0.03, "single-handed tilts {right_roll} / {left_roll} rad");
+    assert!(right_rate < 0.0 && left_rate > 0.0, "roll rates {right_rate} / {left_rate} rad/s: against the screws");
+    assert!(right_rate.abs() < 0.05 && left_rate.abs() < 0.05, "single-handed roll rates {right_rate} / {left_rate} rad/s");
+    assert!(alternating_roll < 0.02 && alternating_rate.abs() < 0.01, "alternating: roll {alternating_roll} rad, {alternating_rate} rad/s");
     assert!(alternating_sideways.abs() < 0.05, "alternating: {alternating_sideways} m sideways");
 }
 
-/// Alternating hands cancel the reaction torques only on average: without the roll hold
-/// the default snake driving straight rolls (measured 0.096 rad within 10 s; before the
-/// hulls' contacts moved with the drive's end-of-step velocity, 0.5 rad within 1 s and
-/// over within 20 s); with it the body stays within 0.009 rad of upright.
+/// Alternating hands cancel the reaction torques only on average; the threads' sideways
+/// resistance at the contact point and the roll hold keep the default snake upright at
+/// Earth's gravity, the hold halving what is left (measured 0.0034 rad with it, 0.0072
+/// without, in 10 s; before that resistance acted there, 0.096 rad without the hold).
 #[test]
 fn the_roll_hold_keeps_the_body_upright() {
     let largest_roll = |gain: f64, damping: f64| {
@@ -346,8 +347,21 @@ fn the_roll_hold_keeps_the_body_upright() {
     };
     let held = largest_roll(0.1, 0.03);
     let free = largest_roll(0.0, 0.0);
-    assert!(held < 0.03, "held: {held} rad");
-    assert!(free > 0.05, "without the hold: {free} rad");
+    assert!(held < 0.01 && free < 0.03, "held {held} rad, without the hold {free} rad");
+    assert!(held < free, "held {held} rad, without the hold {free} rad");
+}
+
+/// At Enceladus's gravity the ground's grip is 1/87 of Earth's and so is the Coulomb
+/// friction of the hulls: what damps a roll there is the threads' sideways resistance where
+/// they meet the ground. Driving straight for 30 s the default snake stays upright
+/// (measured 0.002 rad; without the resistance's moment it rolled over within 20 s,
+/// through ±180°).
+#[test]
+fn the_snake_stays_upright_at_low_gravity() {
+    let mut plant = FullBodyPlant::new(eels());
+    plant.reset(&world_with_gravity(0.113), 3).unwrap();
+    let (largest, _, _) = drive_blind(&mut plant, 30.0);
+    assert!(largest < 0.1, "largest roll {largest} rad at 0.113 m/s²");
 }
 
 /// The wall's push on the body, N: the normal impulses of the last step over every body

@@ -68,6 +68,10 @@ pub struct TrackingController {
     top_speed: f64,
     path: Vec<Vec2>,
     target: usize,
+    /// The leg (`path[k − 1]` → `path[k]`) the head was last found on, at most `target`:
+    /// a head behind the schedule follows the legs it has not yet driven, not the chord
+    /// to the current waypoint.
+    tracked: usize,
     /// (odometry distance, head bend), oldest first.
     history: VecDeque<(f64, f64)>,
     /// Acceleration the controller may ask of the body, m/s² (∞: no limit).
@@ -113,6 +117,7 @@ impl TrackingController {
             top_speed,
             path: Vec::new(),
             target: 0,
+            tracked: 1,
             history: VecDeque::new(),
             grip_acceleration: f64::INFINITY,
             dt: 0.0,
@@ -167,6 +172,7 @@ impl TrackingController {
     pub fn clear_path(&mut self) {
         self.path.clear();
         self.target = 0;
+        self.tracked = 1;
         if let Some(m) = &mut self.mpc {
             m.reset();
         }
@@ -176,6 +182,7 @@ impl TrackingController {
     pub fn set_path(&mut self, points: Vec<Vec2>) {
         self.path = points;
         self.target = 0;
+        self.tracked = 1;
     }
 
     /// Makes `to` the current waypoint, to be reached in `duration` seconds: the next
@@ -188,6 +195,7 @@ impl TrackingController {
             None => {
                 self.path = vec![from, to];
                 self.target = 1;
+                self.tracked = 1;
             }
         }
         self.beyond_target = self.path[self.target..].windows(2).map(|w| (w[1] - w[0]).norm()).sum();
@@ -215,15 +223,31 @@ impl TrackingController {
             .fold(f64::INFINITY, f64::min)
     }
 
-    /// The carrot: `lookahead` along the path from the projection of `p` on the current leg.
-    fn carrot(&self, p: Vec2, heading: f64) -> Vec2 {
-        self.ahead(p, heading, self.params.lookahead)
+    /// The point of the path nearest to `p` on the legs from the tracked one to the current
+    /// one, and its leg (the later leg on a tie).
+    fn nearest_on_path(&self, p: Vec2) -> (Vec2, usize) {
+        let first = self.tracked.clamp(1, self.target);
+        (first..=self.target)
+            .map(|k| (self.on_leg(k, p), k))
+            .reduce(|best, next| if (next.0 - p).norm() <= (best.0 - p).norm() { next } else { best })
+            .expect("a target has a leg")
     }
 
-    /// The point `distance` along the path from the projection of `p` on the current leg
-    /// (past the path's end, straight on the way it last went).
-    fn ahead(&self, p: Vec2, heading: f64, distance: f64) -> Vec2 {
-        self.walk(self.on_leg(self.target, p), self.target, distance, heading)
+    /// The carrot: `lookahead` along the path from the head's nearest point on it.
+    fn carrot(&self, p: Vec2, heading: f64) -> Vec2 {
+        let (point, k) = self.nearest_on_path(p);
+        self.walk(point, k, self.params.lookahead, heading)
+    }
+
+    /// Distance from `p` to the current waypoint along the path from leg `k`: along leg k
+    /// to its end (0 past it; behind its start the gap counts, as the snake must cover it),
+    /// then the legs after it, m.
+    fn to_target(&self, p: Vec2, k: usize) -> f64 {
+        let (a, b) = (self.path[k - 1], self.path[k]);
+        let leg = b - a;
+        let along = if leg.norm() > 1e-9 { (b - p).dot(leg) / leg.norm() } else { (b - p).norm() };
+        let rest: f64 = (k + 1..=self.target).map(|i| (self.path[i] - self.path[i - 1]).norm()).sum();
+        along.max(0.0) + rest
     }
 
     /// The projection of `p` on the leg `path[k − 1]` → `path[k]` (its end if the leg has
@@ -266,15 +290,10 @@ impl TrackingController {
         point + last_dir * left
     }
 
-    /// The MPC's reference: `n` points `step` apart along the path from the point of the
-    /// path nearest to `p` (on the current leg or the legs before it: a head that lags
-    /// behind the schedule's waypoint tracks the path where it is, not from the leg's start
-    /// ahead of it).
-    fn reference(&self, p: Vec2, heading: f64, n: usize, step: f64) -> Vec<Vec2> {
-        let (point, leg) = (self.target.saturating_sub(2).max(1)..=self.target)
-            .map(|k| (self.on_leg(k, p), k))
-            .min_by(|x, y| (x.0 - p).norm().total_cmp(&(y.0 - p).norm()))
-            .expect("a target has a leg");
+    /// The MPC's reference: `n` points `step` apart along the path from `point` on leg
+    /// `leg` (the head's nearest point: a head that lags behind the schedule's waypoint
+    /// tracks the path where it is, not from the leg's start ahead of it).
+    fn reference(&self, point: Vec2, leg: usize, heading: f64, n: usize, step: f64) -> Vec<Vec2> {
         (1..=n)
             .map(|k| self.walk(point, leg, k as f64 * step, heading))
             .collect()
@@ -286,19 +305,15 @@ impl TrackingController {
     /// body coasts).
     pub fn command(&mut self, p: Vec2, heading: f64, time_left: f64, motion: BelievedMotion) -> Command {
         let distance = motion.distance;
-        let Some(to) = self.waypoint() else {
+        let Some(_) = self.waypoint() else {
             return self.hold(motion);
         };
-        // Distance still to go along the current leg (zero once the waypoint is passed: the
-        // snake cannot back up, and the next step's waypoint is ahead).
-        let from = self.path[self.target - 1];
-        let leg = to - from;
-        let remaining = if leg.norm() > 1e-9 {
-            (to - p).dot(leg) / leg.norm()
-        } else {
-            (to - p).norm()
-        }
-        .max(0.0);
+        // Where the head is on the path (on a leg it has not yet driven, if it is behind the
+        // schedule), and the path distance still to go to the waypoint (zero once it is
+        // passed: the snake cannot back up, and the next step's waypoint is ahead).
+        let (on_path, leg_index) = self.nearest_on_path(p);
+        self.tracked = leg_index;
+        let remaining = self.to_target(p, leg_index);
         let carrot = self.carrot(p, heading);
         let d = carrot - p;
         let alpha = wrap(d.y.atan2(d.x) - heading);
@@ -308,7 +323,7 @@ impl TrackingController {
         // (far off after a skid) pure pursuit's full lock brings it round.
         let near = alpha.abs() <= std::f64::consts::FRAC_PI_2;
         let planned = self.mpc.as_ref().filter(|_| near).map(|m| m.settings).and_then(|s| {
-            let reference = self.reference(p, heading, s.horizon, s.step);
+            let reference = self.reference(on_path, leg_index, heading, s.horizon, s.step);
             self.mpc.as_mut().and_then(|m| {
                 m.seed(pursuit);
                 m.curvature(p, heading, &reference)

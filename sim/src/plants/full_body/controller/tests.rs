@@ -172,22 +172,35 @@ fn mpc_steering_stays_closer_to_a_bend_than_pure_pursuit() {
 
 /// A head that lags behind the schedule (its waypoint's leg starts ahead of it) gets
 /// the MPC's reference from where it is on the path, not from the leg's start.
+/// A head behind the schedule (its waypoint already round a corner it has not reached)
+/// follows the legs it has not yet driven: the carrot, the MPC's reference and the distance
+/// still to go start from its nearest point on the path, not from the current leg (the
+/// chord to the waypoint, which cut the corner into an obstacle at low gravity).
 #[test]
-fn the_mpc_reference_starts_at_the_nearest_point_of_the_path() {
+fn a_head_behind_the_schedule_follows_the_legs_it_has_not_driven() {
     let mut c = ctrl();
     let pts = vec![Vec2::new(0.0, 0.0), Vec2::new(2.0, 0.0), Vec2::new(2.0, 2.0)];
     c.set_path(pts.clone());
     c.set_target(pts[1], pts[2], 1.0);
-    let r = c.reference(Vec2::new(1.0, 0.1), 0.0, 3, 0.1);
+    let behind = Vec2::new(1.0, 0.1);
+    let (point, leg) = c.nearest_on_path(behind);
+    assert_eq!((point, leg), (Vec2::new(1.0, 0.0), 1));
+    assert!((c.to_target(behind, leg) - 3.0).abs() < 1e-12);
+    let r = c.reference(point, leg, 0.0, 3, 0.1);
     for (k, q) in r.iter().enumerate() {
         let want = Vec2::new(1.0 + 0.1 * (k + 1) as f64, 0.0);
         assert!((*q - want).norm() < 1e-12, "point {k}: {q:?}, want {want:?}");
     }
-    // Pure pursuit's carrot still walks from the current leg.
-    assert!((c.carrot(Vec2::new(1.0, 0.1), 0.0) - Vec2::new(2.0, 0.5)).norm() < 1e-12);
-    // On the current leg both agree; past the corner the reference turns with the path.
-    let r = c.reference(Vec2::new(1.95, 0.0), 0.0, 2, 0.1);
+    let lookahead = c.params.lookahead;
+    assert!((c.carrot(behind, 0.0) - Vec2::new(1.0 + lookahead, 0.0)).norm() < 1e-12);
+    // Near the corner the carrot turns with the path; once the head is on the current leg
+    // it is tracked there (it does not go back to the leg before).
+    let (point, leg) = c.nearest_on_path(Vec2::new(1.95, 0.0));
+    let r = c.reference(point, leg, 0.0, 2, 0.1);
     assert!((r[0] - Vec2::new(2.0, 0.05)).norm() < 1e-12 && (r[1] - Vec2::new(2.0, 0.15)).norm() < 1e-12, "{r:?}");
+    c.command(Vec2::new(2.05, 0.5), std::f64::consts::FRAC_PI_2, 1.0, BelievedMotion::at(0.0));
+    assert_eq!(c.tracked, 2);
+    assert_eq!(c.nearest_on_path(Vec2::new(1.9, 0.0)).1, 2);
 }
 
 /// With a lag the commands stay within grip × lag of the believed speed (a body coasting at

@@ -221,8 +221,13 @@ pub struct OdometryParams {
 
 impl OdometryParams {
     /// The ground speed the odometry believes at thread speed `u` (m/s) on curvature
-    /// `kappa` (1/m), m/s.
+    /// `kappa` (1/m), m/s: none with the screws stopped, whatever the load slip's sign (a
+    /// fit on slippery ground can give it a small negative one, which must not make a
+    /// standing body creep in the estimate).
     pub fn ground_speed(&self, u: f64, kappa: f64) -> f64 {
+        if u <= 0.0 {
+            return 0.0;
+        }
         (self.factor_at(kappa) * u - self.load_slip).max(0.0)
     }
 
@@ -583,6 +588,19 @@ mod tests {
     #[test]
     fn defaults_are_valid() {
         RobotParams::default().validate().unwrap();
+    }
+
+    /// A negative load slip (fitted on slippery ground) adds speed while the screws turn,
+    /// but a stopped screw reads no motion (it made a standing body creep in the estimate,
+    /// and the follow-the-leader bends then wriggled it at low gravity).
+    #[test]
+    fn stopped_screws_read_no_motion_whatever_the_load_slip() {
+        let o = OdometryParams { load_slip: -0.004, ..OdometryParams::default() };
+        assert_eq!(o.ground_speed(0.0, 0.0), 0.0);
+        assert!((o.ground_speed(0.2, 0.0) - (o.speed_factor * 0.2 + 0.004)).abs() < 1e-12);
+        assert_eq!(o.thread_speed_for(0.0, 0.0), 0.0);
+        let v = 0.15;
+        assert!((o.ground_speed(o.thread_speed_for(v, 0.3), 0.3) - v).abs() < 1e-12);
     }
 
     #[test]

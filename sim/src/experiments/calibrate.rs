@@ -33,6 +33,10 @@ pub struct CalibrationSpec {
     pub leg_time: f64,
     /// Heading change between waypoints, 1σ, rad.
     pub turn_sigma: f64,
+    /// Heading of a leg's first waypoint off the body's, 1σ, rad: the legs start with a
+    /// turn, as an episode does whose first leg is not along the start's heading (0: they
+    /// start straight on, and draw nothing for it).
+    pub start_turn_sigma: f64,
     pub seed: u64,
     /// Gravity of the ground the legs drive on, m/s² (`World::gravity`).
     pub gravity: f64,
@@ -74,6 +78,7 @@ impl Default for CalibrationSpec {
             legs: 40,
             leg_time: 80.0,
             turn_sigma: 0.1,
+            start_turn_sigma: 0.0,
             seed: 0,
             gravity: bliss_planner::world::DEFAULT_GRAVITY,
             ground_friction: bliss_planner::world::DEFAULT_GROUND_FRICTION,
@@ -346,6 +351,30 @@ pub(crate) struct Leg {
 }
 
 /// Drives one leg.
+/// A leg's waypoints from `start` facing `heading`: `steps` of `step_len` metres, the
+/// heading turning by `spec.turn_sigma` (1σ) before each, and by `spec.start_turn_sigma`
+/// more before the first.
+fn leg_targets(
+    start: Vec2,
+    mut heading: f64,
+    step_len: f64,
+    steps: usize,
+    spec: &CalibrationSpec,
+    rng: &mut ChaCha8Rng,
+) -> Vec<Vec2> {
+    if spec.start_turn_sigma > 0.0 {
+        heading += spec.start_turn_sigma * rng.sample::<f64, _>(StandardNormal);
+    }
+    let mut target = start;
+    (0..steps)
+        .map(|_| {
+            heading += spec.turn_sigma * rng.sample::<f64, _>(StandardNormal);
+            target = target + Vec2::new(heading.cos(), heading.sin()) * step_len;
+            target
+        })
+        .collect()
+}
+
 fn drive_leg(robot: &Arc<Robot>, seed: u64, spec: &CalibrationSpec) -> Result<Leg, PlantError> {
     let world = leg_world(robot, spec)?;
     let cfg = robot.planner_config(&world.planner);
@@ -356,8 +385,6 @@ fn drive_leg(robot: &Arc<Robot>, seed: u64, spec: &CalibrationSpec) -> Result<Le
     let mut plant = FullBodyPlant::new(robot.clone()).with_noise(spec.noise);
     plant.reset(&world, seed)?;
     plant.execute_scan(2.0 * robot.params.scan.raise_time + 1.0)?;
-    let mut heading = plant.estimated_heading();
-    let mut target = plant.estimate();
     let steps = (spec.leg_time / step_time).round() as usize;
     let mut out = Vec::with_capacity(steps + 1);
     let record = |plant: &FullBodyPlant, t: f64, out: &mut Vec<(f64, f64, f64)>| {
@@ -368,13 +395,7 @@ fn drive_leg(robot: &Arc<Robot>, seed: u64, spec: &CalibrationSpec) -> Result<Le
         out.push((t, along, cross));
     };
     record(&plant, 0.0, &mut out);
-    let targets: Vec<Vec2> = (0..steps)
-        .map(|_| {
-            heading += spec.turn_sigma * rng.sample::<f64, _>(StandardNormal);
-            target = target + Vec2::new(heading.cos(), heading.sin()) * step_len;
-            target
-        })
-        .collect();
+    let targets = leg_targets(plant.estimate(), plant.estimated_heading(), step_len, steps, spec, &mut rng);
     // The leg is one plan, known to the controller as a plan would be (it brakes only at
     // its end).
     let leg = Plan {

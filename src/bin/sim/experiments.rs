@@ -213,8 +213,14 @@ pub fn write_sweep_outputs(rows: &[bliss_sim::Summary], out: &Path) -> Result<()
 
 pub fn calibrate_command(a: CalibrateArgs) -> Result<()> {
     crate::output::claim_stdout(&[("--json", a.json.as_deref())])?;
-    if a.legs == 0 || a.leg_time.is_nan() || a.leg_time <= 0.0 || a.turn_sigma.is_nan() || a.turn_sigma < 0.0 {
-        bail!("--legs must be >= 1, --leg-time > 0 and --turn-sigma >= 0");
+    if a.legs == 0
+        || a.leg_time.is_nan()
+        || a.leg_time <= 0.0
+        || a.turn_sigma.is_nan()
+        || a.turn_sigma < 0.0
+        || !(a.start_turn_sigma >= 0.0 && a.start_turn_sigma.is_finite())
+    {
+        bail!("--legs must be >= 1, --leg-time > 0, --turn-sigma >= 0 and --start-turn-sigma >= 0");
     }
     if (a.write || a.write_path_frame) && a.robot.is_none() {
         bail!("--write and --write-path-frame need --robot FILE: the bundled robot is built into sim and cannot be written (copy robots/eels.toml and its eels.urdf, then pass the copy)");
@@ -232,6 +238,7 @@ pub fn calibrate_command(a: CalibrateArgs) -> Result<()> {
         legs: a.legs,
         leg_time: a.leg_time,
         turn_sigma: a.turn_sigma,
+        start_turn_sigma: a.start_turn_sigma,
         seed: a.seed,
         gravity: a.gravity,
         ground_friction: a.ground_friction,
@@ -536,6 +543,7 @@ fn calibrate_grounds_command(a: &CalibrateArgs, robot: &Arc<Robot>) -> Result<()
         legs: a.legs,
         leg_time: a.leg_time,
         turn_sigma: a.turn_sigma,
+        start_turn_sigma: a.start_turn_sigma,
         seed: a.seed,
         fit_lag: a.fit_lag,
         ..Default::default()

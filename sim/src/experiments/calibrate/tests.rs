@@ -255,3 +255,31 @@ fn the_per_axis_fits_recover_known_growth() {
     assert!((s - 0.02).abs() < 1e-12 && (r - 0.003).abs() < 1e-12);
     assert!(fit_power(&[(0.0, 1.0), (1.0, 0.0)]).0.is_nan());
 }
+
+/// Without a start turn the legs' waypoints are the heading random walk from the start
+/// heading, drawing nothing more; with one the first waypoint's heading is off by the drawn
+/// turn and the walk goes on from there.
+#[test]
+fn legs_start_straight_on_unless_a_start_turn_is_asked_for() {
+    let start = Vec2::new(1.0, 2.0);
+    let ahead = Vec2::new(0.3f64.cos(), 0.3f64.sin());
+    let straight = CalibrationSpec { turn_sigma: 0.0, ..Default::default() };
+    let first = leg_targets(start, 0.3, 0.5, 3, &straight, &mut ChaCha8Rng::seed_from_u64(7));
+    assert!((first[0] - (start + ahead * 0.5)).norm() < 1e-12);
+    assert!((first[2] - (start + ahead * 1.5)).norm() < 1e-12);
+    let turning = CalibrationSpec { turn_sigma: 0.0, start_turn_sigma: 0.5, ..Default::default() };
+    let turn: f64 = 0.5 * ChaCha8Rng::seed_from_u64(7).sample::<f64, _>(StandardNormal);
+    let turned = leg_targets(start, 0.3, 0.5, 3, &turning, &mut ChaCha8Rng::seed_from_u64(7));
+    let d = turned[0] - start;
+    assert!(turn.abs() > 1e-3 && (d.y.atan2(d.x) - (0.3 + turn)).abs() < 1e-12, "{turned:?}, turn {turn}");
+    assert!((turned[2] - (start + d * 3.0)).norm() < 1e-12);
+    let walk = CalibrationSpec::default();
+    let targets = leg_targets(start, 0.3, 0.5, 5, &walk, &mut ChaCha8Rng::seed_from_u64(9));
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let (mut heading, mut p) = (0.3, start);
+    for q in targets {
+        heading += 0.1 * rng.sample::<f64, _>(StandardNormal);
+        p = p + Vec2::new(heading.cos(), heading.sin()) * 0.5;
+        assert!((q - p).norm() < 1e-12);
+    }
+}

@@ -79,6 +79,11 @@ pub struct CalibrateArgs {
     /// add up along one axis; large values spread them over both).
     #[arg(long, default_value_t = 0.1)]
     pub turn_sigma: f64,
+    /// Heading of each leg's first waypoint off the body's, 1σ, rad: the legs start with a
+    /// turn, as an episode does whose first leg is not along its start heading. 0: straight
+    /// on.
+    #[arg(long, default_value_t = 0.0)]
+    pub start_turn_sigma: f64,
     /// Seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,

@@ -233,9 +233,9 @@ impl TrackingController {
             .expect("a target has a leg")
     }
 
-    /// The carrot: `lookahead` along the path from the head's nearest point on it.
-    fn carrot(&self, p: Vec2, heading: f64) -> Vec2 {
-        let (point, k) = self.nearest_on_path(p);
+    /// The carrot: `lookahead` along the path from `point` on leg `k` (the head's nearest
+    /// point on it).
+    fn carrot(&self, point: Vec2, k: usize, heading: f64) -> Vec2 {
         self.walk(point, k, self.params.lookahead, heading)
     }
 
@@ -314,7 +314,7 @@ impl TrackingController {
         let (on_path, leg_index) = self.nearest_on_path(p);
         self.tracked = leg_index;
         let remaining = self.to_target(p, leg_index);
-        let carrot = self.carrot(p, heading);
+        let carrot = self.carrot(on_path, leg_index, heading);
         let d = carrot - p;
         let alpha = wrap(d.y.atan2(d.x) - heading);
         let limit = self.bend_limits.first().copied().unwrap_or(0.0);

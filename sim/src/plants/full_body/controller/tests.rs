@@ -93,7 +93,8 @@ fn known_path_is_followed_waypoint_by_waypoint() {
     c.set_target(pts[0], pts[1], 1.0);
     assert_eq!(c.target, 1);
     // Near the corner, the carrot already turns up the next leg.
-    let carrot = c.carrot(Vec2::new(0.9, 0.0), 0.0);
+    let (point, leg) = c.nearest_on_path(Vec2::new(0.9, 0.0));
+    let carrot = c.carrot(point, leg, 0.0);
     assert!(carrot.y > 0.0 && (carrot.x - 1.0).abs() < 1e-9, "{carrot:?}");
     c.set_target(pts[1], pts[2], 1.0);
     assert_eq!(c.target, 2);
@@ -192,7 +193,7 @@ fn a_head_behind_the_schedule_follows_the_legs_it_has_not_driven() {
         assert!((*q - want).norm() < 1e-12, "point {k}: {q:?}, want {want:?}");
     }
     let lookahead = c.params.lookahead;
-    assert!((c.carrot(behind, 0.0) - Vec2::new(1.0 + lookahead, 0.0)).norm() < 1e-12);
+    assert!((c.carrot(point, leg, 0.0) - Vec2::new(1.0 + lookahead, 0.0)).norm() < 1e-12);
     // Near the corner the carrot turns with the path; once the head is on the current leg
     // it is tracked there (it does not go back to the leg before).
     let (point, leg) = c.nearest_on_path(Vec2::new(1.95, 0.0));

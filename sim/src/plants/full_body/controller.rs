@@ -305,9 +305,9 @@ impl TrackingController {
     /// body coasts).
     pub fn command(&mut self, p: Vec2, heading: f64, time_left: f64, motion: BelievedMotion) -> Command {
         let distance = motion.distance;
-        let Some(_) = self.waypoint() else {
+        if self.waypoint().is_none() {
             return self.hold(motion);
-        };
+        }
         // Where the head is on the path (on a leg it has not yet driven, if it is behind the
         // schedule), and the path distance still to go to the waypoint (zero once it is
         // passed: the snake cannot back up, and the next step's waypoint is ahead).

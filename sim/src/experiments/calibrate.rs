@@ -350,7 +350,6 @@ pub(crate) struct Leg {
     windows: Vec<DriveTally>,
 }
 
-/// Drives one leg.
 /// A leg's waypoints from `start` facing `heading`: `steps` of `step_len` metres, the
 /// heading turning by `spec.turn_sigma` (1σ) before each, and by `spec.start_turn_sigma`
 /// more before the first.
@@ -375,6 +374,7 @@ fn leg_targets(
         .collect()
 }
 
+/// Drives one leg.
 fn drive_leg(robot: &Arc<Robot>, seed: u64, spec: &CalibrationSpec) -> Result<Leg, PlantError> {
     let world = leg_world(robot, spec)?;
     let cfg = robot.planner_config(&world.planner);

@@ -211,6 +211,20 @@ pub fn write_sweep_outputs(rows: &[bliss_sim::Summary], out: &Path) -> Result<()
     Ok(())
 }
 
+/// The legs `sim calibrate`'s flags ask for (the ground is set by the caller: open ground,
+/// a world's, or each of the grid's).
+fn leg_spec(a: &CalibrateArgs) -> CalibrationSpec {
+    CalibrationSpec {
+        legs: a.legs,
+        leg_time: a.leg_time,
+        turn_sigma: a.turn_sigma,
+        start_turn_sigma: a.start_turn_sigma,
+        seed: a.seed,
+        fit_lag: a.fit_lag,
+        ..Default::default()
+    }
+}
+
 pub fn calibrate_command(a: CalibrateArgs) -> Result<()> {
     crate::output::claim_stdout(&[("--json", a.json.as_deref())])?;
     if a.legs == 0
@@ -235,15 +249,9 @@ pub fn calibrate_command(a: CalibrateArgs) -> Result<()> {
         .map_err(|e| anyhow::anyhow!("--gravity {} / --ground-friction {}: {e}", a.gravity, a.ground_friction))?;
     let world = a.world.as_ref().map(|p| crate::load_world(p)).transpose()?;
     let mut spec = CalibrationSpec {
-        legs: a.legs,
-        leg_time: a.leg_time,
-        turn_sigma: a.turn_sigma,
-        start_turn_sigma: a.start_turn_sigma,
-        seed: a.seed,
         gravity: a.gravity,
         ground_friction: a.ground_friction,
-        fit_lag: a.fit_lag,
-        ..Default::default()
+        ..leg_spec(&a)
     };
     if let Some(w) = &world {
         spec = spec.on_world(w);
@@ -539,15 +547,7 @@ fn calibrate_grounds_command(a: &CalibrateArgs, robot: &Arc<Robot>) -> Result<()
         tractions: a.tractions.clone(),
         gravities: a.gravities.clone(),
     };
-    let spec = CalibrationSpec {
-        legs: a.legs,
-        leg_time: a.leg_time,
-        turn_sigma: a.turn_sigma,
-        start_turn_sigma: a.start_turn_sigma,
-        seed: a.seed,
-        fit_lag: a.fit_lag,
-        ..Default::default()
-    };
+    let spec = leg_spec(a);
     // The axes are checked as the robot file's would be, before any leg is driven.
     bliss_sim::robot::ground_drift::GroundDrift::validate_axes(&grid.frictions, &grid.tractions, &grid.gravities)?;
     let n = grid.frictions.len() * grid.tractions.len() * grid.gravities.len();
